@@ -1,0 +1,82 @@
+"""The single source of truth for forcehil's wire formats.
+
+Files here are data read by both sides: the CAN database (``forcehil.dbc``), the drive
+parameter table (``params.toml``) and shared test vectors (``vectors/``). The firmware's
+C codec and parameter table are generated from them by ``codegen.py``.
+"""
+
+from __future__ import annotations
+
+import functools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import cantools
+
+HERE = Path(__file__).resolve().parent
+DBC_PATH = HERE / "forcehil.dbc"
+PARAMS_PATH = HERE / "params.toml"
+VECTORS_DIR = HERE / "vectors"
+
+# Identifiers in the DBC are those of node 1; node n uses identifier - 1 + n.
+NODE_ID_MIN = 1
+NODE_ID_MAX = 15
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    name: str
+    did: int
+    kind: str  # "float" or "int"
+    unit: str
+    min: float
+    max: float
+    default: float
+    doc: str
+
+    def check(self, value: object) -> str | None:
+        """Return why ``value`` is not acceptable for this parameter, or None."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"must be a number, got {type(value).__name__} {value!r}"
+        if self.kind == "int" and not float(value).is_integer():
+            return f"must be a whole number, got {value!r}"
+        if value != value:  # NaN
+            return "must be a number, got NaN"
+        if not (self.min <= value <= self.max):
+            unit = f" {self.unit}" if self.unit else ""
+            return f"{value!r} is out of range [{self.min:g}, {self.max:g}]{unit}"
+        return None
+
+
+@functools.cache
+def load_db() -> cantools.database.can.Database:
+    db = cantools.database.load_file(str(DBC_PATH))
+    assert isinstance(db, cantools.database.can.Database)
+    return db
+
+
+@functools.cache
+def load_params() -> dict[str, ParamDef]:
+    with PARAMS_PATH.open("rb") as f:
+        raw = tomllib.load(f)
+    out: dict[str, ParamDef] = {}
+    for name, d in raw.items():
+        out[name] = ParamDef(
+            name=name,
+            did=int(d["did"]),
+            kind=str(d["kind"]),
+            unit=str(d["unit"]),
+            min=float(d["min"]),
+            max=float(d["max"]),
+            default=float(d["default"]),
+            doc=str(d["doc"]),
+        )
+    return out
+
+
+def frame_id(message: str, node_id: int) -> int:
+    """CAN identifier of ``message`` for drive ``node_id``."""
+    if not NODE_ID_MIN <= node_id <= NODE_ID_MAX:
+        raise ValueError(f"node id {node_id} is out of range [{NODE_ID_MIN}, {NODE_ID_MAX}]")
+    return load_db().get_message_by_name(message).frame_id - 1 + node_id
