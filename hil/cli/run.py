@@ -1,0 +1,35 @@
+"""`hil run SCENARIO --out DIR`: one HIL run, a verdict table, trace.mcap and summary.json."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hil.cli.common import add_bus_args, ensure_vcan, parse_sets
+
+
+def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("run", help="run one scenario over real SocketCAN")
+    p.add_argument("scenario", type=Path, help="scenario file (TOML)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value, e.g. --set firmware.mass_rfob_kg=0.8")
+    add_bus_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.report import verdict_table
+    from hil.run import run_scenario
+    from hil.scenario import load_scenario
+
+    scn = load_scenario(args.scenario, parse_sets(args.set))  # bad input: exit 2, nothing started
+    ensure_vcan(args, [args.out])
+    outcome = run_scenario(scn, args.out, channel=args.channel)
+    print(verdict_table([outcome]))
+    print(f"\ntrace: {args.out / 'trace.mcap'}\nsummary: {args.out / 'summary.json'}")
+    if outcome.error:
+        print(f"hil run: error: {outcome.error}", flush=True)
+    if outcome.summary.get("interrupted"):
+        return 130
+    return outcome.exit_code

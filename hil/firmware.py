@@ -1,0 +1,88 @@
+"""The firmware image as a process: find or build it, start it, watch it, stop it."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+from pathlib import Path
+
+from hil.errors import EnvironmentProblemError
+
+ROOT = Path(__file__).resolve().parent.parent
+FIRMWARE_SRC = ROOT / "firmware_c"
+BUILD_DIR = ROOT / "build" / "fw"
+FIRMWARE_NAME = "forcehil-fw"
+
+
+def firmware_path(build: bool = True) -> Path:
+    """The firmware executable: $FORCEHIL_FIRMWARE, or the project's build (built if needed)."""
+    env = os.environ.get("FORCEHIL_FIRMWARE")
+    if env:
+        p = Path(env)
+        if not (p.is_file() and os.access(p, os.X_OK)):
+            raise EnvironmentProblemError(f"FORCEHIL_FIRMWARE={env}: not an executable file")
+        return p
+    exe = BUILD_DIR / FIRMWARE_NAME
+    if build:
+        build_firmware()
+    if not exe.exists():
+        raise EnvironmentProblemError(f"firmware not built: {exe} is missing (run `make firmware`)")
+    return exe
+
+
+def build_firmware(build_dir: Path = BUILD_DIR, sanitize: bool = False) -> None:
+    """Configure (once) and build the firmware with CMake; quiet when up to date."""
+    if shutil.which("cmake") is None or shutil.which("cc") is None:
+        raise EnvironmentProblemError("building the firmware needs cmake and a C compiler "
+                                 "(apt-get install cmake gcc)")
+    if not (build_dir / "CMakeCache.txt").exists():
+        cfg = ["cmake", "-S", str(FIRMWARE_SRC), "-B", str(build_dir),
+               "-DCMAKE_BUILD_TYPE=Release", f"-DFORCEHIL_SANITIZE={'ON' if sanitize else 'OFF'}"]
+        r = subprocess.run(cfg, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise EnvironmentProblemError(f"cmake configure failed:\n{r.stdout}{r.stderr}")
+    r = subprocess.run(["cmake", "--build", str(build_dir), "--target", FIRMWARE_NAME, "-j2"],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise EnvironmentProblemError(f"firmware build failed:\n{r.stdout}{r.stderr}")
+
+
+class FirmwareProcess:
+    def __init__(self, exe: Path, args: list[str], log_path: Path) -> None:
+        self.exe = exe
+        self.argv = [str(exe), *args]
+        self.log_path = log_path
+        self._log = log_path.open("wb")
+        self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+
+    def why_dead(self) -> str | None:
+        """None while running; otherwise how it ended, with its last output line."""
+        rc = self.proc.poll()
+        if rc is None:
+            return None
+        how = (f"killed by signal {signal.Signals(-rc).name}" if rc < 0
+               else f"exited with code {rc}")
+        last = self.last_line()
+        return f"firmware process (pid {self.proc.pid}) {how}" + (f": {last}" if last else "")
+
+    def last_line(self) -> str:
+        self._log.flush()
+        try:
+            lines = self.log_path.read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return lines[-1] if lines else ""
+
+    def stop(self, timeout_s: float = 3.0) -> int | None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode

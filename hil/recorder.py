@@ -1,0 +1,220 @@
+"""The run recorder: decodes what crossed the bus and writes the MCAP trace as the run goes.
+
+It is fed in blocks of ticks by the tick loop (so a run cut short leaves complete
+chunks behind) and finished on every exit path. Log time is the harness's virtual
+time (tick x Ts); publish time is the wall clock at which the plant sent or received
+the frame. Topics are documented in the README and kept stable.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from hil.signals import SIGNALS, RunSignals
+from plant_emulator.lockstep import DRIVE_MESSAGES, RX, Frame, TickRecord
+from protocols import DBC_PATH, frame_id
+from protocols.codec import MessageCodec
+
+FRAME_SCHEMA = {
+    "title": "can_msgs/Frame (field names as in ROS)",
+    "type": "object",
+    "properties": {
+        "header": {"type": "object", "properties": {
+            "stamp": {"type": "object", "properties": {
+                "sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+            "frame_id": {"type": "string"}}},
+        "id": {"type": "integer"},
+        "is_rtr": {"type": "boolean"},
+        "is_extended": {"type": "boolean"},
+        "is_error": {"type": "boolean"},
+        "dlc": {"type": "integer"},
+        "data": {"type": "array", "items": {"type": "integer"}},
+    },
+    "required": ["header", "id", "is_rtr", "is_extended", "is_error", "dlc", "data"],
+}
+
+TRUTH_FIELDS = ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a", "force_true_n",
+                "force_cmd_n", "mass_kg")
+TELEMETRY_FIELDS = ("force_hat_n", "dist_hat_n", "acc_ref_m_per_s2", "exec_time_us")
+
+LOG_SCHEMA = {  # foxglove.Log
+    "title": "foxglove.Log",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {
+            "sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+        "message": {"type": "string"},
+        "name": {"type": "string"},
+        "file": {"type": "string"},
+        "line": {"type": "integer"},
+    },
+}
+LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+
+
+def _object_schema(title: str, fields: dict[str, str]) -> dict[str, Any]:
+    return {"title": title, "type": "object",
+            "properties": {k: {"type": t} for k, t in fields.items()},
+            "required": list(fields)}
+
+
+def _stamp(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+class RunRecorder:
+    def __init__(self, path: Path, *, bus: str, node_id: int, period_s: float,
+                 metadata: dict[str, str], attachments: dict[str, bytes]) -> None:
+        self.path = path
+        self.bus = bus
+        self.period_ns = period_s * 1e9
+        self.period_s = period_s
+        self._f: IO[bytes] = path.open("wb")
+        self._w = Writer(self._f, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        self._w.start(profile="", library="forcehil")
+        self._seq: dict[int, int] = {}
+        self._ch: dict[str, int] = {}
+        self._topics: dict[str, str] = {}
+        self._open = True
+        self.counts: dict[str, int] = {}
+        self.frames_by_id: dict[int, int] = {}
+
+        self._reg("frames", f"/can/{bus}/frames", "can_msgs/Frame", FRAME_SCHEMA)
+        self._codecs = {frame_id(m, node_id): MessageCodec(m)
+                        for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}
+        for m in ("COMMAND", "STATUS", "STATUS_COUNTERS"):
+            codec = MessageCodec(m)
+            self._reg(m, f"/can/{bus}/decoded/{m}", f"forcehil.{m}", _object_schema(
+                f"forcehil.{m}", {"tick": "integer", **{s.name: "number"
+                                                         for s in codec.signals}}))
+        self._reg("truth", "/plant/truth", "forcehil.PlantTruth", _object_schema(
+            "forcehil.PlantTruth", {"tick": "integer", "t_s": "number",
+                                    **dict.fromkeys(TRUTH_FIELDS, "number"),
+                                    "in_contact": "boolean"}))
+        self._reg("telemetry", "/drive/telemetry", "forcehil.DriveTelemetry", _object_schema(
+            "forcehil.DriveTelemetry", {"tick": "integer", "t_s": "number",
+                                        **dict.fromkeys(TELEMETRY_FIELDS, "number")}))
+        self._reg("events", "/scenario/events", "forcehil.Event", _object_schema(
+            "forcehil.Event", {"t_s": "number", "kind": "string", "label": "string"}))
+        self._reg("verdicts", "/hil/verdicts", "forcehil.Verdict", _object_schema(
+            "forcehil.Verdict", {"name": "string", "kind": "string", "signal": "string",
+                                 "value": "number", "unit": "string", "limit": "string",
+                                 "outcome": "string", "detail": "string"}))
+        # value may be null when UNSET
+        self._reg("log", "/hil/log", "foxglove.Log", LOG_SCHEMA)
+
+        self._w.add_metadata("forcehil", metadata)
+        now = time.time_ns()
+        self._w.add_attachment(now, 0, "forcehil.dbc", "text/plain", DBC_PATH.read_bytes())
+        for name, data in attachments.items():
+            self._w.add_attachment(now, 0, name, "application/toml", data)
+
+        self._frames_done = 0
+        self._ticks_done = 0
+        self._tel: dict[int, dict[str, float]] = {}
+        self.status: list[tuple[int, dict[str, float]]] = []
+        self.counters: dict[str, float] = {}
+
+    # -- writing ---------------------------------------------------------------------
+    def _reg(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
+        if key == "verdicts":
+            schema["properties"]["value"] = {"type": ["number", "null"]}
+        sid = self._w.register_schema(name=name, encoding="jsonschema",
+                                      data=json.dumps(schema).encode())
+        self._ch[key] = self._w.register_channel(topic=topic, message_encoding="json",
+                                                 schema_id=sid)
+        self.counts[topic] = 0
+        self._topics[key] = topic
+
+    def _put(self, key: str, log_ns: int, msg: dict[str, Any], pub_ns: int | None = None) -> None:
+        ch = self._ch[key]
+        seq = self._seq.get(ch, 0)
+        self._seq[ch] = seq + 1
+        self._w.add_message(channel_id=ch, log_time=log_ns,
+                            data=json.dumps(msg, separators=(",", ":")).encode(),
+                            publish_time=log_ns if pub_ns is None else pub_ns, sequence=seq)
+        self.counts[self._topics[key]] += 1
+
+    def tick_ns(self, tick: int) -> int:
+        return round(tick * self.period_ns)
+
+    def feed(self, frames: list[Frame], record: TickRecord) -> None:
+        """Write the frames and ticks that arrived since the last call."""
+        bus = self.bus
+        for fr in frames[self._frames_done:]:
+            t = self.tick_ns(fr.tick)
+            data = list(fr.data)
+            self._put("frames", t, {
+                "header": {"stamp": _stamp(t), "frame_id": bus}, "id": fr.can_id,
+                "is_rtr": False, "is_extended": False, "is_error": False,
+                "dlc": len(data), "data": data}, fr.wall_ns)
+            self.frames_by_id[fr.can_id] = self.frames_by_id.get(fr.can_id, 0) + 1
+            codec = self._codecs.get(fr.can_id)
+            if codec is None or len(fr.data) != codec.length:
+                continue
+            vals = codec.decode(fr.data)
+            name = codec.name
+            if name in ("TELEMETRY_FORCE", "TELEMETRY_CTRL") and fr.direction == RX:
+                # the frame carries the low 16 bits of its tick; it arrives at most a few
+                # ticks after it was computed
+                full = fr.tick - ((fr.tick - int(vals["tick_lo"])) & 0xFFFF)
+                row = self._tel.setdefault(full, {})
+                row.update({k: v for k, v in vals.items() if k != "tick_lo"})
+                if all(f in row for f in TELEMETRY_FIELDS):
+                    self._put("telemetry", self.tick_ns(full), {
+                        "tick": full, "t_s": full * self.period_s,
+                        **{f: row[f] for f in TELEMETRY_FIELDS}})
+            elif name in ("COMMAND", "STATUS", "STATUS_COUNTERS"):
+                self._put(name, t, {"tick": fr.tick, **vals}, fr.wall_ns)
+                if name == "STATUS":
+                    self.status.append((fr.tick, vals))
+                elif name == "STATUS_COUNTERS":
+                    self.counters = vals
+        self._frames_done = len(frames)
+        r = record
+        for j in range(self._ticks_done, len(r)):
+            k = r.tick[j]
+            self._put("truth", self.tick_ns(k), {
+                "tick": k, "t_s": k * self.period_s,
+                **{f: getattr(r, f)[j] for f in TRUTH_FIELDS},
+                "in_contact": r.in_contact[j]})
+        self._ticks_done = len(r)
+
+    def event(self, t_s: float, kind: str, label: str) -> None:
+        self._put("events", round(t_s * 1e9), {"t_s": t_s, "kind": kind, "label": label})
+
+    def log(self, t_s: float, level: str, message: str, name: str = "hil") -> None:
+        ns = round(t_s * 1e9)
+        self._put("log", ns, {"timestamp": _stamp(ns), "level": LOG_LEVELS[level],
+                              "message": message, "name": name, "file": "", "line": 0})
+
+    def verdicts(self, t_s: float, rows: list[dict[str, Any]]) -> None:
+        for row in rows:
+            self._put("verdicts", round(t_s * 1e9), row)
+
+    def finish(self) -> None:
+        if self._open:
+            self._open = False
+            self._w.finish()
+            self._f.close()
+
+    # -- signals for the specs ---------------------------------------------------------
+    def signals(self, record: TickRecord) -> RunSignals:
+        sig = RunSignals(self.period_s)
+        ticks = np.asarray(record.tick)
+        for name, (source, _, _) in SIGNALS.items():
+            if source in ("plant", "host") or name == "i_ref_a":
+                sig.put(name, ticks, np.asarray(getattr(record, name), dtype=float))
+        if self._tel:
+            tt = np.array(sorted(self._tel))
+            for f in TELEMETRY_FIELDS:
+                vals = [self._tel[k].get(f, np.nan) for k in tt]
+                sig.put(f, tt, np.asarray(vals, dtype=float))
+        return sig

@@ -1,0 +1,198 @@
+"""One HIL run: firmware process + plant emulator + recorder, over one SocketCAN channel."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import platform
+import signal
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import plant_emulator
+from hil.errors import RigBrokenError
+from hil.firmware import FirmwareProcess, firmware_path
+from hil.recorder import RunRecorder
+from hil.scenario import Scenario
+from hil.specs import FAIL, PASS, UNSET, Measurement, evaluate_all
+from plant_emulator.errors import PlantError, RigError
+from plant_emulator.lockstep import (
+    STATE_NAMES,
+    Bus,
+    Frame,
+    TickEvent,
+    TickRecord,
+    drain,
+    run_lockstep,
+)
+from plant_emulator.physics import Plant
+
+IDLE, ENABLED, FAULT = 1, 2, 3
+
+
+@dataclass
+class RunOutcome:
+    scenario: str
+    out_dir: Path
+    verdict: str  # PASS, FAIL or ERROR
+    measurements: list[Measurement] = field(default_factory=list)
+    error: str | None = None
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def exit_code(self) -> int:
+        return {"PASS": 0, "FAIL": 1}.get(self.verdict, 2)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM ends a run the way Ctrl-C does: everything stopped, the trace finished."""
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _write_params(path: Path, firmware: dict[str, float]) -> None:
+    lines = ["# firmware parameters of this run (names and ranges: protocols/params.toml)"]
+    lines += [f"{k} = {v!r}" for k, v in firmware.items()]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
+                 ack_timeout_s: float | None = None, quiet: bool = False) -> RunOutcome:
+    """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    in_vm = os.environ.get("FORCEHIL_IN_VM") == "1"
+    if ack_timeout_s is None:
+        ack_timeout_s = 5.0 if in_vm else 1.0
+    exe = firmware_path()
+    params_file = out_dir / "firmware_params.txt"
+    _write_params(params_file, scn.firmware)
+    record = TickRecord()
+    frames: list[Frame] = []
+    error: RigBrokenError | None = None
+    interrupted = False
+    fw: FirmwareProcess | None = None
+    bus: Bus | None = None
+    rec: RunRecorder | None = None
+    result = None
+    last_status: dict[str, float] | None = None
+    t_wall0 = time.monotonic()
+    metadata = {
+        "scenario": scn.name, "scenario_file": str(scn.path), "plant_version":
+        plant_emulator.__version__, "firmware": str(exe), "channel": channel,
+        "node_id": str(scn.node_id), "period_s": repr(scn.period_s),
+        "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "host": platform.node(), "in_vm": str(in_vm).lower(),
+    }
+    try:
+        with _sigterm_as_interrupt():
+            try:
+                plant = Plant(scn.plant_params(), scn.period_s)
+                bus = Bus(channel, scn.node_id)
+                watchdog_ms = max(2000, int(ack_timeout_s * 2000))
+                fw = FirmwareProcess(exe, ["--channel", channel, "--node-id", str(scn.node_id),
+                                           "--params", str(params_file),
+                                           "--watchdog-timeout-ms", str(watchdog_ms)],
+                                     out_dir / "firmware.log")
+                idle = bus.wait_status(IDLE, 30.0 if in_vm else 5.0, alive=fw.why_dead)
+                metadata["firmware_version"] = (
+                    f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
+                rec = RunRecorder(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
+                                  period_s=scn.period_s, metadata=metadata,
+                                  attachments={scn.path.name: scn.source})
+                events = [TickEvent(scn.tick_of(e.at_s), e.kind, e.value, e.label)
+                          for e in scn.events]
+                for e in sorted(scn.events, key=lambda e: e.at_s):
+                    rec.event(scn.tick_of(e.at_s) * scn.period_s, e.kind, e.label)
+                rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
+                        f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
+                r = rec
+                result = run_lockstep(bus, plant, scn.n_ticks, events, record, frames,
+                                      ack_timeout_s=ack_timeout_s,
+                                      on_block=lambda _k: r.feed(frames, record),
+                                      alive=fw.why_dead)
+                if result.error is not None:
+                    raise result.error
+                if plant.stroke_violation:
+                    rec.log(scn.duration_s, "warning", "the motor left its stroke")
+                bus.send_command(0, 0.0)
+                drain(bus, frames, scn.n_ticks)
+            except PlantError as e:
+                raise RigBrokenError("plant", str(e)) from e
+            except RigError as e:
+                why = fw.why_dead() if fw is not None else None
+                part = "firmware" if why else e.part
+                t = None if e.tick is None else e.tick * scn.period_s
+                raise RigBrokenError(part, why or str(e), t) from e
+    except RigBrokenError as e:
+        error = e
+    except KeyboardInterrupt:
+        interrupted = True
+        error = RigBrokenError("hil", "interrupted", len(record) * scn.period_s)
+    finally:
+        if fw is not None:
+            fw.stop()
+        if bus is not None:
+            bus.close()
+    measurements: list[Measurement] = []
+    if rec is not None:
+        rec.feed(frames, record)
+        if rec.status:
+            last_status = rec.status[-1][1]
+        if error is None:
+            measurements = evaluate_all(scn, rec.signals(record))
+            rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
+        else:
+            rec.log(len(record) * scn.period_s, "error", str(error))
+        rec.finish()
+    if error is not None:
+        verdict = "ERROR"
+    elif any(m.outcome in (FAIL, UNSET) for m in measurements):
+        verdict = FAIL
+    else:
+        verdict = PASS
+    wall = time.monotonic() - t_wall0
+    summary: dict[str, Any] = {
+        "scenario": scn.name,
+        "scenario_file": str(scn.path),
+        "verdict": verdict,
+        "error": None if error is None else str(error),
+        "error_part": None if error is None else error.part,
+        "interrupted": interrupted,
+        "parameters": {"plant": vars(scn.plant), "firmware": scn.firmware,
+                       "duration_s": scn.duration_s, "node_id": scn.node_id},
+        "metadata": metadata,
+        "measurements": [m.to_dict() for m in measurements],
+        "metrics": {
+            "ticks": len(record),
+            "ticks_planned": scn.n_ticks,
+            "wall_s": wall,
+            "loop_wall_s": None if result is None else result.wall_s,
+            "ticks_per_s": (None if result is None or result.wall_s <= 0
+                            else len(record) / result.wall_s),
+            "frames_tx": sum(1 for f in frames if f.direction == 0),
+            "frames_rx": sum(1 for f in frames if f.direction == 1),
+            "stale_actuations": None if result is None else result.stale_actuations,
+            "drive_counters": None if rec is None else rec.counters,
+            "drive_last_state": None if last_status is None else
+            STATE_NAMES.get(int(last_status["state"]), "?"),
+            "ideal_force_n": scn.ideal_force_n(),
+        },
+        "trace": str(out_dir / "trace.mcap") if rec is not None else None,
+    }
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    return RunOutcome(scn.name, out_dir, verdict, measurements,
+                      None if error is None else str(error), summary)

@@ -1,0 +1,282 @@
+"""Scenario files (TOML): plant, firmware parameters, a timeline of events and specs.
+
+Everything is checked before anything starts; the first problem found is raised as a
+ScenarioError naming the file, the key (dotted, with list indexes) and what is wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hil.errors import ScenarioError
+from hil.signals import SIGNALS
+from plant_emulator.physics import PlantParams
+from protocols import NODE_ID_MAX, NODE_ID_MIN, load_params
+
+EVENT_KINDS: dict[str, str | None] = {
+    # kind -> the key holding its value (None: no value)
+    "enable": None,
+    "disable": None,
+    "clear_fault": None,
+    "force": "force_cmd_n",
+    "mass": "mass_kg",
+    "stiffness": "stiffness_n_per_m",
+}
+
+# spec kind -> (required keys, optional keys)
+SPEC_KEYS: dict[str, tuple[set[str], set[str]]] = {
+    "steady_state": ({"signal", "window_s", "expected", "tolerance_pct"}, set()),
+    "settling_time": ({"signal"}, {"band_pct", "from_s", "expected", "max_s", "min_s"}),
+    "overshoot": ({"signal", "max_pct"}, {"from_s", "expected"}),
+    "stable": ({"signal"}, {"window_s", "max_ripple_pct"}),
+}
+SPEC_COMMON = {"name", "kind", "doc"}
+
+
+@dataclass
+class Event:
+    at_s: float
+    kind: str
+    value: float = 0.0
+
+    @property
+    def label(self) -> str:
+        key = EVENT_KINDS[self.kind]
+        return self.kind if key is None else f"{self.kind} {key}={self.value:g}"
+
+
+@dataclass
+class SpecDef:
+    name: str
+    kind: str
+    signal: str
+    params: dict[str, Any]
+    doc: str = ""
+
+
+@dataclass
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    duration_s: float
+    node_id: int
+    plant: PlantParams
+    firmware: dict[str, float]
+    events: list[Event]
+    specs: list[SpecDef]
+    source: bytes = field(repr=False, default=b"")
+
+    @property
+    def period_s(self) -> float:
+        return self.firmware["period_s"]
+
+    @property
+    def n_ticks(self) -> int:
+        return round(self.duration_s / self.period_s)
+
+    def tick_of(self, t_s: float) -> int:
+        """First tick at or after ``t_s``."""
+        return math.ceil(t_s / self.period_s - 1e-9)
+
+    def final_force_cmd_n(self) -> float:
+        f = 0.0
+        for e in sorted(self.events, key=lambda e: e.at_s):
+            if e.kind == "force":
+                f = e.value
+        return f
+
+    def ideal_force_n(self) -> float:
+        """The analytic steady state F_res = (Kt / Ktn_rfob) F_cmd (paper, eq. 5 at s = 0)."""
+        return self.plant.kt_n_per_a / self.firmware["kt_rfob_n_per_a"] * self.final_force_cmd_n()
+
+    def plant_params(self) -> PlantParams:
+        return dataclasses.replace(self.plant)
+
+
+def _num(path: Path, key: str, v: Any, *, positive: bool = False,
+         nonneg: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(path, key, f"must be a number, got {type(v).__name__} {v!r}")
+    if not math.isfinite(v):
+        raise ScenarioError(path, key, f"must be finite, got {v!r}")
+    if positive and v <= 0:
+        raise ScenarioError(path, key, f"must be > 0, got {v!r}")
+    if nonneg and v < 0:
+        raise ScenarioError(path, key, f"must be >= 0, got {v!r}")
+    return float(v)
+
+
+def _table(path: Path, key: str, v: Any) -> dict[str, Any]:
+    if not isinstance(v, dict):
+        raise ScenarioError(path, key, f"must be a table, got {type(v).__name__}")
+    return v
+
+
+def _unknown(path: Path, prefix: str, d: dict[str, Any], allowed: set[str]) -> None:
+    for k in d:
+        if k not in allowed:
+            hint = ", ".join(sorted(allowed))
+            raise ScenarioError(path, f"{prefix}{k}", f"unknown key (known: {hint})")
+
+
+def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Load and check a scenario file; ``overrides`` maps dotted keys to new values."""
+    path = Path(path)
+    try:
+        source = path.read_bytes()
+    except OSError as e:
+        raise ScenarioError(path, "", f"cannot read: {e.strerror}") from e
+    try:
+        raw = tomllib.loads(source.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ScenarioError(path, "", f"not valid TOML: {e}") from e
+    for dotted, value in (overrides or {}).items():
+        *parents, leaf = dotted.split(".")
+        d = raw
+        for p in parents:
+            d = d.setdefault(p, {})
+        d[leaf] = value
+    return parse_scenario(path, raw, source)
+
+
+def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scenario:
+    _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs"})
+    if "scenario" not in raw:
+        raise ScenarioError(path, "scenario", "missing table [scenario]")
+    sc = _table(path, "scenario", raw["scenario"])
+    _unknown(path, "scenario.", sc, {"name", "description", "duration_s", "node_id"})
+    if "duration_s" not in sc:
+        raise ScenarioError(path, "scenario.duration_s", "missing value")
+    duration = _num(path, "scenario.duration_s", sc["duration_s"], positive=True)
+    name = sc.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(path, "scenario.name", "must be a non-empty string")
+    node_id = sc.get("node_id", 1)
+    if isinstance(node_id, bool) or not isinstance(node_id, int) or not (
+            NODE_ID_MIN <= node_id <= NODE_ID_MAX):
+        raise ScenarioError(path, "scenario.node_id", f"must be an integer in "
+                            f"[{NODE_ID_MIN}, {NODE_ID_MAX}], got {node_id!r}")
+
+    # plant
+    pl = _table(path, "plant", raw.get("plant", {}))
+    fields = {f.name for f in dataclasses.fields(PlantParams)}
+    _unknown(path, "plant.", pl, fields)
+    for k, v in pl.items():
+        _num(path, f"plant.{k}", v)
+    plant = PlantParams(**{k: float(v) for k, v in pl.items()})
+    for key, problem in plant.validate():
+        raise ScenarioError(path, f"plant.{key}", problem)
+
+    # firmware parameters, checked against the drive's own table
+    defs = load_params()
+    fw = _table(path, "firmware", raw.get("firmware", {}))
+    _unknown(path, "firmware.", fw, set(defs))
+    firmware = {n: d.default for n, d in defs.items()}
+    for k, v in fw.items():
+        problem = defs[k].check(v)
+        if problem:
+            raise ScenarioError(path, f"firmware.{k}", problem)
+        firmware[k] = float(v)
+    period = firmware["period_s"]
+    for g in ("g_dob_rad_per_s", "g_rfob_rad_per_s"):
+        if firmware[g] * period >= 1.0:
+            raise ScenarioError(path, f"firmware.{g}",
+                                f"{firmware[g]:g} rad/s is too high for period_s {period:g} "
+                                "(cut-off times period must stay below 1)")
+    if duration / period < 10:
+        raise ScenarioError(path, "scenario.duration_s",
+                            f"{duration:g} s is fewer than 10 ticks of {period:g} s")
+
+    # events
+    evs = raw.get("events", [])
+    if not isinstance(evs, list):
+        raise ScenarioError(path, "events", "must be an array of tables [[events]]")
+    events: list[Event] = []
+    for i, e in enumerate(evs):
+        key = f"events[{i}]"
+        e = _table(path, key, e)
+        kind = e.get("kind")
+        if kind not in EVENT_KINDS:
+            raise ScenarioError(path, f"{key}.kind",
+                                f"must be one of {', '.join(EVENT_KINDS)}, got {kind!r}")
+        vkey = EVENT_KINDS[kind]
+        _unknown(path, f"{key}.", e, {"at_s", "kind"} | ({vkey} if vkey else set()))
+        if "at_s" not in e:
+            raise ScenarioError(path, f"{key}.at_s", "missing value")
+        at = _num(path, f"{key}.at_s", e["at_s"], nonneg=True)
+        if at >= duration:
+            raise ScenarioError(path, f"{key}.at_s",
+                                f"{at:g} s is not before the end of the run ({duration:g} s)")
+        value = 0.0
+        if vkey:
+            if vkey not in e:
+                raise ScenarioError(path, f"{key}.{vkey}", "missing value")
+            value = _num(path, f"{key}.{vkey}", e[vkey], positive=kind == "mass",
+                         nonneg=kind == "stiffness")
+        events.append(Event(at, kind, value))
+
+    # specs
+    sps = raw.get("specs", [])
+    if not isinstance(sps, list):
+        raise ScenarioError(path, "specs", "must be an array of tables [[specs]]")
+    specs: list[SpecDef] = []
+    names: set[str] = set()
+    for i, s in enumerate(sps):
+        key = f"specs[{i}]"
+        s = _table(path, key, s)
+        kind = s.get("kind")
+        if kind not in SPEC_KEYS:
+            raise ScenarioError(path, f"{key}.kind",
+                                f"must be one of {', '.join(SPEC_KEYS)}, got {kind!r}")
+        required, optional = SPEC_KEYS[kind]
+        _unknown(path, f"{key}.", s, required | optional | SPEC_COMMON)
+        for r in sorted(required | {"name"}):
+            if r not in s:
+                raise ScenarioError(path, f"{key}.{r}", "missing value")
+        sname = s["name"]
+        if not isinstance(sname, str) or not sname:
+            raise ScenarioError(path, f"{key}.name", "must be a non-empty string")
+        if sname in names:
+            raise ScenarioError(path, f"{key}.name", f"duplicate spec name {sname!r}")
+        names.add(sname)
+        sig = s["signal"]
+        if sig not in SIGNALS:
+            raise ScenarioError(path, f"{key}.signal",
+                                f"unknown signal {sig!r} (known: {', '.join(SIGNALS)})")
+        params = {k: v for k, v in s.items() if k not in SPEC_COMMON | {"signal"}}
+        _check_spec_params(path, key, params, duration)
+        specs.append(SpecDef(sname, kind, sig, params, str(s.get("doc", ""))))
+
+    return Scenario(path=path, name=name, description=str(sc.get("description", "")),
+                    duration_s=duration, node_id=node_id, plant=plant, firmware=firmware,
+                    events=events, specs=specs, source=source)
+
+
+def _check_spec_params(path: Path, key: str, p: dict[str, Any], duration: float) -> None:
+    for k, v in p.items():
+        kk = f"{key}.{k}"
+        if k == "window_s":
+            if not (isinstance(v, list) and len(v) == 2):
+                raise ScenarioError(path, kk, "must be [start_s, end_s]")
+            a = _num(path, kk, v[0], nonneg=True)
+            b = _num(path, kk, v[1], positive=True)
+            if not a < b <= duration + 1e-12:
+                raise ScenarioError(path, kk,
+                                    f"[{a:g}, {b:g}] must satisfy start < end <= duration_s")
+        elif k == "expected":
+            if isinstance(v, str):
+                if v not in ("ideal", "final"):
+                    raise ScenarioError(path, kk,
+                                        f"must be a number, 'ideal' or 'final', got {v!r}")
+            else:
+                _num(path, kk, v)
+        elif k in ("tolerance_pct", "band_pct", "max_ripple_pct"):
+            _num(path, kk, v, positive=True)
+        elif k in ("max_s", "min_s", "from_s", "max_pct"):
+            _num(path, kk, v, nonneg=True)

@@ -1,0 +1,55 @@
+"""The signals of a run that specs, traces and reports speak of.
+
+Plant truth comes from the plant per tick (never over the bus); drive signals are
+decoded from the frames the drive sent. Every signal is a time series on the tick grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# name -> (source, unit, description)
+SIGNALS: dict[str, tuple[str, str, str]] = {
+    "pos_m": ("plant", "m", "true motor position"),
+    "enc_pos_m": ("plant", "m", "encoder position sent in SENSOR"),
+    "vel_m_per_s": ("plant", "m/s", "true motor velocity"),
+    "current_a": ("plant", "A", "true amplifier output current"),
+    "force_true_n": ("plant", "N", "true reaction force of the elastic object"),
+    "mass_kg": ("plant", "kg", "true motor mass"),
+    "i_ref_a": ("drive", "A", "current reference from ACTUATION"),
+    "force_cmd_n": ("host", "N", "force command sent in COMMAND"),
+    "force_hat_n": ("drive", "N", "RFOB estimated reaction force (TELEMETRY_FORCE)"),
+    "dist_hat_n": ("drive", "N", "DOB estimated disturbance (TELEMETRY_FORCE)"),
+    "acc_ref_m_per_s2": ("drive", "m/s^2", "acceleration reference (TELEMETRY_CTRL)"),
+    "exec_time_us": ("drive", "us", "firmware control step time (TELEMETRY_CTRL)"),
+}
+
+
+@dataclass
+class Series:
+    t_s: np.ndarray
+    values: np.ndarray
+
+    def window(self, a: float, b: float) -> np.ndarray:
+        m = (self.t_s >= a - 1e-12) & (self.t_s <= b + 1e-12)
+        return self.values[m]
+
+
+class RunSignals:
+    """Signal name -> Series for one run."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._s: dict[str, Series] = {}
+
+    def put(self, name: str, ticks: np.ndarray, values: np.ndarray) -> None:
+        self._s[name] = Series(np.asarray(ticks, dtype=float) * self.period_s,
+                               np.asarray(values, dtype=float))
+
+    def get(self, name: str) -> Series | None:
+        return self._s.get(name)
+
+    def names(self) -> list[str]:
+        return list(self._s)

@@ -1,0 +1,268 @@
+"""The lockstep tick loop over SocketCAN, in virtual time.
+
+Per tick k the plant sends SENSOR(k, x_k), waits for the drive's ACTUATION(k, u_k) and
+holds u_k over [t_k, t_k+1). Commands from the scenario timeline go out on the same
+socket just before SENSOR(k), so the drive sees them in order. python-can sets the bus
+up (interface, filters); the per-tick path uses its raw socket directly because
+python-can's per-message cost is several times the whole tick's budget.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+
+from plant_emulator.errors import RigError
+from plant_emulator.physics import Plant
+from protocols import frame_id
+from protocols.codec import MessageCodec
+
+CAN_FRAME = struct.Struct("=IB3x8s")
+TX, RX = 0, 1
+RCVBUF_BYTES = 8 * 1024 * 1024
+
+DRIVE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE", "TELEMETRY_CTRL")
+STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ENABLED", 3: "FAULT"}
+
+
+@dataclass(frozen=True)
+class TickEvent:
+    tick: int
+    kind: str  # enable, disable, force, clear_fault, mass, stiffness
+    value: float = 0.0
+    label: str = ""
+
+
+@dataclass
+class Frame:
+    tick: int  # the tick during which it was sent or received (virtual time t_k)
+    wall_ns: int
+    can_id: int
+    data: bytes
+    direction: int  # TX (plant side sent it) or RX
+
+
+@dataclass
+class TickRecord:
+    """Per-tick ground truth, columns as lists (cheap appends in the loop)."""
+
+    tick: list[int] = field(default_factory=list)
+    pos_m: list[float] = field(default_factory=list)
+    enc_pos_m: list[float] = field(default_factory=list)
+    vel_m_per_s: list[float] = field(default_factory=list)
+    current_a: list[float] = field(default_factory=list)
+    i_ref_a: list[float] = field(default_factory=list)
+    force_true_n: list[float] = field(default_factory=list)
+    force_cmd_n: list[float] = field(default_factory=list)
+    mass_kg: list[float] = field(default_factory=list)
+    in_contact: list[bool] = field(default_factory=list)
+    latency_ns: list[int] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.tick)
+
+
+@dataclass
+class LockstepResult:
+    ticks_done: int
+    frames_tx: int
+    frames_rx: int
+    stale_actuations: int
+    wall_s: float
+    error: RigError | None = None
+
+
+class Bus:
+    """The plant's node on a SocketCAN channel: python-can for set-up, raw I/O per tick."""
+
+    def __init__(self, channel: str, node_id: int) -> None:
+        self.channel = channel
+        self.node_id = node_id
+        self.ids = {m: frame_id(m, node_id) for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}
+        filters = [{"can_id": self.ids[m], "can_mask": 0x7FF, "extended": False}
+                   for m in DRIVE_MESSAGES]
+        try:
+            self._bus = can.Bus(interface="socketcan", channel=channel, can_filters=filters)
+        except (OSError, can.CanError) as e:
+            raise RigError("bus", f"cannot open SocketCAN channel {channel!r}: {e}") from e
+        self.sock: socket.socket = self._bus.socket
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, 33, RCVBUF_BYTES)  # SO_RCVBUFFORCE
+        except OSError:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+        self.command = MessageCodec("COMMAND")
+        self.status = MessageCodec("STATUS")
+        self.cmd_seq = 0
+
+    def close(self) -> None:
+        self._bus.shutdown()
+
+    def send_command(self, mode: int, force_cmd_n: float, clear_fault: bool = False) -> bytes:
+        self.cmd_seq = (self.cmd_seq + 1) & 0xFF
+        data = self.command.encode({"mode": mode, "clear_fault": int(clear_fault),
+                                    "seq": self.cmd_seq, "force_cmd_n": force_cmd_n})
+        self.sock.send(CAN_FRAME.pack(self.ids["COMMAND"], len(data), data))
+        return data
+
+    def wait_status(self, want_state: int, timeout_s: float,
+                    alive: Callable[[], str | None] | None = None) -> dict[str, float]:
+        """Block until the drive reports ``want_state`` in STATUS; RigError otherwise."""
+        deadline = time.monotonic() + timeout_s
+        self.sock.settimeout(0.05)
+        last: dict[str, float] | None = None
+        while time.monotonic() < deadline:
+            if alive is not None and (why := alive()) is not None:
+                raise RigError("firmware", why)
+            try:
+                buf = self.sock.recv(16)
+            except TimeoutError:
+                continue
+            cid, dlc, data = CAN_FRAME.unpack(buf)
+            if cid == self.ids["STATUS"] and dlc == 8:
+                last = self.status.decode(data[:dlc])
+                if last["state"] == want_state:
+                    return last
+        seen = "no STATUS frame" if last is None else (
+            f"last STATUS state {STATE_NAMES.get(int(last['state']), last['state'])}"
+            f" fault 0x{int(last['fault_code']):02x}")
+        raise RigError("firmware", f"drive did not report {STATE_NAMES[want_state]} within "
+                       f"{timeout_s:g} s on {self.channel} ({seen})")
+
+
+def run_lockstep(
+    bus: Bus,
+    plant: Plant,
+    n_ticks: int,
+    events: list[TickEvent],
+    record: TickRecord,
+    frames: list[Frame],
+    *,
+    ack_timeout_s: float = 2.0,
+    on_block: Callable[[int], None] | None = None,
+    block_ticks: int = 2000,
+    alive: Callable[[], str | None] | None = None,
+) -> LockstepResult:
+    """Run ``n_ticks`` lockstep ticks; fill ``record`` and ``frames`` as it goes.
+
+    A drive that stops answering ends the loop with ``result.error`` set (the data up to
+    then is kept); ``alive`` is asked why, so the error can name a dead process.
+    """
+    sock = bus.sock
+    send, recv = sock.send, sock.recv
+    pack, unpack = CAN_FRAME.pack, CAN_FRAME.unpack
+    sensor_id, act_id = bus.ids["SENSOR"], bus.ids["ACTUATION"]
+    sensor = MessageCodec("SENSOR")
+    act = MessageCodec("ACTUATION")
+    s_tick, s_pos = sensor.signal("tick"), sensor.signal("pos_m")
+    a_tick, a_i = act.signal("tick"), act.signal("i_ref_a")
+    tick_mask, pos_mask, pos_shift, pos_scale = s_tick.mask, s_pos.mask, s_pos.start, s_pos.scale
+    a_tick_mask, i_shift, i_mask, i_len, i_scale = (
+        a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
+    i_sign = 1 << (i_len - 1)
+    perf = time.perf_counter_ns
+    now_wall = time.monotonic_ns
+
+    sock.settimeout(ack_timeout_s)
+    ev = sorted(events, key=lambda e: e.tick)
+    ev_i = 0
+    mode, force_cmd = 0, 0.0
+    i_ref = 0.0
+    frames_tx = frames_rx = stale = 0
+    state = plant.state
+    rec = record
+    fappend = frames.append
+    t_start = time.monotonic()
+    error: RigError | None = None
+    try:
+        for k in range(n_ticks):
+            while ev_i < len(ev) and ev[ev_i].tick <= k:
+                e = ev[ev_i]
+                ev_i += 1
+                if e.kind in ("enable", "disable", "force", "clear_fault"):
+                    if e.kind == "enable":
+                        mode = 1
+                    elif e.kind == "disable":
+                        mode = 0
+                    elif e.kind == "force":
+                        force_cmd = e.value
+                    data = bus.send_command(mode, force_cmd, clear_fault=e.kind == "clear_fault")
+                    fappend(Frame(k, now_wall(), bus.ids["COMMAND"], data, TX))
+                    frames_tx += 1
+                elif e.kind == "mass":
+                    plant.set_mass(e.value)
+                elif e.kind == "stiffness":
+                    plant.set_stiffness(e.value)
+            enc = plant.encoder_pos_m()
+            raw_pos = round(enc / pos_scale)
+            data = ((k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)).to_bytes(8, "little")
+            t0 = perf()
+            send(pack(sensor_id, 8, data))
+            fappend(Frame(k, now_wall(), sensor_id, data, TX))
+            frames_tx += 1
+            want = k & a_tick_mask
+            while True:
+                try:
+                    buf = recv(16)
+                except TimeoutError:
+                    why = alive() if alive is not None else None
+                    raise RigError(
+                        "firmware",
+                        why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s",
+                        tick=k) from None
+                cid, dlc, d = unpack(buf)
+                frames_rx += 1
+                fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
+                if cid == act_id and dlc == 8:
+                    w = int.from_bytes(d, "little")
+                    if (w & a_tick_mask) == want:
+                        raw = (w >> i_shift) & i_mask
+                        if raw & i_sign:
+                            raw -= 1 << i_len
+                        i_ref = raw * i_scale
+                        break
+                    stale += 1
+            lat = perf() - t0
+            plant.step(i_ref)
+            rec.tick.append(k)
+            rec.pos_m.append(state.pos_m)
+            rec.enc_pos_m.append(enc)
+            rec.vel_m_per_s.append(state.vel_m_per_s)
+            rec.current_a.append(state.current_a)
+            rec.i_ref_a.append(i_ref)
+            rec.force_true_n.append(plant.contact_force_n())
+            rec.force_cmd_n.append(force_cmd)
+            rec.mass_kg.append(plant.params.mass_kg)
+            rec.in_contact.append(state.in_contact)
+            rec.latency_ns.append(lat)
+            if not math.isfinite(state.pos_m):
+                raise RigError("plant", f"plant state is not finite at tick {k}", tick=k)
+            if on_block is not None and (k + 1) % block_ticks == 0:
+                on_block(k + 1)
+    except RigError as e:
+        error = e
+    wall = time.monotonic() - t_start
+    return LockstepResult(ticks_done=len(rec), frames_tx=frames_tx, frames_rx=frames_rx,
+                          stale_actuations=stale, wall_s=wall, error=error)
+
+
+def drain(bus: Bus, frames: list[Frame], tick: int, quiet_s: float = 0.05,
+          max_s: float = 1.0) -> int:
+    """Receive what the drive still sends (telemetry of the last tick, STATUS)."""
+    bus.sock.settimeout(quiet_s)
+    n = 0
+    deadline = time.monotonic() + max_s
+    while time.monotonic() < deadline:
+        try:
+            buf = bus.sock.recv(16)
+        except TimeoutError:
+            break
+        cid, dlc, d = CAN_FRAME.unpack(buf)
+        frames.append(Frame(tick, time.monotonic_ns(), cid, d[:dlc], RX))
+        n += 1
+    return n

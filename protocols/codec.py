@@ -1,0 +1,67 @@
+"""A fast codec for the hot tick loop, derived at import from the DBC.
+
+cantools encodes a frame in tens of microseconds; the lockstep loop needs a few. This
+codec packs and unpacks little-endian integer signals with plain integer arithmetic,
+using each signal's start bit, length, sign and scale as the DBC states them, so no
+layout is written twice. Tests hold it to cantools and to protocols/vectors/.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from protocols import load_db
+
+
+@dataclass(frozen=True)
+class _Sig:
+    name: str
+    start: int
+    length: int
+    signed: bool
+    scale: float
+    offset: float
+    mask: int
+    is_int: bool
+
+
+class MessageCodec:
+    def __init__(self, name: str) -> None:
+        msg = load_db().get_message_by_name(name)
+        self.name = name
+        self.length = msg.length
+        self.signals: list[_Sig] = []
+        for s in msg.signals:
+            if s.byte_order != "little_endian" or s.is_float:
+                raise ValueError(f"{name}.{s.name}: only little-endian integer signals")
+            self.signals.append(_Sig(
+                s.name, s.start, s.length, s.is_signed, float(s.scale), float(s.offset),
+                (1 << s.length) - 1, float(s.scale) == 1.0 and float(s.offset) == 0.0,
+            ))
+        self._by_name = {s.name: s for s in self.signals}
+
+    def encode(self, values: dict[str, float]) -> bytes:
+        word = 0
+        for s in self.signals:
+            raw = round((values.get(s.name, 0.0) - s.offset) / s.scale)
+            lo = -(1 << (s.length - 1)) if s.signed else 0
+            hi = (1 << (s.length - 1)) - 1 if s.signed else s.mask
+            if not lo <= raw <= hi:
+                raise ValueError(f"{self.name}.{s.name}: {values.get(s.name)!r} does not fit")
+            word |= (raw & s.mask) << s.start
+        return word.to_bytes(self.length, "little")
+
+    def decode(self, data: bytes) -> dict[str, float]:
+        if len(data) != self.length:
+            raise ValueError(f"{self.name}: {len(data)} data bytes, expected {self.length}")
+        word = int.from_bytes(data, "little")
+        out: dict[str, float] = {}
+        for s in self.signals:
+            raw = (word >> s.start) & s.mask
+            if s.signed and raw >> (s.length - 1):
+                raw -= 1 << s.length
+            out[s.name] = raw if s.is_int else raw * s.scale + s.offset
+        return out
+
+    def signal(self, name: str) -> _Sig:
+        return self._by_name[name]
