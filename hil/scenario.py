@@ -132,10 +132,22 @@ def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> 
         source = path.read_bytes()
     except OSError as e:
         raise ScenarioError(path, "", f"cannot read: {e.strerror}") from e
-    try:
-        raw = tomllib.loads(source.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ScenarioError(path, "", f"not valid TOML: {e}") from e
+    raw = _read_toml(path, source)
+    base = raw.get("scenario", {}).get("base") if isinstance(raw.get("scenario"), dict) else None
+    if base is not None:
+        if not isinstance(base, str):
+            raise ScenarioError(path, "scenario.base", "must be a file name (string)")
+        bpath = path.parent / base
+        try:
+            bsource = bpath.read_bytes()
+        except OSError as e:
+            raise ScenarioError(path, "scenario.base", f"cannot read {bpath}: {e.strerror}") from e
+        braw = _read_toml(bpath, bsource)
+        if "base" in braw.get("scenario", {}):
+            raise ScenarioError(bpath, "scenario.base", "a base file cannot have a base")
+        raw = _merge(braw, raw)
+        del raw["scenario"]["base"]
+        source = bsource + b"\n# ---- " + path.name.encode() + b" ----\n" + source
     for dotted, value in (overrides or {}).items():
         *parents, leaf = dotted.split(".")
         d = raw
@@ -145,12 +157,27 @@ def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> 
     return parse_scenario(path, raw, source)
 
 
+def _read_toml(path: Path, source: bytes) -> dict[str, Any]:
+    try:
+        return tomllib.loads(source.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ScenarioError(path, "", f"not valid TOML: {e}") from e
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """Tables merge key by key; arrays (events, specs) in ``over`` replace the base's."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scenario:
     _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs"})
     if "scenario" not in raw:
         raise ScenarioError(path, "scenario", "missing table [scenario]")
     sc = _table(path, "scenario", raw["scenario"])
-    _unknown(path, "scenario.", sc, {"name", "description", "duration_s", "node_id"})
+    _unknown(path, "scenario.", sc, {"name", "description", "duration_s", "node_id", "base"})
     if "duration_s" not in sc:
         raise ScenarioError(path, "scenario.duration_s", "missing value")
     duration = _num(path, "scenario.duration_s", sc["duration_s"], positive=True)

@@ -216,6 +216,8 @@ class Plant:
             self.mode_switches += 1
             if contact:
                 z[_Y] = z[_X] - self.params.contact_pos_m
+            elif self.params.env_damping_n_s_per_m == 0:
+                z[_Y] = 0.0  # a massless undamped surface springs back at once
             if remaining <= 0.0:
                 break
         self._store(list(map(float, z)), contact)

@@ -1,0 +1,80 @@
+"""Scenario files: the paper's load, and each broken file gets its own clear message."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hil.errors import ScenarioError
+from hil.scenario import load_scenario
+from hil.suite import find_suites, load_suite
+
+ROOT = Path(__file__).resolve().parents[2]
+BROKEN = Path(__file__).parent / "data" / "broken"
+
+# file -> (key named in the message, words of the problem)
+EXPECTED = {
+    "unknown_key.toml": ("plant.masss_kg", "unknown key"),
+    "missing_duration.toml": ("scenario.duration_s", "missing value"),
+    "negative_mass.toml": ("plant.mass_kg", "must be a finite number > 0, got -1.0"),
+    "unknown_signal.toml": ("specs[0].signal", "unknown signal 'force_tru_n'"),
+    "firmware_out_of_range.toml": ("firmware.g_dob_rad_per_s", "out of range"),
+    "not_toml.toml": ("", "not valid TOML"),
+    "event_after_end.toml": ("events[0].at_s", "not before the end of the run"),
+    "event_unknown_kind.toml": ("events[0].kind", "must be one of"),
+    "event_missing_value.toml": ("events[0].force_cmd_n", "missing value"),
+    "spec_window_outside_run.toml": ("specs[0].window_s", "start < end <= duration_s"),
+    "duplicate_spec_name.toml": ("specs[1].name", "duplicate spec name 'a'"),
+    "cutoff_too_high_for_period.toml": ("firmware.g_dob_rad_per_s", "too high for period_s"),
+    "wrong_type.toml": ("scenario.duration_s", "must be a number, got str"),
+}
+
+
+def test_every_broken_file_is_covered():
+    assert sorted(p.name for p in BROKEN.glob("*.toml")) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_broken_scenario_message_names_file_key_problem(name):
+    key, words = EXPECTED[name]
+    with pytest.raises(ScenarioError) as ei:
+        load_scenario(BROKEN / name)
+    msg = str(ei.value)
+    assert name in msg
+    assert ei.value.key == key
+    assert words in msg
+
+
+@pytest.mark.parametrize("name", ["negative_mass.toml", "unknown_signal.toml"])
+def test_cli_exits_2_before_starting_anything(name, tmp_path):
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(BROKEN / name), "--out",
+                        str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2
+    assert name in r.stderr and EXPECTED[name][0] in r.stderr
+    assert not out.exists()  # nothing was started, nothing written
+
+
+def test_table1_suite_loads_and_ideal_forces():
+    (path,) = find_suites(str(ROOT / "scenarios" / "paper" / "table1"))
+    suite = load_suite(path)
+    ideal = {s.name: s.ideal_force_n() for s in suite.scenarios}
+    assert ideal["table1_ktn1.0_mn1.0"] == pytest.approx(0.1)
+    assert ideal["table1_ktn0.8_mn1.0"] == pytest.approx(0.125)
+    assert ideal["table1_ktn1.2_mn1.0"] == pytest.approx(0.1 / 1.2)
+    s = next(s for s in suite.scenarios if s.name == "table1_ktn1.0_mn0.8")
+    assert s.firmware["mass_rfob_kg"] == 0.8 and s.plant.env_stiffness_n_per_m == 400.0
+    assert s.n_ticks == 20000
+
+
+def test_overrides_are_checked_too(tmp_path):
+    f = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
+    assert load_scenario(f, {"plant.mass_kg": 0.5}).plant.mass_kg == 0.5
+    with pytest.raises(ScenarioError, match=r"firmware\.mass_rfob_kg"):
+        load_scenario(f, {"firmware.mass_rfob_kg": -2.0})
+
+
+def test_unknown_suite_lists_known():
+    with pytest.raises(ScenarioError, match="known suites: paper"):
+        find_suites("nonesuch")
