@@ -53,8 +53,20 @@ MODE_ENV = "FORCEHIL_VCAN_MODE"
 IN_VM_ENV = "FORCEHIL_IN_VM"
 
 _PASS_NAMES = {
-    "PATH", "VIRTUAL_ENV", "PYTHONPATH", "HOME", "LANG", "LANGUAGE", "TERM", "TZ", "CI",
-    "NO_COLOR", "FORCE_COLOR", "COLUMNS", "USER", "LOGNAME",
+    "PATH",
+    "VIRTUAL_ENV",
+    "PYTHONPATH",
+    "HOME",
+    "LANG",
+    "LANGUAGE",
+    "TERM",
+    "TZ",
+    "CI",
+    "NO_COLOR",
+    "FORCE_COLOR",
+    "COLUMNS",
+    "USER",
+    "LOGNAME",
 }
 _PASS_PREFIXES = ("FORCEHIL_", "PYTEST_", "PYTHON", "LC_", "OPENBLAS_", "PYENV_")
 
@@ -101,8 +113,12 @@ def vm_dirs(cwd: Path, writable: Sequence[Path] = ()) -> tuple[list[Path], list[
         wdirs = [cwd, *writable, build]
     except OSError:
         wdirs = [cwd, *writable]
-    ro: list[Path] = [Path(sys.prefix), Path(sys.base_prefix), project_root(),
-                      Path(os.path.realpath(sys.executable)).parent]
+    ro: list[Path] = [
+        Path(sys.prefix),
+        Path(sys.base_prefix),
+        project_root(),
+        Path(os.path.realpath(sys.executable)).parent,
+    ]
     if os.environ.get("VIRTUAL_ENV"):
         ro.append(Path(os.environ["VIRTUAL_ENV"]))
     ro += [Path(p) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
@@ -178,8 +194,13 @@ def exec_command(
                         proc.wait()
     wdirs, ro = vm_dirs(cwd, writable)
     return run_in_vm(
-        list(argv), cwd=cwd, writable=wdirs, readonly=ro, env=passthrough_env(),
-        n_interfaces=n_interfaces, timeout_s=timeout_s,
+        list(argv),
+        cwd=cwd,
+        writable=wdirs,
+        readonly=ro,
+        env=passthrough_env(),
+        n_interfaces=n_interfaces,
+        timeout_s=timeout_s,
     )
 
 
@@ -217,6 +238,5 @@ def ensure_vcan_or_reexec(
         raise VcanEnvironmentError(why)
     if not argv or not re.fullmatch(r"[\w.]+", argv[0]):
         raise ValueError(f"argv must start with a module name, got {argv[:1]}")
-    rc = exec_command([sys.executable, "-m", *argv], n_interfaces=n_interfaces,
-                      writable=writable)
+    rc = exec_command([sys.executable, "-m", *argv], n_interfaces=n_interfaces, writable=writable)
     sys.exit(rc)

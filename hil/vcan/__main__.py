@@ -19,12 +19,25 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="cmd", required=True)
     e = sub.add_parser("exec", help="run CMD with vcan0..vcanN-1 present; exit with its code")
     e.add_argument("--interfaces", "-n", type=int, default=4, metavar="N")
-    e.add_argument("--writable", "-w", action="append", default=[], type=Path, metavar="DIR",
-                   help="a directory the command may write (VM mode; cwd always is)")
-    e.add_argument("--timeout", type=float, default=None, metavar="S",
-                   help="kill the command (and VM) after S seconds, boot included")
-    e.add_argument("--boot-time", action="store_true",
-                   help="print the VM boot time to stderr afterwards")
+    e.add_argument(
+        "--writable",
+        "-w",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="DIR",
+        help="a directory the command may write (VM mode; cwd always is)",
+    )
+    e.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="kill the command (and VM) after S seconds, boot included",
+    )
+    e.add_argument(
+        "--boot-time", action="store_true", help="print the VM boot time to stderr afterwards"
+    )
     e.add_argument("command", nargs=argparse.REMAINDER, help="-- CMD ARGS...")
     sub.add_parser("prepare", help="fetch and cache the VM kernel, build the initramfs")
     c = sub.add_parser("check", help="print which mode would be used and why")
@@ -55,14 +68,19 @@ def main(argv: list[str] | None = None) -> int:
         if command[:1] == ["--"]:
             command = command[1:]
         if not command:
-            print("python -m hil.vcan exec: no command given (use: exec [...] -- CMD ARGS)",
-                  file=sys.stderr)
+            print(
+                "python -m hil.vcan exec: no command given (use: exec [...] -- CMD ARGS)",
+                file=sys.stderr,
+            )
             return 2
-        rc = exec_command(command, n_interfaces=args.interfaces, writable=args.writable,
-                          timeout_s=args.timeout)
+        rc = exec_command(
+            command, n_interfaces=args.interfaces, writable=args.writable, timeout_s=args.timeout
+        )
         if args.boot_time and last_run.boot_s is not None:
-            print(f"hil.vcan: VM boot {last_run.boot_s:.2f} s, total {last_run.total_s:.2f} s",
-                  file=sys.stderr)
+            print(
+                f"hil.vcan: VM boot {last_run.boot_s:.2f} s, total {last_run.total_s:.2f} s",
+                file=sys.stderr,
+            )
         return rc
     except VcanEnvironmentError as exc:
         print(f"hil.vcan: {exc}", file=sys.stderr)

@@ -4,4 +4,4 @@ from __future__ import annotations
 
 
 class VcanEnvironmentError(RuntimeError):
-    """The machine cannot provide vcan interfaces; the message says what to install or what failed."""
+    """No vcan interfaces to be had here; the message says what to install or what failed."""

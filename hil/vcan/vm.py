@@ -35,7 +35,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import BinaryIO
 
@@ -380,8 +380,19 @@ def _cpio_newc(entries: list[tuple[str, int, bytes | str | None, int]]) -> bytes
         hdr = "070701" + "".join(
             f"{v:08x}"
             for v in (
-                ino, mode, 0, 0, 1, 0, len(body), 0, 0, os.major(rdev), os.minor(rdev),
-                len(nb), 0,
+                ino,
+                mode,
+                0,
+                0,
+                1,
+                0,
+                len(body),
+                0,
+                0,
+                os.major(rdev),
+                os.minor(rdev),
+                len(nb),
+                0,
             )
         )
         out.write(hdr.encode() + nb)
@@ -410,8 +421,19 @@ def _build_initramfs(kdir: Path, busybox: Path) -> Path:
     d, f = stat.S_IFDIR | 0o755, stat.S_IFREG
     entries: list[tuple[str, int, bytes | str | None, int]] = [
         (name, d, None, 0)
-        for name in ("bin", "dev", "proc", "sys", "job", "newroot", "hosttmp", "tmp", "lib",
-                     "lib/modules", "etc")
+        for name in (
+            "bin",
+            "dev",
+            "proc",
+            "sys",
+            "job",
+            "newroot",
+            "hosttmp",
+            "tmp",
+            "lib",
+            "lib/modules",
+            "etc",
+        )
     ]
     entries.append(("dev/console", stat.S_IFCHR | 0o600, None, os.makedev(5, 1)))
     entries.append(("dev/null", stat.S_IFCHR | 0o666, None, os.makedev(1, 3)))
@@ -629,7 +651,8 @@ def run_in_vm(
         if not p.is_dir():
             raise VcanEnvironmentError(f"writable directory {p} does not exist")
     rdirs = [Path(os.path.realpath(p)) for p in readonly]
-    rdirs = [p for p in rdirs if p.is_relative_to("/tmp") and not any(p.is_relative_to(w) for w in wdirs)]
+    rdirs = [p for p in rdirs if p.is_relative_to("/tmp")]
+    rdirs = [p for p in rdirs if not any(p.is_relative_to(w) for w in wdirs)]
     for p in [cwd, *wdirs, *rdirs]:
         _check_path(p)
     out_sink = stdout if stdout is not None else sys.stdout.buffer
@@ -654,33 +677,66 @@ def run_in_vm(
         out_in, out_out = _fifo_pair(tmp / "out")
         err_in, err_out = _fifo_pair(tmp / "err")
         fds += [con_in, con_out, out_in, out_out, err_in, err_out]
-        append = "console=ttyS0 panic=-1 rdinit=/init " + (
-            "loglevel=7" if debug else "quiet loglevel=0"
-        ) + (" " + os.environ[APPEND_ENV] if os.environ.get(APPEND_ENV) else "")
+        append = (
+            "console=ttyS0 panic=-1 rdinit=/init "
+            + ("loglevel=7" if debug else "quiet loglevel=0")
+            + (" " + os.environ[APPEND_ENV] if os.environ.get(APPEND_ENV) else "")
+        )
         cmd = [
-            qemu, "-nodefaults", "-no-user-config", "-display", "none", "-no-reboot",
-            "-machine", "pc", "-accel", "tcg,thread=multi", "-cpu", "max",
-            "-smp", str(cpus), "-m", str(memory_mib),
-            "-kernel", str(image.kernel), "-initrd", str(image.initramfs), "-append", append,
-            "-chardev", f"pipe,id=con,path={tmp / 'con'}", "-serial", "chardev:con",
-            "-device", "virtio-serial-pci,id=vs",
-            "-chardev", f"pipe,id=out,path={tmp / 'out'}",
-            "-device", "virtserialport,bus=vs.0,chardev=out,name=fh.out",
-            "-chardev", f"pipe,id=err,path={tmp / 'err'}",
-            "-device", "virtserialport,bus=vs.0,chardev=err,name=fh.err",
+            qemu,
+            "-nodefaults",
+            "-no-user-config",
+            "-display",
+            "none",
+            "-no-reboot",
+            "-machine",
+            "pc",
+            "-accel",
+            "tcg,thread=multi",
+            "-cpu",
+            "max",
+            "-smp",
+            str(cpus),
+            "-m",
+            str(memory_mib),
+            "-kernel",
+            str(image.kernel),
+            "-initrd",
+            str(image.initramfs),
+            "-append",
+            append,
+            "-chardev",
+            f"pipe,id=con,path={tmp / 'con'}",
+            "-serial",
+            "chardev:con",
+            "-device",
+            "virtio-serial-pci,id=vs",
+            "-chardev",
+            f"pipe,id=out,path={tmp / 'out'}",
+            "-device",
+            "virtserialport,bus=vs.0,chardev=out,name=fh.out",
+            "-chardev",
+            f"pipe,id=err,path={tmp / 'err'}",
+            "-device",
+            "virtserialport,bus=vs.0,chardev=err,name=fh.err",
             "-virtfs",
             "local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap",
-            "-virtfs", f"local,path={job},mount_tag=fhjob,security_model=none",
+            "-virtfs",
+            f"local,path={job},mount_tag=fhjob,security_model=none",
         ]
         for i, p in enumerate(wdirs):
             cmd += ["-virtfs", f"local,path={p},mount_tag=w{i},security_model=none,multidevs=remap"]
-        qlog = open(tmp / "qemu.log", "w+b")  # noqa: SIM115 - closed by the stack
+        qlog = open(tmp / "qemu.log", "w+b")  # closed by the stack
         stack.callback(qlog.close)
         stack.enter_context(_TermToExit())
         t0 = time.monotonic()
         proc = subprocess.Popen(
-            cmd, stdin=subprocess.DEVNULL, stdout=qlog, stderr=qlog,
-            preexec_fn=_set_pdeathsig, start_new_session=True,
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=qlog,
+            stderr=qlog,
+            preexec_fn=_set_pdeathsig,
+            start_new_session=True,
         )
         stack.callback(_reap, proc)
         streams = {
@@ -721,9 +777,9 @@ def run_in_vm(
             now = time.monotonic()
             if deadline is not None and now > deadline:
                 _reap(proc)
+                stage = "it never finished booting" if boot_s is None else "the command ran on"
                 raise VcanEnvironmentError(
-                    f"the VM did not finish within {timeout_s:.0f} s (killed); "
-                    + ("it never finished booting" if boot_s is None else "the command was still running")
+                    f"the VM did not finish within {timeout_s:.0f} s (killed; {stage})"
                     + _tail(console)
                 )
             wait = 0.5 if deadline is None else max(0.0, min(0.5, deadline - now))
@@ -773,4 +829,3 @@ def _reap(proc: subprocess.Popen[bytes]) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-
