@@ -49,19 +49,22 @@ class RunOutcome:
 
 
 @contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM ends a run the way Ctrl-C does: everything stopped, the trace finished."""
+def _stop_on_signals(flag: list[str]) -> Iterator[None]:
+    """SIGINT and SIGTERM end a run between two ticks, never inside a trace write, so
+    that everything is stopped and the trace is finished."""
     def handler(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
+        flag.append(signal.Signals(signum).name)
+    sigs = (signal.SIGINT, signal.SIGTERM)
     try:
-        old = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread
+        old = {s: signal.signal(s, handler) for s in sigs}
+    except ValueError:  # not the main thread: leave signals to the caller
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _write_params(path: Path, firmware: dict[str, float]) -> None:
@@ -83,7 +86,6 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     record = TickRecord()
     frames: list[Frame] = []
     error: RigBrokenError | None = None
-    interrupted = False
     fw: FirmwareProcess | None = None
     bus: Bus | None = None
     rec: RunRecorder | None = None
@@ -97,8 +99,9 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "host": platform.node(), "in_vm": str(in_vm).lower(),
     }
+    stop: list[str] = []
     try:
-        with _sigterm_as_interrupt():
+        with _stop_on_signals(stop):
             try:
                 plant = Plant(scn.plant_params(), scn.period_s)
                 bus = Bus(channel, scn.node_id)
@@ -107,7 +110,10 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                                            "--params", str(params_file),
                                            "--watchdog-timeout-ms", str(watchdog_ms)],
                                      out_dir / "firmware.log")
-                idle = bus.wait_status(IDLE, 30.0 if in_vm else 5.0, alive=fw.why_dead)
+                proc = fw
+                idle = bus.wait_status(
+                    IDLE, 30.0 if in_vm else 5.0,
+                    alive=lambda: f"interrupted by {stop[0]}" if stop else proc.why_dead())
                 metadata["firmware_version"] = (
                     f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
                 rec = RunRecorder(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
@@ -123,7 +129,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 result = run_lockstep(bus, plant, scn.n_ticks, events, record, frames,
                                       ack_timeout_s=ack_timeout_s,
                                       on_block=lambda _k: r.feed(frames, record),
-                                      alive=fw.why_dead)
+                                      alive=fw.why_dead, stop=stop)
                 if result.error is not None:
                     raise result.error
                 if plant.stroke_violation:
@@ -133,16 +139,18 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             except PlantError as e:
                 raise RigBrokenError("plant", str(e)) from e
             except RigError as e:
+                if stop:
+                    raise RigBrokenError("hil", f"interrupted by {stop[0]}",
+                                         None if e.tick is None else e.tick * scn.period_s
+                                         ) from e
                 why = fw.why_dead() if fw is not None else None
                 part = "firmware" if why else e.part
                 t = None if e.tick is None else e.tick * scn.period_s
                 raise RigBrokenError(part, why or str(e), t) from e
     except RigBrokenError as e:
         error = e
-    except KeyboardInterrupt:
-        interrupted = True
-        error = RigBrokenError("hil", "interrupted", len(record) * scn.period_s)
     finally:
+        interrupted = bool(stop)
         if fw is not None:
             fw.stop()
         if bus is not None:

@@ -147,11 +147,13 @@ def run_lockstep(
     on_block: Callable[[int], None] | None = None,
     block_ticks: int = 2000,
     alive: Callable[[], str | None] | None = None,
+    stop: list[str] | None = None,
 ) -> LockstepResult:
     """Run ``n_ticks`` lockstep ticks; fill ``record`` and ``frames`` as it goes.
 
     A drive that stops answering ends the loop with ``result.error`` set (the data up to
-    then is kept); ``alive`` is asked why, so the error can name a dead process.
+    then is kept); ``alive`` is asked why, so the error can name a dead process. A
+    non-empty ``stop`` (set by a signal handler) ends the loop between two ticks.
     """
     sock = bus.sock
     send, recv = sock.send, sock.recv
@@ -180,7 +182,10 @@ def run_lockstep(
     t_start = time.monotonic()
     error: RigError | None = None
     try:
+        stop = stop if stop is not None else []
         for k in range(n_ticks):
+            if stop:
+                raise RigError("hil", f"stopped by {stop[0]}", tick=k)
             while ev_i < len(ev) and ev[ev_i].tick <= k:
                 e = ev[ev_i]
                 ev_i += 1

@@ -1,0 +1,72 @@
+"""The Table 1 suite as real HIL runs over vcan: C firmware process <-> Python plant."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.hil.trace_read import messages, topic_counts
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.hil
+
+
+@pytest.fixture(scope="module")
+def table1(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> tuple[int, Path, str]:
+    out = tmp_path_factory.mktemp("table1")
+    r = subprocess.run([sys.executable, "-m", "hil.cli", "suite", "paper/table1", "--out",
+                        str(out)], capture_output=True, text=True, cwd=ROOT, timeout=1800)
+    print(r.stdout, r.stderr)
+    return r.returncode, out / "table1", r.stdout
+
+
+def test_suite_passes_and_prints_verdict_table(table1):
+    code, _, stdout = table1
+    assert code == 0, stdout
+    assert "suite table1: PASS" in stdout
+    assert "settling_shortens_as_mn_rfob_grows" in stdout
+    assert "trace.mcap" in stdout
+
+
+@pytest.mark.parametrize("name,expected_n", [("table1_ktn1.0_mn1.0", 0.1),
+                                             ("table1_ktn0.8_mn1.0", 0.125),
+                                             ("table1_ktn1.2_mn1.0", 0.1 / 1.2)])
+def test_steady_state_from_the_plant_truth_in_the_trace(table1, name, expected_n):
+    _, out, _ = table1
+    truth = messages(out / name / "trace.mcap", "/plant/truth")
+    t = np.array([m["t_s"] for m in truth])
+    f = np.array([m["force_true_n"] for m in truth])
+    assert t[-1] == pytest.approx(2.0 - 1e-4)
+    ss = f[(t >= 1.5)].mean()
+    assert ss == pytest.approx(expected_n, rel=0.005)
+
+
+def test_trace_has_every_frame_both_directions(table1):
+    _, out, _ = table1
+    run = out / "table1_ktn1.0_mn1.0"
+    summary = json.loads((run / "summary.json").read_text())
+    counts = topic_counts(run / "trace.mcap")
+    m = summary["metrics"]
+    assert counts["/can/vcan0/frames"] == m["frames_tx"] + m["frames_rx"]
+    assert counts["/plant/truth"] == m["ticks"] == 20000
+    frames = messages(run / "trace.mcap", "/can/vcan0/frames")
+    ids = [fr["id"] for fr in frames]
+    assert ids.count(0x21) == 20000  # SENSOR, one per tick
+    assert ids.count(0x31) == 20000  # ACTUATION, one per SENSOR
+    # the drive's own counters: nothing late, missing or malformed in a clean run
+    assert m["drive_counters"] == {"late": 0, "missing": 0, "malformed": 0}
+    assert counts["/drive/telemetry"] >= 19990
+    assert counts["/hil/verdicts"] == len(summary["measurements"]) == 4
+
+
+def test_settling_time_shortens_as_mn_rfob_grows(table1):
+    _, out, _ = table1
+    suite = json.loads((out / "suite.json").read_text())
+    ts = [next(x["value"] for x in suite["runs"][f"table1_ktn1.0_mn{m}"]["measurements"]
+               if x["name"] == "settling") for m in ("0.8", "1.0", "1.2")]
+    assert ts[0] > ts[1] > ts[2]
