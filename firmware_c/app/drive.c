@@ -1,0 +1,324 @@
+#include "drive.h"
+
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "fh_err.h"
+
+#define TICK_MASK 0xffffffu
+#define TICK_HALF 0x800000u
+
+void drive_core_config(const struct param_set *ps, struct core_config *out)
+{
+    const float *v = ps->values;
+    *out = (struct core_config){
+        .period_s = v[PARAM_PERIOD_S],
+        .kt_dob_n_per_a = v[PARAM_KT_DOB_N_PER_A],
+        .mass_dob_kg = v[PARAM_MASS_DOB_KG],
+        .kt_rfob_n_per_a = v[PARAM_KT_RFOB_N_PER_A],
+        .mass_rfob_kg = v[PARAM_MASS_RFOB_KG],
+        .g_dob_rad_per_s = v[PARAM_G_DOB_RAD_PER_S],
+        .g_rfob_rad_per_s = v[PARAM_G_RFOB_RAD_PER_S],
+        .force_gain_per_kg = v[PARAM_FORCE_GAIN_PER_KG],
+        .lead_enabled = v[PARAM_LEAD_ENABLED] != 0.0f,
+        .lead_gain = v[PARAM_LEAD_GAIN],
+        .lead_corner_rad_per_s = v[PARAM_LEAD_CORNER_RAD_PER_S],
+        .i_max_a = v[PARAM_I_MAX_A],
+    };
+}
+
+int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal_can *can,
+               const struct hal_clock *clock)
+{
+    if (d == NULL || cfg == NULL || can == NULL || clock == NULL || can->ops == NULL ||
+        can->ops->send == NULL || clock->ops == NULL || clock->ops->now_ns == NULL) {
+        return FH_ERR_INVAL;
+    }
+    if (cfg->node_id < FRAMES_NODE_MIN || cfg->node_id > FRAMES_NODE_MAX) {
+        return FH_ERR_RANGE;
+    }
+    memset(d, 0, sizeof *d);
+    d->can = *can;
+    d->clock = *clock;
+    d->node_id = cfg->node_id;
+    d->fw_major = cfg->fw_major;
+    d->fw_minor = cfg->fw_minor;
+    d->fw_patch = cfg->fw_patch;
+    drive_core_config(&cfg->params, &d->core_cfg);
+    const int err = core_init(&d->core, &d->core_cfg);
+    if (err != FH_OK) {
+        return err;
+    }
+    const float *v = cfg->params.values;
+    d->watchdog_ticks = (uint32_t)v[PARAM_WATCHDOG_TICKS];
+    d->telemetry_decimation = (uint32_t)v[PARAM_TELEMETRY_DECIMATION];
+    d->status_decimation = (uint32_t)v[PARAM_STATUS_DECIMATION];
+    if (d->watchdog_ticks == 0u || d->telemetry_decimation == 0u || d->status_decimation == 0u) {
+        return FH_ERR_RANGE;
+    }
+    d->watchdog_timeout_ns = cfg->watchdog_timeout_ns;
+    if (d->watchdog_timeout_ns == 0u) {
+        d->watchdog_timeout_ns =
+            (uint64_t)((double)d->watchdog_ticks * (double)v[PARAM_PERIOD_S] * 1e9 + 0.5);
+    }
+    d->state = FRAMES_STATE_BOOT;
+    d->fault = FRAMES_FAULT_NONE;
+    return FH_OK;
+}
+
+/* A clock that steps back (tests, or a port bug) must not look like a huge timeout. */
+static uint64_t elapsed_ns(uint64_t now_ns, uint64_t then_ns)
+{
+    return now_ns > then_ns ? now_ns - then_ns : 0u;
+}
+
+static void count(uint32_t *c)
+{
+    if (*c < FRAMES_COUNTER_MAX) {
+        (*c)++;
+    }
+}
+
+/* Keep the first error but try every frame: one refused frame must not hide the rest. */
+static void send(struct drive *d, const struct fh_can_frame *f, int *first_err)
+{
+    const int err = hal_can_send(&d->can, f);
+    if (err != FH_OK) {
+        d->counters.send_errors++;
+        if (*first_err == FH_OK) {
+            *first_err = err;
+        }
+    }
+}
+
+static void send_status(struct drive *d, uint64_t now_ns, int *first_err)
+{
+    struct fh_can_frame f;
+    const struct frames_status st = {
+        .state = (uint8_t)d->state,
+        .fault_code = (uint8_t)d->fault,
+        .fw_major = d->fw_major,
+        .fw_minor = d->fw_minor,
+        .fw_patch = d->fw_patch,
+        .heartbeat = d->heartbeat,
+        .tick_lo = (uint16_t)(d->last_tick & 0xffffu),
+    };
+    d->heartbeat++;
+    if (frames_pack_status(&f, d->node_id, &st) == FH_OK) {
+        send(d, &f, first_err);
+    }
+    const struct frames_status_counters sc = {
+        .late = d->counters.late,
+        .missing = d->counters.missing,
+        .malformed = d->counters.malformed,
+    };
+    if (frames_pack_status_counters(&f, d->node_id, &sc) == FH_OK) {
+        send(d, &f, first_err);
+    }
+    d->last_status_ns = now_ns;
+    d->status_pending = false;
+}
+
+static void set_state(struct drive *d, enum frames_state s)
+{
+    if (d->state != s) {
+        d->state = s;
+        d->status_pending = true;
+    }
+}
+
+static void enter_fault(struct drive *d, enum frames_fault code)
+{
+    d->fault = code;
+    d->i_ref_a = 0.0f;
+    d->saturated = false;
+    set_state(d, FRAMES_STATE_FAULT);
+}
+
+int drive_start(struct drive *d, uint64_t now_ns)
+{
+    if (d == NULL) {
+        return FH_ERR_INVAL;
+    }
+    if (d->state != FRAMES_STATE_BOOT) {
+        return FH_ERR_STATE;
+    }
+    set_state(d, FRAMES_STATE_IDLE);
+    int err = FH_OK;
+    send_status(d, now_ns, &err);
+    return err;
+}
+
+static void on_command(struct drive *d, const struct fh_can_frame *f, uint64_t now_ns)
+{
+    struct frames_command c;
+    if (frames_unpack_command(f, d->node_id, &c) != FH_OK ||
+        (c.mode != FRAMES_MODE_DISABLE && c.mode != FRAMES_MODE_FORCE)) {
+        count(&d->counters.malformed);
+        return;
+    }
+    if (d->state == FRAMES_STATE_FAULT) {
+        /* Clearing only returns to IDLE: enabling needs a FORCE command of its own. */
+        if (c.clear_fault) {
+            d->fault = FRAMES_FAULT_NONE;
+            set_state(d, FRAMES_STATE_IDLE);
+        }
+        return;
+    }
+    if (c.mode == FRAMES_MODE_DISABLE) {
+        if (d->state == FRAMES_STATE_ENABLED) {
+            d->i_ref_a = 0.0f;
+            d->saturated = false;
+            set_state(d, FRAMES_STATE_IDLE);
+        }
+        return;
+    }
+    d->force_cmd_n = c.force_cmd_n;
+    if (d->state == FRAMES_STATE_IDLE) {
+        core_reset(&d->core);
+        d->latch_pending = true;
+        d->last_sensor_ns = now_ns;   /* the timeout runs from the enable */
+        set_state(d, FRAMES_STATE_ENABLED);
+    }
+}
+
+/* Control for one accepted tick; returns the current to send. */
+static float control(struct drive *d, int64_t pos_raw, float *exec_time_us)
+{
+    if (d->latch_pending) {
+        d->pos_raw_ref = pos_raw;
+        d->latch_pending = false;
+    }
+    uint64_t t0 = 0, t1 = 0;
+    (void)hal_clock_now_ns(&d->clock, &t0);
+    const float x_m = frames_pos_delta_m(pos_raw, d->pos_raw_ref);
+    float i = core_step(&d->core, x_m, d->force_cmd_n);
+    (void)hal_clock_now_ns(&d->clock, &t1);
+    *exec_time_us = (float)elapsed_ns(t1, t0) * 1e-3f;
+    if (!isfinite(i) || !isfinite(d->core.rfob.force_hat_n) || !isfinite(d->core.dob.dist_hat_n)) {
+        enter_fault(d, FRAMES_FAULT_NUMERIC);
+        return 0.0f;
+    }
+    d->saturated = d->core.fc.saturated;
+    return i;
+}
+
+static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t now_ns, int *err)
+{
+    struct frames_sensor s;
+    if (frames_unpack_sensor(f, d->node_id, &s) != FH_OK) {
+        count(&d->counters.malformed);
+        return;
+    }
+    uint32_t gap = 0;
+    if (d->have_tick) {
+        const uint32_t diff = (s.tick - d->last_tick) & TICK_MASK;
+        if (diff == 0u || diff >= TICK_HALF) {
+            count(&d->counters.late);
+            return;
+        }
+        gap = diff - 1u;
+    }
+    d->have_tick = true;
+    d->last_tick = s.tick;
+    d->last_sensor_ns = now_ns;
+    if (gap > 0u) {
+        const uint32_t room = FRAMES_COUNTER_MAX - d->counters.missing;
+        d->counters.missing += gap < room ? gap : room;
+        if (d->state == FRAMES_STATE_ENABLED && gap >= d->watchdog_ticks) {
+            enter_fault(d, FRAMES_FAULT_SENSOR_GAP);
+        }
+    }
+
+    float exec_time_us = 0.0f;
+    float i = 0.0f;
+    d->saturated = false;
+    if (d->state == FRAMES_STATE_ENABLED) {
+        i = control(d, s.pos_raw, &exec_time_us);
+    }
+    d->i_ref_a = i;
+
+    struct fh_can_frame out;
+    const struct frames_actuation a = {
+        .tick = s.tick, .i_ref_a = i, .saturated = d->saturated, .state = (uint8_t)d->state,
+    };
+    if (frames_pack_actuation(&out, d->node_id, &a) == FH_OK) {
+        send(d, &out, err);
+    }
+
+    const uint16_t tick_lo = (uint16_t)(s.tick & 0xffffu);
+    if (d->telemetry_count == 0u) {
+        const bool on = d->state == FRAMES_STATE_ENABLED;
+        const struct frames_telemetry_force tf = {
+            .tick_lo = tick_lo,
+            .force_hat_n = on ? d->core.rfob.force_hat_n : 0.0f,
+            .dist_hat_n = on ? d->core.dob.dist_hat_n : 0.0f,
+        };
+        if (frames_pack_telemetry_force(&out, d->node_id, &tf) == FH_OK) {
+            send(d, &out, err);
+        }
+        const struct frames_telemetry_ctrl tc = {
+            .tick_lo = tick_lo,
+            .acc_ref_m_per_s2 = on ? d->core.fc.acc_ref_m_per_s2 : 0.0f,
+            .exec_time_us = exec_time_us,
+        };
+        if (frames_pack_telemetry_ctrl(&out, d->node_id, &tc) == FH_OK) {
+            send(d, &out, err);
+        }
+    }
+    d->telemetry_count = (d->telemetry_count + 1u) % d->telemetry_decimation;
+
+    if (d->status_count == 0u) {
+        d->status_pending = true;
+    }
+    d->status_count = (d->status_count + 1u) % d->status_decimation;
+}
+
+int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dlc,
+                   uint64_t now_ns)
+{
+    if (d == NULL || (data == NULL && dlc > 0u)) {
+        return FH_ERR_INVAL;
+    }
+    enum frames_msg msg;
+    if (frames_classify(id, d->node_id, &msg) != FH_OK ||
+        (msg != FRAMES_MSG_COMMAND && msg != FRAMES_MSG_SENSOR)) {
+        return FH_OK;
+    }
+    struct fh_can_frame f = { .id = id, .dlc = dlc };
+    if (dlc > FH_CAN_MAX_DLC) {
+        count(&d->counters.malformed);
+        return FH_OK;
+    }
+    if (dlc > 0u) {
+        memcpy(f.data, data, dlc);
+    }
+    int err = FH_OK;
+    if (msg == FRAMES_MSG_SENSOR) {
+        on_sensor(d, &f, now_ns, &err);
+    } else {
+        on_command(d, &f, now_ns);
+    }
+    if (d->status_pending) {
+        send_status(d, now_ns, &err);
+    }
+    return err;
+}
+
+int drive_poll(struct drive *d, uint64_t now_ns)
+{
+    if (d == NULL) {
+        return FH_ERR_INVAL;
+    }
+    int err = FH_OK;
+    if (d->state == FRAMES_STATE_ENABLED && elapsed_ns(now_ns, d->last_sensor_ns) >= d->watchdog_timeout_ns) {
+        enter_fault(d, FRAMES_FAULT_SENSOR_TIMEOUT);
+    }
+    const bool quiet = !d->have_tick || elapsed_ns(now_ns, d->last_sensor_ns) >= DRIVE_STATUS_PERIOD_NS;
+    if (d->state != FRAMES_STATE_BOOT &&
+        (d->status_pending || (quiet && elapsed_ns(now_ns, d->last_status_ns) >= DRIVE_STATUS_PERIOD_NS))) {
+        send_status(d, now_ns, &err);
+    }
+    return err;
+}

@@ -1,0 +1,99 @@
+/*
+ * forcehil app: the drive state machine, port-agnostic. The port feeds it received
+ * frames (drive_on_frame) and polls it between frames (drive_poll); it sends through
+ * the HAL. States and fault codes are the DBC's value tables. now_ns is the HAL clock's
+ * monotonic time of the event; the clock itself is read only to time the control step.
+ */
+#ifndef FH_DRIVE_H
+#define FH_DRIVE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "core_step.h"
+#include "frames.h"
+#include "hal.h"
+#include "params.h"
+
+#define DRIVE_STATUS_PERIOD_NS 100000000ull   /* wall heartbeat while no SENSOR arrives */
+
+struct drive_config {
+    uint8_t node_id;               /* 1..15 */
+    struct param_set params;
+    uint64_t watchdog_timeout_ns;  /* 0: watchdog_ticks * period_s */
+    uint8_t fw_major, fw_minor, fw_patch;
+};
+
+struct drive_counters {
+    uint32_t late, missing, malformed;  /* saturate at FRAMES_COUNTER_MAX */
+    uint32_t send_errors;               /* frames the HAL refused (not on the wire) */
+};
+
+struct drive {
+    struct hal_can can;
+    struct hal_clock clock;
+    uint8_t node_id;
+    uint8_t fw_major, fw_minor, fw_patch;
+    struct core_config core_cfg;
+    struct core_state core;
+    uint32_t watchdog_ticks;
+    uint32_t telemetry_decimation, status_decimation;
+    uint64_t watchdog_timeout_ns;
+
+    enum frames_state state;
+    enum frames_fault fault;
+    float force_cmd_n;
+    bool latch_pending;       /* next accepted SENSOR sets the reference position */
+    int64_t pos_raw_ref;
+
+    bool have_tick;
+    uint32_t last_tick;
+    uint64_t last_sensor_ns;  /* last accepted SENSOR (or enable) */
+    uint64_t last_status_ns;
+    uint32_t telemetry_count, status_count;
+    uint8_t heartbeat;
+    bool status_pending;
+
+    struct drive_counters counters;
+    float i_ref_a;            /* last sent */
+    bool saturated;
+};
+
+/**
+ * Validate the configuration and enter BOOT.
+ * @retval 0 ready
+ * @retval FH_ERR_INVAL NULL argument or HAL without mandatory ops
+ * @retval FH_ERR_RANGE node id outside 1..15, or a parameter the control core rejects
+ *         (core_config_problem() on drive_core_config() says which)
+ */
+int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal_can *can,
+               const struct hal_clock *clock);
+
+/** The core parameters of a parameter set (names as params.toml). */
+void drive_core_config(const struct param_set *ps, struct core_config *out);
+
+/**
+ * BOOT -> IDLE and send the first STATUS (+ STATUS_COUNTERS).
+ * @retval 0 done
+ * @retval FH_ERR_STATE not in BOOT
+ * @retval other the HAL's send error (the state still changed)
+ */
+int drive_start(struct drive *d, uint64_t now_ns);
+
+/**
+ * Handle one received frame. Frames of other nodes or messages are ignored.
+ * @retval 0 handled (including counted-and-ignored frames)
+ * @retval FH_ERR_INVAL NULL drive, or data NULL with dlc > 0
+ * @retval other the first HAL send error of the frames this caused (all were tried)
+ */
+int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dlc,
+                   uint64_t now_ns);
+
+/**
+ * Time-based duties: sensor timeout watchdog while ENABLED, wall heartbeat STATUS.
+ * @retval 0 done
+ * @retval other a HAL send error
+ */
+int drive_poll(struct drive *d, uint64_t now_ns);
+
+#endif

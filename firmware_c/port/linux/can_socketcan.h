@@ -1,0 +1,33 @@
+/*
+ * forcehil port/linux: SocketCAN raw socket as a hal_can. The only socket-facing file
+ * is can_socketcan.c; this header exposes no socket types.
+ */
+#ifndef FH_CAN_SOCKETCAN_H
+#define FH_CAN_SOCKETCAN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "hal.h"
+
+struct can_socketcan {
+    int fd;
+    uint32_t rx_timeout_us;   /* timeout currently set on the socket */
+    int last_errno;           /* errno of the last failure, for messages */
+};
+
+/**
+ * Open a PF_CAN raw socket on channel, receiving only COMMAND and SENSOR of node_id.
+ * On failure `detail` (if not NULL) gets one sentence, e.g. "no CAN interface 'vcan0'".
+ * @retval 0 open; *can is ready
+ * @retval FH_ERR_INVAL NULL argument, or channel name too long
+ * @retval FH_ERR_RANGE node_id outside 1..15
+ * @retval FH_ERR_NO_DEVICE the interface does not exist, or the kernel has no SocketCAN
+ * @retval FH_ERR_IO socket, option or bind failure
+ */
+int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char *channel,
+                       uint8_t node_id, char *detail, size_t detail_len);
+
+void can_socketcan_close(struct can_socketcan *sc);
+
+#endif

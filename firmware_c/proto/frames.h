@@ -1,0 +1,125 @@
+/*
+ * forcehil proto: typed, node-aware wrappers over the generated codec (gen/forcehil_can).
+ * Node n (1..15) uses DBC identifier - 1 + n. Physical values are clamped to the
+ * signal's range before encoding (a telemetry value saturates, it never wraps).
+ */
+#ifndef FH_FRAMES_H
+#define FH_FRAMES_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "fh_can_frame.h"
+
+#define FRAMES_NODE_MIN 1u
+#define FRAMES_NODE_MAX 15u
+#define FRAMES_COUNTER_MAX 1048575u   /* 20-bit STATUS_COUNTERS fields */
+
+enum frames_msg {
+    FRAMES_MSG_COMMAND = 0,
+    FRAMES_MSG_SENSOR,
+    FRAMES_MSG_ACTUATION,
+    FRAMES_MSG_STATUS,
+    FRAMES_MSG_STATUS_COUNTERS,
+    FRAMES_MSG_TELEMETRY_FORCE,
+    FRAMES_MSG_TELEMETRY_CTRL,
+    FRAMES_MSG_COUNT
+};
+
+/* Wire values of the DBC value tables. */
+enum frames_mode { FRAMES_MODE_DISABLE = 0, FRAMES_MODE_FORCE = 1 };
+enum frames_state { FRAMES_STATE_BOOT = 0, FRAMES_STATE_IDLE = 1, FRAMES_STATE_ENABLED = 2,
+                    FRAMES_STATE_FAULT = 3 };
+enum frames_fault { FRAMES_FAULT_NONE = 0x00, FRAMES_FAULT_SENSOR_TIMEOUT = 0x10,
+                    FRAMES_FAULT_SENSOR_GAP = 0x11, FRAMES_FAULT_NUMERIC = 0x20,
+                    FRAMES_FAULT_COMMAND_INVALID = 0x30 };
+
+struct frames_command {
+    uint8_t mode;          /* raw: values other than enum frames_mode are possible */
+    bool clear_fault;
+    uint8_t seq;
+    float force_cmd_n;
+};
+
+struct frames_sensor {
+    uint32_t tick;         /* 24-bit */
+    int64_t pos_raw;       /* encoder counts of 1e-11 m; a float cannot hold them */
+};
+
+struct frames_actuation {
+    uint32_t tick;
+    float i_ref_a;
+    bool saturated;
+    uint8_t state;
+};
+
+struct frames_status {
+    uint8_t state;
+    uint8_t fault_code;
+    uint8_t fw_major, fw_minor, fw_patch;
+    uint8_t heartbeat;
+    uint16_t tick_lo;
+};
+
+struct frames_status_counters {
+    uint32_t late, missing, malformed;   /* clamped to FRAMES_COUNTER_MAX */
+};
+
+struct frames_telemetry_force {
+    uint16_t tick_lo;
+    float force_hat_n;
+    float dist_hat_n;
+};
+
+struct frames_telemetry_ctrl {
+    uint16_t tick_lo;
+    float acc_ref_m_per_s2;
+    float exec_time_us;
+};
+
+/**
+ * Identifier of msg for node_id.
+ * @retval 0 *id set
+ * @retval FH_ERR_INVAL NULL id or msg out of range
+ * @retval FH_ERR_RANGE node_id outside 1..15
+ */
+int frames_id(enum frames_msg msg, uint8_t node_id, uint32_t *id);
+
+/**
+ * Which message of node_id the identifier is.
+ * @retval 0 *msg set
+ * @retval FH_ERR_INVAL NULL msg
+ * @retval FH_ERR_RANGE node_id outside 1..15
+ * @retval FH_ERR_ID not one of this node's identifiers
+ */
+int frames_classify(uint32_t id, uint8_t node_id, enum frames_msg *msg);
+
+/* pack: @retval 0 frame filled (id, dlc 8, data); FH_ERR_INVAL NULL pointer;
+ *       FH_ERR_RANGE bad node_id.
+ * unpack: @retval 0 decoded; FH_ERR_INVAL NULL pointer; FH_ERR_RANGE bad node_id;
+ *       FH_ERR_ID identifier is not this message of node_id; FH_ERR_DLC dlc != 8. */
+int frames_pack_command(struct fh_can_frame *f, uint8_t node_id, const struct frames_command *m);
+int frames_unpack_command(const struct fh_can_frame *f, uint8_t node_id, struct frames_command *m);
+int frames_pack_sensor(struct fh_can_frame *f, uint8_t node_id, const struct frames_sensor *m);
+int frames_unpack_sensor(const struct fh_can_frame *f, uint8_t node_id, struct frames_sensor *m);
+int frames_pack_actuation(struct fh_can_frame *f, uint8_t node_id, const struct frames_actuation *m);
+int frames_unpack_actuation(const struct fh_can_frame *f, uint8_t node_id, struct frames_actuation *m);
+int frames_pack_status(struct fh_can_frame *f, uint8_t node_id, const struct frames_status *m);
+int frames_unpack_status(const struct fh_can_frame *f, uint8_t node_id, struct frames_status *m);
+int frames_pack_status_counters(struct fh_can_frame *f, uint8_t node_id,
+                                const struct frames_status_counters *m);
+int frames_unpack_status_counters(const struct fh_can_frame *f, uint8_t node_id,
+                                  struct frames_status_counters *m);
+int frames_pack_telemetry_force(struct fh_can_frame *f, uint8_t node_id,
+                                const struct frames_telemetry_force *m);
+int frames_unpack_telemetry_force(const struct fh_can_frame *f, uint8_t node_id,
+                                  struct frames_telemetry_force *m);
+int frames_pack_telemetry_ctrl(struct fh_can_frame *f, uint8_t node_id,
+                               const struct frames_telemetry_ctrl *m);
+int frames_unpack_telemetry_ctrl(const struct fh_can_frame *f, uint8_t node_id,
+                                 struct frames_telemetry_ctrl *m);
+
+/** Position in m of a raw count difference (exact integer first, one float rounding). */
+float frames_pos_delta_m(int64_t pos_raw, int64_t pos_raw_ref);
+
+#endif
