@@ -1,1 +1,326 @@
-int main(void){return 0;}
+/* drive state machine on the fake port: frames in, frames out, simulated time. */
+#include <string.h>
+
+#include "can_fake.h"
+#include "drive.h"
+#include "fh_err.h"
+#include "fh_test.h"
+
+#define NODE 3u
+#define MS 1000000ull
+
+static struct can_fake fake;
+static struct clock_fake clk;
+static struct drive drv;
+
+static void setup(uint64_t watchdog_timeout_ns)
+{
+    struct hal_can can;
+    struct hal_clock hc;
+    can_fake_init(&fake, &can);
+    clock_fake_init(&clk, &hc, 1000 * MS);
+    clk.auto_step_ns = 1500;   /* every clock read advances 1.5 us: exec time is visible */
+    struct drive_config cfg;
+    memset(&cfg, 0, sizeof cfg);
+    cfg.node_id = NODE;
+    params_defaults(&cfg.params);
+    cfg.params.values[PARAM_STATUS_DECIMATION] = 4.0f;
+    cfg.params.values[PARAM_TELEMETRY_DECIMATION] = 2.0f;
+    cfg.watchdog_timeout_ns = watchdog_timeout_ns;
+    cfg.fw_major = 1;
+    cfg.fw_minor = 2;
+    cfg.fw_patch = 3;
+    CHECK_EQ_INT(drive_init(&drv, &cfg, &can, &hc), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_BOOT);
+}
+
+static uint32_t id_of(enum frames_msg m)
+{
+    uint32_t id = 0;
+    (void)frames_id(m, NODE, &id);
+    return id;
+}
+
+static int sensor(uint32_t tick, int64_t pos_raw, uint64_t now)
+{
+    struct fh_can_frame f;
+    const struct frames_sensor s = { .tick = tick, .pos_raw = pos_raw };
+    CHECK_EQ_INT(frames_pack_sensor(&f, NODE, &s), FH_OK);
+    return drive_on_frame(&drv, f.id, f.data, f.dlc, now);
+}
+
+static int command(uint8_t mode, bool clear, float force_n, uint64_t now)
+{
+    struct fh_can_frame f;
+    const struct frames_command c = { .mode = mode, .clear_fault = clear, .force_cmd_n = force_n };
+    CHECK_EQ_INT(frames_pack_command(&f, NODE, &c), FH_OK);
+    return drive_on_frame(&drv, f.id, f.data, f.dlc, now);
+}
+
+/* Next sent frame must be msg; returns it. */
+static struct fh_can_frame expect(enum frames_msg m)
+{
+    struct fh_can_frame f;
+    memset(&f, 0, sizeof f);
+    const int got = can_fake_take(&fake, &f);
+    CHECK_EQ_INT(got, FH_OK);
+    if (got == FH_OK) {
+        CHECK_EQ_INT(f.id, id_of(m));
+    }
+    return f;
+}
+
+static struct frames_status expect_status(uint8_t state, uint8_t fault)
+{
+    struct fh_can_frame f = expect(FRAMES_MSG_STATUS);
+    struct frames_status st;
+    memset(&st, 0, sizeof st);
+    CHECK_EQ_INT(frames_unpack_status(&f, NODE, &st), FH_OK);
+    CHECK_EQ_INT(st.state, state);
+    CHECK_EQ_INT(st.fault_code, fault);
+    expect(FRAMES_MSG_STATUS_COUNTERS);
+    return st;
+}
+
+static struct frames_actuation expect_act(uint32_t tick, uint8_t state)
+{
+    struct fh_can_frame f = expect(FRAMES_MSG_ACTUATION);
+    struct frames_actuation a;
+    memset(&a, 0, sizeof a);
+    CHECK_EQ_INT(frames_unpack_actuation(&f, NODE, &a), FH_OK);
+    CHECK_EQ_INT(a.tick, tick);
+    CHECK_EQ_INT(a.state, state);
+    return a;
+}
+
+static void drain(void)
+{
+    struct fh_can_frame f;
+    while (can_fake_take(&fake, &f) == FH_OK) {
+    }
+}
+
+static struct frames_status_counters counters_now(void)
+{
+    /* force a STATUS with the wall heartbeat */
+    drain();
+    drv.last_status_ns = 0;
+    drv.last_sensor_ns = 0;
+    const enum frames_state s = drv.state;
+    CHECK_EQ_INT(drive_poll(&drv, clk.now_ns), FH_OK);
+    (void)s;
+    expect(FRAMES_MSG_STATUS);
+    struct fh_can_frame f = expect(FRAMES_MSG_STATUS_COUNTERS);
+    struct frames_status_counters c;
+    memset(&c, 0, sizeof c);
+    CHECK_EQ_INT(frames_unpack_status_counters(&f, NODE, &c), FH_OK);
+    return c;
+}
+
+static void test_boot_idle_status(void)
+{
+    setup(0);
+    CHECK_EQ_INT(drive_start(&drv, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
+    const struct frames_status st = expect_status(FRAMES_STATE_IDLE, FRAMES_FAULT_NONE);
+    CHECK_EQ_INT(st.fw_major, 1);
+    CHECK_EQ_INT(st.fw_minor, 2);
+    CHECK_EQ_INT(st.fw_patch, 3);
+    CHECK_EQ_INT(drive_start(&drv, clk.now_ns), FH_ERR_STATE);
+    /* wall heartbeat every 100 ms while no SENSOR comes */
+    CHECK_EQ_INT(drive_poll(&drv, clk.now_ns + 50 * MS), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(drive_poll(&drv, clk.now_ns + 100 * MS), FH_OK);
+    const struct frames_status st2 = expect_status(FRAMES_STATE_IDLE, FRAMES_FAULT_NONE);
+    CHECK_EQ_INT(st2.heartbeat, (uint8_t)(st.heartbeat + 1u));
+    /* other nodes' frames are ignored */
+    struct fh_can_frame f;
+    const struct frames_sensor s = { .tick = 1, .pos_raw = 0 };
+    CHECK_EQ_INT(frames_pack_sensor(&f, NODE + 1u, &s), FH_OK);
+    CHECK_EQ_INT(drive_on_frame(&drv, f.id, f.data, f.dlc, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+}
+
+static void test_idle_sensor_and_enable(void)
+{
+    setup(0);
+    (void)drive_start(&drv, clk.now_ns);
+    drain();
+    /* IDLE: ACTUATION with 0, state IDLE, then telemetry (decimation 2), then STATUS (4) */
+    CHECK_EQ_INT(sensor(10, 123456789, clk.now_ns), FH_OK);
+    struct frames_actuation a = expect_act(10, FRAMES_STATE_IDLE);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+    expect(FRAMES_MSG_TELEMETRY_FORCE);
+    expect(FRAMES_MSG_TELEMETRY_CTRL);
+    expect_status(FRAMES_STATE_IDLE, FRAMES_FAULT_NONE);
+    CHECK_EQ_INT(sensor(11, 123456789, clk.now_ns), FH_OK);
+    expect_act(11, FRAMES_STATE_IDLE);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+
+    /* enable: STATUS at once */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    expect_status(FRAMES_STATE_ENABLED, FRAMES_FAULT_NONE);
+    /* first SENSOR latches: x = 0, F_hat = 0 -> a_ref = Cf F_cmd, i = Mn a / Ktn */
+    CHECK_EQ_INT(sensor(12, 123456789, clk.now_ns), FH_OK);
+    a = expect_act(12, FRAMES_STATE_ENABLED);
+    CHECK_NEAR(a.i_ref_a, 1.0 * 1.5 * 0.1 / 15.0, 1e-7);
+    CHECK_EQ_INT(a.saturated, 0);
+    struct fh_can_frame f = expect(FRAMES_MSG_TELEMETRY_FORCE);
+    f = expect(FRAMES_MSG_TELEMETRY_CTRL);
+    struct frames_telemetry_ctrl tc;
+    CHECK_EQ_INT(frames_unpack_telemetry_ctrl(&f, NODE, &tc), FH_OK);
+    CHECK_NEAR(tc.acc_ref_m_per_s2, 0.15, 1e-5);
+    CHECK(tc.exec_time_us > 0.0f);
+    CHECK_EQ_INT(tc.tick_lo, 12);
+    /* a COMMAND while ENABLED updates the force only */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.2f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_NEAR(drv.force_cmd_n, 0.2, 1e-6);
+    /* saturation: a huge force command clips at i_max */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 2000.0f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(13, 123456789, clk.now_ns), FH_OK);
+    a = expect_act(13, FRAMES_STATE_ENABLED);
+    CHECK_NEAR(a.i_ref_a, 10.0, 1e-6);
+    CHECK_EQ_INT(a.saturated, 1);
+    drain();
+    /* disable */
+    CHECK_EQ_INT(command(FRAMES_MODE_DISABLE, false, 0.0f, clk.now_ns), FH_OK);
+    expect_status(FRAMES_STATE_IDLE, FRAMES_FAULT_NONE);
+    CHECK_EQ_INT(sensor(14, 123456789, clk.now_ns), FH_OK);
+    a = expect_act(14, FRAMES_STATE_IDLE);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+}
+
+static void test_counters(void)
+{
+    setup(0);
+    (void)drive_start(&drv, clk.now_ns);
+    CHECK_EQ_INT(sensor(100, 0, clk.now_ns), FH_OK);
+    drain();
+    /* late: equal and older ticks get no answer */
+    CHECK_EQ_INT(sensor(100, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(99, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    /* missing: a gap of 3 ticks (idle: no fault) */
+    CHECK_EQ_INT(sensor(104, 0, clk.now_ns), FH_OK);
+    expect_act(104, FRAMES_STATE_IDLE);
+    /* malformed: SENSOR and COMMAND with dlc 7, COMMAND with mode 5 */
+    uint8_t data[8] = { 0 };
+    CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_SENSOR), data, 7, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_COMMAND), data, 7, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(command(5, false, 0.1f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
+    struct frames_status_counters c = counters_now();
+    CHECK_EQ_INT(c.late, 2);
+    CHECK_EQ_INT(c.missing, 3);
+    CHECK_EQ_INT(c.malformed, 3);
+    /* 24-bit wrap: 0xFFFFFF -> 0 is the next tick; ticks half the circle back are late */
+    setup(0);
+    (void)drive_start(&drv, clk.now_ns);
+    CHECK_EQ_INT(sensor(0xFFFFFEu, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(0xFFFFFFu, 0, clk.now_ns), FH_OK);
+    drain();
+    CHECK_EQ_INT(sensor(0, 0, clk.now_ns), FH_OK);
+    expect_act(0, FRAMES_STATE_IDLE);
+    drain();
+    CHECK_EQ_INT(sensor(0xFFFFF0u, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(drv.counters.missing, 0);
+    CHECK_EQ_INT(drv.counters.late, 1);
+}
+
+static void enable_and_run(uint32_t first_tick, int n)
+{
+    (void)drive_start(&drv, clk.now_ns);
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
+    for (int k = 0; k < n; k++) {
+        CHECK_EQ_INT(sensor(first_tick + (uint32_t)k, 5000000000LL, clk.now_ns), FH_OK);
+    }
+    drain();
+}
+
+static void test_gap_watchdog_and_clear(void)
+{
+    setup(0);
+    enable_and_run(1, 5);
+    /* gap of watchdog_ticks - 1 (19): still enabled */
+    CHECK_EQ_INT(sensor(5 + 20, 5000000000LL, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    drain();
+    /* gap of 20 = watchdog_ticks: FAULT SENSOR_GAP, i_ref 0, ACTUATION first */
+    CHECK_EQ_INT(sensor(25 + 21, 5000000000LL, clk.now_ns), FH_OK);
+    struct frames_actuation a = expect_act(46, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+    struct fh_can_frame f;
+    while (can_fake_take(&fake, &f) == FH_OK && f.id != id_of(FRAMES_MSG_STATUS)) {
+    }
+    struct frames_status st;
+    CHECK_EQ_INT(frames_unpack_status(&f, NODE, &st), FH_OK);
+    CHECK_EQ_INT(st.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(st.fault_code, FRAMES_FAULT_SENSOR_GAP);
+    drain();
+    /* FAULT: SENSOR still answered with 0 */
+    CHECK_EQ_INT(sensor(47, 5000000000LL, clk.now_ns), FH_OK);
+    a = expect_act(47, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+    drain();
+    /* FORCE while FAULT does nothing */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    /* clear_fault -> IDLE, fault NONE */
+    CHECK_EQ_INT(command(FRAMES_MODE_DISABLE, true, 0.0f, clk.now_ns), FH_OK);
+    expect_status(FRAMES_STATE_IDLE, FRAMES_FAULT_NONE);
+    /* and a fresh enable works, re-latching the position */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
+    expect_status(FRAMES_STATE_ENABLED, FRAMES_FAULT_NONE);
+    CHECK_EQ_INT(sensor(48, -7000000000LL, clk.now_ns), FH_OK);
+    a = expect_act(48, FRAMES_STATE_ENABLED);
+    CHECK_NEAR(a.i_ref_a, 0.01, 1e-7);
+}
+
+static void test_time_watchdog(void)
+{
+    setup(5 * MS);
+    enable_and_run(1, 3);
+    const uint64_t t0 = clk.now_ns;
+    CHECK_EQ_INT(drive_poll(&drv, t0 + 4 * MS), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(drive_poll(&drv, t0 + 6 * MS), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    expect_status(FRAMES_STATE_FAULT, FRAMES_FAULT_SENSOR_TIMEOUT);
+    CHECK_EQ_INT(drv.i_ref_a == 0.0f, 1);
+    /* default timeout = watchdog_ticks * period_s = 20 * 100 us = 2 ms */
+    setup(0);
+    CHECK_EQ_INT(drv.watchdog_timeout_ns, 2 * MS);
+    /* the timeout also runs from the enable when no SENSOR ever comes */
+    (void)drive_start(&drv, clk.now_ns);
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
+    drain();
+    CHECK_EQ_INT(drive_poll(&drv, clk.now_ns + 3 * MS), FH_OK);
+    expect_status(FRAMES_STATE_FAULT, FRAMES_FAULT_SENSOR_TIMEOUT);
+}
+
+static void test_send_failure_counted(void)
+{
+    setup(0);
+    fake.send_result = FH_ERR_FULL;
+    CHECK_EQ_INT(drive_start(&drv, clk.now_ns), FH_ERR_FULL);
+    CHECK_EQ_INT(drv.counters.send_errors, 2);
+    fake.send_result = 0;
+    CHECK_EQ_INT(sensor(1, 0, clk.now_ns), FH_OK);
+    expect_act(1, FRAMES_STATE_IDLE);
+}
+
+int main(void)
+{
+    test_boot_idle_status();
+    test_idle_sensor_and_enable();
+    test_counters();
+    test_gap_watchdog_and_clear();
+    test_time_watchdog();
+    test_send_failure_counted();
+    return fh_test_done("test_drive");
+}
