@@ -112,7 +112,9 @@ int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char
     const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
     if (fd < 0) {
         sc->last_errno = errno;
-        put(detail, detail_len, "cannot open a CAN socket for", channel, errno);
+        put(detail, detail_len,
+            errno == EAFNOSUPPORT ? "kernel has no SocketCAN (PF_CAN), cannot open"
+                                  : "cannot open a CAN socket for", channel, errno);
         return (errno == EAFNOSUPPORT || errno == EPROTONOSUPPORT) ? FH_ERR_NO_DEVICE : FH_ERR_IO;
     }
     const unsigned ifindex = if_nametoindex(channel);
