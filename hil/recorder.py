@@ -17,7 +17,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from hil.signals import SIGNALS, RunSignals
-from plant_emulator.lockstep import DRIVE_MESSAGES, RX, Frame, TickRecord
+from plant_emulator.lockstep import DRIVE_MESSAGES, Frame, TickRecord
 from protocols import DBC_PATH, frame_id
 from protocols.codec import MessageCodec
 
@@ -116,6 +116,13 @@ class RunRecorder:
         for name, data in attachments.items():
             self._w.add_attachment(now, 0, name, "application/toml", data)
 
+        self._frame_tmpl = (
+            '{"header":{"stamp":{"sec":%d,"nsec":%d},"frame_id":"' + bus + '"},"id":%d,'
+            '"is_rtr":false,"is_extended":false,"is_error":false,"dlc":%d,"data":[%s]}')
+        self._truth_tmpl = ('{"tick":%d,"t_s":%r,' + ",".join(f'"{f}":%r' for f in TRUTH_FIELDS)
+                            + ',"in_contact":%s}')
+        self._decoded_ids = {i for i, c in self._codecs.items() if c.name not in
+                             ("SENSOR", "ACTUATION")}
         self._frames_done = 0
         self._ticks_done = 0
         self._tel: dict[int, dict[str, float]] = {}
@@ -147,45 +154,69 @@ class RunRecorder:
 
     def feed(self, frames: list[Frame], record: TickRecord) -> None:
         """Write the frames and ticks that arrived since the last call."""
-        bus = self.bus
-        for fr in frames[self._frames_done:]:
-            t = self.tick_ns(fr.tick)
-            data = list(fr.data)
-            self._put("frames", t, {
-                "header": {"stamp": _stamp(t), "frame_id": bus}, "id": fr.can_id,
-                "is_rtr": False, "is_extended": False, "is_error": False,
-                "dlc": len(data), "data": data}, fr.wall_ns)
-            self.frames_by_id[fr.can_id] = self.frames_by_id.get(fr.can_id, 0) + 1
-            codec = self._codecs.get(fr.can_id)
-            if codec is None or len(fr.data) != codec.length:
-                continue
-            vals = codec.decode(fr.data)
-            name = codec.name
-            if name in ("TELEMETRY_FORCE", "TELEMETRY_CTRL") and fr.direction == RX:
-                # the frame carries the low 16 bits of its tick; it arrives at most a few
-                # ticks after it was computed
-                full = fr.tick - ((fr.tick - int(vals["tick_lo"])) & 0xFFFF)
-                row = self._tel.setdefault(full, {})
-                row.update({k: v for k, v in vals.items() if k != "tick_lo"})
-                if all(f in row for f in TELEMETRY_FIELDS):
-                    self._put("telemetry", self.tick_ns(full), {
-                        "tick": full, "t_s": full * self.period_s,
-                        **{f: row[f] for f in TELEMETRY_FIELDS}})
-            elif name in ("COMMAND", "STATUS", "STATUS_COUNTERS"):
-                self._put(name, t, {"tick": fr.tick, **vals}, fr.wall_ns)
-                if name == "STATUS":
-                    self.status.append((fr.tick, vals))
-                elif name == "STATUS_COUNTERS":
-                    self.counters = vals
+        # The per-tick messages are formatted from templates: json.dumps of nested dicts
+        # costs three times as much, and the recorder is the slowest part of a VM run.
+        add = self._w.add_message
+        ch_frames = self._ch["frames"]
+        seq = self._seq.get(ch_frames, 0)
+        by_id = self.frames_by_id
+        tmpl = self._frame_tmpl
+        tick_ns = self.tick_ns
+        decoded = self._decoded_ids
+        new = frames[self._frames_done:]
+        for fr in new:
+            t = tick_ns(fr.tick)
+            cid = fr.can_id
+            add(ch_frames, t, (tmpl % (t // 1_000_000_000, t % 1_000_000_000, cid,
+                                       len(fr.data), ",".join(map(str, fr.data)))).encode(),
+                fr.wall_ns, seq)
+            seq += 1
+            by_id[cid] = by_id.get(cid, 0) + 1
+            if cid in decoded:
+                self._decoded(fr, t)
+        self._seq[ch_frames] = seq
+        self.counts[self._topics["frames"]] += len(new)
         self._frames_done = len(frames)
+
         r = record
-        for j in range(self._ticks_done, len(r)):
+        ch = self._ch["truth"]
+        seq = self._seq.get(ch, 0)
+        period = self.period_s
+        truth_tmpl = self._truth_tmpl
+        cols = [getattr(r, f) for f in TRUTH_FIELDS]
+        j0 = self._ticks_done
+        for j in range(j0, len(r)):
             k = r.tick[j]
-            self._put("truth", self.tick_ns(k), {
-                "tick": k, "t_s": k * self.period_s,
-                **{f: getattr(r, f)[j] for f in TRUTH_FIELDS},
-                "in_contact": r.in_contact[j]})
+            msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
+                                "true" if r.in_contact[j] else "false")
+            add(ch, tick_ns(k), msg.encode(), tick_ns(k), seq)
+            seq += 1
+        self._seq[ch] = seq
+        self.counts[self._topics["truth"]] += len(r) - j0
         self._ticks_done = len(r)
+
+    def _decoded(self, fr: Frame, t: int) -> None:
+        codec = self._codecs[fr.can_id]
+        if len(fr.data) != codec.length:
+            return
+        vals = codec.decode(fr.data)
+        name = codec.name
+        if name in ("TELEMETRY_FORCE", "TELEMETRY_CTRL"):
+            # the frame carries the low 16 bits of its tick; it arrives at most a few
+            # ticks after it was computed
+            full = fr.tick - ((fr.tick - int(vals["tick_lo"])) & 0xFFFF)
+            row = self._tel.setdefault(full, {})
+            row.update({k: v for k, v in vals.items() if k != "tick_lo"})
+            if all(f in row for f in TELEMETRY_FIELDS):
+                self._put("telemetry", self.tick_ns(full), {
+                    "tick": full, "t_s": full * self.period_s,
+                    **{f: row[f] for f in TELEMETRY_FIELDS}})
+            return
+        self._put(name, t, {"tick": fr.tick, **vals}, fr.wall_ns)
+        if name == "STATUS":
+            self.status.append((fr.tick, vals))
+        elif name == "STATUS_COUNTERS":
+            self.counters = vals
 
     def event(self, t_s: float, kind: str, label: str) -> None:
         self._put("events", round(t_s * 1e9), {"t_s": t_s, "kind": kind, "label": label})
