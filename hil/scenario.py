@@ -211,11 +211,16 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
             raise ScenarioError(path, f"firmware.{k}", problem)
         firmware[k] = float(v)
     period = firmware["period_s"]
-    for g in ("g_dob_rad_per_s", "g_rfob_rad_per_s"):
-        if firmware[g] * period >= 1.0:
+    # the drive's own limits for single-precision filters (firmware_c/README.md)
+    limits = [("g_dob_rad_per_s", 0.01, 1.0), ("g_rfob_rad_per_s", 0.01, 1.0)]
+    if firmware["lead_enabled"]:
+        limits.append(("lead_corner_rad_per_s", 1e-4, 1.0))
+    for g, lo, hi in limits:
+        if not lo <= firmware[g] * period < hi:
+            how = "high" if firmware[g] * period >= hi else "low"
             raise ScenarioError(path, f"firmware.{g}",
-                                f"{firmware[g]:g} rad/s is too high for period_s {period:g} "
-                                "(cut-off times period must stay below 1)")
+                                f"{firmware[g]:g} rad/s is too {how} for period_s {period:g} "
+                                f"(it times period_s must lie in [{lo:g}, {hi:g}))")
     if duration / period < 10:
         raise ScenarioError(path, "scenario.duration_s",
                             f"{duration:g} s is fewer than 10 ticks of {period:g} s")

@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
-from hil.cli import run as run_cmd
-from hil.cli import suite as suite_cmd
-from hil.cli import validate as validate_cmd
 from hil.errors import HilError
+from hil.vcan.errors import VcanEnvironmentError
+
+# One module per subcommand under hil/cli/, each with add_subparser(sub) and a run.
+SUBCOMMANDS = [
+    "run",
+    "suite",
+    "validate",
+]
 
 EXIT_BAD_INPUT = 2
 
@@ -16,12 +22,12 @@ EXIT_BAD_INPUT = 2
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="hil", description="forcehil: HIL runs over SocketCAN")
     sub = ap.add_subparsers(dest="command", required=True)
-    for mod in (run_cmd, suite_cmd, validate_cmd):
-        mod.add_subparser(sub)
+    for name in SUBCOMMANDS:
+        importlib.import_module(f"hil.cli.{name}").add_subparser(sub)
     args = ap.parse_args(argv)
     try:
         return int(args.func(args))
-    except HilError as e:
+    except (HilError, VcanEnvironmentError) as e:
         print(f"hil {args.command}: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
