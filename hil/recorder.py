@@ -1,15 +1,23 @@
 """The run recorder: decodes what crossed the bus and writes the MCAP trace as the run goes.
 
-It is fed in blocks of ticks by the tick loop (so a run cut short leaves complete
-chunks behind) and finished on every exit path. Log time is the harness's virtual
+It runs in a process of its own (RecorderProcess), fed in blocks of ticks by the tick
+loop, so a run cut short leaves complete chunks behind, and it is finished on every exit
+path. Log time is the harness's virtual
 time (tick x Ts); publish time is the wall clock at which the plant sent or received
 the frame. Topics are documented in the README and kept stable.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
+import multiprocessing as mp
+import signal
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import IO, Any
 
@@ -17,6 +25,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from hil.signals import SIGNALS, RunSignals
+from plant_emulator.errors import RigError
 from plant_emulator.lockstep import DRIVE_MESSAGES, Frame, TickRecord
 from protocols import DBC_PATH, frame_id
 from protocols.codec import MessageCodec
@@ -123,8 +132,7 @@ class RunRecorder:
                             + ',"in_contact":%s}')
         self._decoded_ids = {i for i, c in self._codecs.items() if c.name not in
                              ("SENSOR", "ACTUATION")}
-        self._frames_done = 0
-        self._ticks_done = 0
+        self.last_s = 0.0
         self._tel: dict[int, dict[str, float]] = {}
         self.status: list[tuple[int, dict[str, float]]] = []
         self.counters: dict[str, float] = {}
@@ -152,8 +160,7 @@ class RunRecorder:
     def tick_ns(self, tick: int) -> int:
         return round(tick * self.period_ns)
 
-    def feed(self, frames: list[Frame], record: TickRecord) -> None:
-        """Write the frames and ticks that arrived since the last call."""
+    def write_frames(self, new: Sequence[Frame]) -> None:
         # The per-tick messages are formatted from templates: json.dumps of nested dicts
         # costs three times as much, and the recorder is the slowest part of a VM run.
         add = self._w.add_message
@@ -163,7 +170,6 @@ class RunRecorder:
         tmpl = self._frame_tmpl
         tick_ns = self.tick_ns
         decoded = self._decoded_ids
-        new = frames[self._frames_done:]
         for fr in new:
             t = tick_ns(fr.tick)
             cid = fr.can_id
@@ -176,24 +182,25 @@ class RunRecorder:
                 self._decoded(fr, t)
         self._seq[ch_frames] = seq
         self.counts[self._topics["frames"]] += len(new)
-        self._frames_done = len(frames)
 
-        r = record
+    def write_ticks(self, r: TickRecord) -> None:
+        add = self._w.add_message
+        tick_ns = self.tick_ns
         ch = self._ch["truth"]
         seq = self._seq.get(ch, 0)
         period = self.period_s
         truth_tmpl = self._truth_tmpl
         cols = [getattr(r, f) for f in TRUTH_FIELDS]
-        j0 = self._ticks_done
-        for j in range(j0, len(r)):
+        for j in range(len(r)):
             k = r.tick[j]
             msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
                                 "true" if r.in_contact[j] else "false")
             add(ch, tick_ns(k), msg.encode(), tick_ns(k), seq)
             seq += 1
+        if len(r):
+            self.last_s = r.tick[-1] * period
         self._seq[ch] = seq
-        self.counts[self._topics["truth"]] += len(r) - j0
-        self._ticks_done = len(r)
+        self.counts[self._topics["truth"]] += len(r)
 
     def _decoded(self, fr: Frame, t: int) -> None:
         codec = self._codecs[fr.can_id]
@@ -230,22 +237,154 @@ class RunRecorder:
         for row in rows:
             self._put("verdicts", round(t_s * 1e9), row)
 
-    def finish(self) -> None:
+    def finish(self) -> RecorderResult:
         if self._open:
             self._open = False
             self._w.finish()
             self._f.close()
+        return self.result()
 
-    # -- signals for the specs ---------------------------------------------------------
-    def signals(self, record: TickRecord) -> RunSignals:
-        sig = RunSignals(self.period_s)
-        ticks = np.asarray(record.tick)
-        for name, (source, _, _) in SIGNALS.items():
-            if source in ("plant", "host") or name == "i_ref_a":
-                sig.put(name, ticks, np.asarray(getattr(record, name), dtype=float))
-        if self._tel:
-            tt = np.array(sorted(self._tel))
-            for f in TELEMETRY_FIELDS:
-                vals = [self._tel[k].get(f, np.nan) for k in tt]
-                sig.put(f, tt, np.asarray(vals, dtype=float))
-        return sig
+    def result(self) -> RecorderResult:
+        return RecorderResult(dict(self.counts), dict(self.frames_by_id), self._tel,
+                              self.status, self.counters)
+
+
+@dataclass
+class RecorderResult:
+    counts: dict[str, int]
+    frames_by_id: dict[int, int]
+    telemetry: dict[int, dict[str, float]]
+    status: list[tuple[int, dict[str, float]]]
+    counters: dict[str, float]
+
+
+def run_signals(period_s: float, record: TickRecord,
+                telemetry: dict[int, dict[str, float]]) -> RunSignals:
+    """The signals of a run for the specs: plant truth per tick and drive telemetry."""
+    sig = RunSignals(period_s)
+    ticks = np.asarray(record.tick)
+    for name, (source, _, _) in SIGNALS.items():
+        if source in ("plant", "host") or name == "i_ref_a":
+            sig.put(name, ticks, np.asarray(getattr(record, name), dtype=float))
+    if telemetry:
+        tt = np.array(sorted(telemetry))
+        for f in TELEMETRY_FIELDS:
+            sig.put(f, tt, np.asarray([telemetry[k].get(f, np.nan) for k in tt], dtype=float))
+    return sig
+
+
+class RecorderProcess:
+    """The recorder in a process of its own, fed blocks of ticks through a pipe.
+
+    In lockstep the plant and the drive take turns on one core; the recorder (JSON and
+    MCAP, the slowest part) works on the other. It ignores SIGINT and SIGTERM and
+    finishes the file when the harness says so or when the pipe closes because the
+    harness died, so a trace is finished whatever happens to the run.
+    """
+
+    def __init__(self, path: Path, **kwargs: Any) -> None:
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, kwargs),
+                                 daemon=False,
+                                 name="forcehil-recorder")
+        self._proc.start()
+        child.close()
+        self._frames_done = 0
+        self._ticks_done = 0
+        self.result: RecorderResult | None = None
+
+    def _send(self, msg: tuple[Any, ...]) -> None:
+        try:
+            self._conn.send(msg)
+        except (BrokenPipeError, ConnectionResetError, EOFError) as e:
+            raise RigError("recorder", f"recorder process {self.why_dead() or 'stopped'}") from e
+
+    def why_dead(self) -> str | None:
+        if self._proc.is_alive():
+            return None
+        return f"exited with code {self._proc.exitcode}"
+
+    def feed(self, frames: list[Frame], record: TickRecord) -> None:
+        """Send what arrived since the last call."""
+        n = len(record)
+        block = TickRecord(**{f.name: getattr(record, f.name)[self._ticks_done:n]
+                              for f in dataclasses.fields(TickRecord)})
+        self._send(("block", frames[self._frames_done:], block))
+        self._frames_done, self._ticks_done = len(frames), n
+
+    def event(self, t_s: float, kind: str, label: str) -> None:
+        self._send(("event", t_s, kind, label))
+
+    def log(self, t_s: float, level: str, message: str, name: str = "hil") -> None:
+        self._send(("log", t_s, level, message, name))
+
+    def verdicts(self, t_s: float, rows: list[dict[str, Any]]) -> None:
+        self._send(("verdicts", t_s, rows))
+
+    def snapshot(self, timeout_s: float = 600.0) -> RecorderResult:
+        """What the recorder has decoded so far (it keeps writing)."""
+        self._send(("snapshot",))
+        return self._reply(timeout_s)
+
+    def finish(self, timeout_s: float = 600.0) -> RecorderResult:
+        if self.result is None:
+            self._send(("finish",))
+            self.result = self._reply(timeout_s)
+            self._proc.join(30)
+        return self.result
+
+    def _reply(self, timeout_s: float) -> RecorderResult:
+        if not self._conn.poll(timeout_s):
+            self._proc.kill()
+            raise RigError("recorder", f"recorder did not finish within {timeout_s:g} s")
+        try:
+            status, payload = self._conn.recv()
+        except EOFError as e:
+            raise RigError("recorder", f"recorder process {self.why_dead()}") from e
+        if status != "ok":
+            raise RigError("recorder", f"recorder failed: {payload}")
+        return payload
+
+    def abandon(self) -> None:
+        """Close the pipe; the recorder finishes the file on its own."""
+        self._conn.close()
+        self._proc.join(600)
+
+
+def _serve(conn: Connection, parent_end: Connection, path: Path, kwargs: dict[str, Any]) -> None:
+    parent_end.close()  # else the pipe never reads EOF when the harness dies
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    rec: RunRecorder | None = None
+    try:
+        rec = RunRecorder(path, **kwargs)
+        while True:
+            try:
+                msg = conn.recv()
+            except EOFError:  # the harness died: finish what we have
+                rec.log(rec.last_s, "error", "harness stopped without finishing the run")
+                rec.finish()
+                return
+            kind = msg[0]
+            if kind == "block":
+                rec.write_frames(msg[1])
+                rec.write_ticks(msg[2])
+            elif kind == "event":
+                rec.event(*msg[1:])
+            elif kind == "log":
+                rec.log(*msg[1:])
+            elif kind == "verdicts":
+                rec.verdicts(*msg[1:])
+            elif kind == "snapshot":
+                conn.send(("ok", rec.result()))
+            elif kind == "finish":
+                conn.send(("ok", rec.finish()))
+                return
+    except Exception as e:  # report, then let the file be finished
+        with contextlib.suppress(Exception):
+            conn.send(("error", f"{type(e).__name__}: {e}"))
+        if rec is not None:
+            with contextlib.suppress(Exception):
+                rec.finish()
+        raise

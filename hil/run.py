@@ -16,7 +16,7 @@ from typing import Any
 import plant_emulator
 from hil.errors import RigBrokenError
 from hil.firmware import FirmwareProcess, firmware_path
-from hil.recorder import RunRecorder
+from hil.recorder import RecorderProcess, RecorderResult, run_signals
 from hil.scenario import Scenario
 from hil.specs import FAIL, PASS, UNSET, Measurement, evaluate_all
 from plant_emulator.errors import PlantError, RigError
@@ -88,7 +88,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     error: RigBrokenError | None = None
     fw: FirmwareProcess | None = None
     bus: Bus | None = None
-    rec: RunRecorder | None = None
+    rec: RecorderProcess | None = None
+    rec_result: RecorderResult | None = None
     result = None
     last_status: dict[str, float] | None = None
     t_wall0 = time.monotonic()
@@ -116,7 +117,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                     alive=lambda: f"interrupted by {stop[0]}" if stop else proc.why_dead())
                 metadata["firmware_version"] = (
                     f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
-                rec = RunRecorder(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
+                rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
                                   attachments={scn.path.name: scn.source})
                 events = [TickEvent(scn.tick_of(e.at_s), e.kind, e.value, e.label)
@@ -157,15 +158,21 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             bus.close()
     measurements: list[Measurement] = []
     if rec is not None:
-        rec.feed(frames, record)
-        if rec.status:
-            last_status = rec.status[-1][1]
-        if error is None:
-            measurements = evaluate_all(scn, rec.signals(record))
-            rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
-        else:
-            rec.log(len(record) * scn.period_s, "error", str(error))
-        rec.finish()
+        try:
+            rec.feed(frames, record)
+            if error is None:
+                partial = rec.snapshot()
+                measurements = evaluate_all(scn, run_signals(scn.period_s, record,
+                                                             partial.telemetry))
+                rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
+            else:
+                rec.log(len(record) * scn.period_s, "error", str(error))
+            rec_result = rec.finish()
+        except RigError as e:
+            error = error or RigBrokenError("recorder", str(e))
+            measurements = []
+        if rec_result is not None and rec_result.status:
+            last_status = rec_result.status[-1][1]
     if error is not None:
         verdict = "ERROR"
     elif any(m.outcome in (FAIL, UNSET) for m in measurements):
@@ -194,12 +201,13 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             "frames_tx": sum(1 for f in frames if f.direction == 0),
             "frames_rx": sum(1 for f in frames if f.direction == 1),
             "stale_actuations": None if result is None else result.stale_actuations,
-            "drive_counters": None if rec is None else rec.counters,
+            "drive_counters": None if rec_result is None else rec_result.counters,
             "drive_last_state": None if last_status is None else
             STATE_NAMES.get(int(last_status["state"]), "?"),
             "ideal_force_n": scn.ideal_force_n(),
         },
         "trace": str(out_dir / "trace.mcap") if rec is not None else None,
+        "trace_counts": None if rec_result is None else rec_result.counts,
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     return RunOutcome(scn.name, out_dir, verdict, measurements,

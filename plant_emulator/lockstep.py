@@ -15,6 +15,7 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import can
 
@@ -39,8 +40,9 @@ class TickEvent:
     label: str = ""
 
 
-@dataclass
-class Frame:
+class Frame(NamedTuple):
+    """A frame as the plant's node saw it (a tuple: cheap to make and to pickle)."""
+
     tick: int  # the tick during which it was sent or received (virtual time t_k)
     wall_ns: int
     can_id: int

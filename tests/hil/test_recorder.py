@@ -1,0 +1,101 @@
+"""The recorder process: a finished, indexed trace whatever happens to the harness."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+from hil.recorder import RecorderProcess, run_signals
+from plant_emulator.lockstep import RX, TX, Frame, TickRecord
+from protocols import frame_id
+from protocols.codec import MessageCodec
+from tests.hil.trace_read import messages, topic_counts
+
+KW = {"bus": "vcan0", "node_id": 1, "period_s": 1e-4,
+      "metadata": {"scenario": "synthetic"}, "attachments": {"s.toml": b"[scenario]\n"}}
+
+
+def _fill(frames: list[Frame], rec: TickRecord, k0: int, k1: int) -> None:
+    sensor, act = MessageCodec("SENSOR"), MessageCodec("ACTUATION")
+    tel = MessageCodec("TELEMETRY_FORCE")
+    ctl = MessageCodec("TELEMETRY_CTRL")
+    for k in range(k0, k1):
+        frames.append(Frame(k, 0, frame_id("SENSOR", 1),
+                            sensor.encode({"tick": k, "pos_m": k * 1e-9}), TX))
+        frames.append(Frame(k, 0, frame_id("ACTUATION", 1),
+                            act.encode({"tick": k, "i_ref_a": 0.01, "state": 2}), RX))
+        frames.append(Frame(k, 0, frame_id("TELEMETRY_FORCE", 1),
+                            tel.encode({"tick_lo": k & 0xFFFF, "force_hat_n": 0.05,
+                                        "dist_hat_n": 0.1}), RX))
+        frames.append(Frame(k, 0, frame_id("TELEMETRY_CTRL", 1),
+                            ctl.encode({"tick_lo": k & 0xFFFF, "acc_ref_m_per_s2": 1.0,
+                                        "exec_time_us": 2.0}), RX))
+        for col, v in (("tick", k), ("pos_m", k * 1e-9), ("enc_pos_m", k * 1e-9),
+                       ("vel_m_per_s", 0.0), ("current_a", 0.01), ("i_ref_a", 0.01),
+                       ("force_true_n", 0.1), ("force_cmd_n", 0.1), ("mass_kg", 1.0),
+                       ("in_contact", True), ("latency_ns", 1000)):
+            getattr(rec, col).append(v)
+
+
+def test_blocks_events_verdicts_and_signals(tmp_path: Path) -> None:
+    path = tmp_path / "t.mcap"
+    rp = RecorderProcess(path, **KW)
+    frames: list[Frame] = []
+    rec = TickRecord()
+    rp.event(0.0, "force", "force force_cmd_n=0.1")
+    for b in range(3):
+        _fill(frames, rec, b * 100, (b + 1) * 100)
+        rp.feed(frames, rec)
+    snap = rp.snapshot()
+    sig = run_signals(1e-4, rec, snap.telemetry)
+    assert len(sig.get("force_hat_n").values) == 300  # type: ignore[union-attr]
+    rp.verdicts(0.03, [{"name": "x", "kind": "stable", "signal": "force_true_n", "value": None,
+                        "unit": "%", "limit": "", "outcome": "UNSET", "detail": ""}])
+    res = rp.finish()
+    counts = topic_counts(path)
+    assert counts["/can/vcan0/frames"] == 1200 == res.counts["/can/vcan0/frames"]
+    assert counts["/plant/truth"] == 300 and counts["/drive/telemetry"] == 300
+    assert counts["/scenario/events"] == 1 and counts["/hil/verdicts"] == 1
+    truth = messages(path, "/plant/truth")
+    assert [m["tick"] for m in truth] == list(range(300))
+    assert truth[5]["in_contact"] is True
+
+
+def test_trace_is_finished_when_the_harness_is_killed(tmp_path: Path) -> None:
+    path = tmp_path / "t.mcap"
+    script = textwrap.dedent(f"""
+        import os, sys, time
+        sys.path.insert(0, {str(Path(__file__).resolve().parents[2])!r})
+        from pathlib import Path
+        from hil.recorder import RecorderProcess
+        from plant_emulator.lockstep import TickRecord
+        from tests.hil.test_recorder import KW, _fill
+        rp = RecorderProcess(Path({str(path)!r}), **KW)
+        frames, rec = [], TickRecord()
+        _fill(frames, rec, 0, 500)
+        rp.feed(frames, rec)
+        rp.snapshot()  # the block has been written
+        print("ready", flush=True)
+        time.sleep(60)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    # the recorder sees its pipe close and finishes the file on its own
+    for _ in range(200):
+        try:
+            counts = topic_counts(path)
+            break
+        except Exception:
+            import time
+            time.sleep(0.05)
+    else:
+        raise AssertionError("trace was not finished")
+    assert counts["/plant/truth"] == 500
+    logs = messages(path, "/hil/log")
+    assert any("harness stopped" in m["message"] for m in logs)
