@@ -17,6 +17,7 @@ import cantools
 HERE = Path(__file__).resolve().parent
 DBC_PATH = HERE / "forcehil.dbc"
 PARAMS_PATH = HERE / "params.toml"
+IMAGE_PATH = HERE / "image.toml"
 VECTORS_DIR = HERE / "vectors"
 
 # Identifiers in the DBC are those of node 1; node n uses identifier - 1 + n.
@@ -80,3 +81,10 @@ def frame_id(message: str, node_id: int) -> int:
     if not NODE_ID_MIN <= node_id <= NODE_ID_MAX:
         raise ValueError(f"node id {node_id} is out of range [{NODE_ID_MIN}, {NODE_ID_MAX}]")
     return load_db().get_message_by_name(message).frame_id - 1 + node_id
+
+
+@functools.cache
+def load_image_layout() -> dict:
+    """protocols/image.toml: {"header": {...}, "fields": {name: {offset, size, kind, doc}}}."""
+    with IMAGE_PATH.open("rb") as f:
+        return tomllib.load(f)

@@ -1122,3 +1122,83 @@ bool forcehil_can_telemetry_ctrl_exec_time_us_is_in_phys_range(float value)
 {
     return ((value >= 0.0f) && (value <= 655.35f));
 }
+
+int forcehil_can_uds_request_pack(
+    uint8_t *dst_p,
+    const struct forcehil_can_uds_request_t *src_p,
+    size_t size)
+{
+    (void)src_p;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    return (8);
+}
+
+int forcehil_can_uds_request_unpack(
+    struct forcehil_can_uds_request_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    (void)dst_p;
+    (void)src_p;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    return (0);
+}
+
+int forcehil_can_uds_request_init(struct forcehil_can_uds_request_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct forcehil_can_uds_request_t));
+
+    return 0;
+}
+
+int forcehil_can_uds_response_pack(
+    uint8_t *dst_p,
+    const struct forcehil_can_uds_response_t *src_p,
+    size_t size)
+{
+    (void)src_p;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    return (8);
+}
+
+int forcehil_can_uds_response_unpack(
+    struct forcehil_can_uds_response_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    (void)dst_p;
+    (void)src_p;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    return (0);
+}
+
+int forcehil_can_uds_response_init(struct forcehil_can_uds_response_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct forcehil_can_uds_response_t));
+
+    return 0;
+}

@@ -52,6 +52,8 @@ extern "C" {
 #define FORCEHIL_CAN_STATUS_COUNTERS_FRAME_ID (0x51u)
 #define FORCEHIL_CAN_TELEMETRY_FORCE_FRAME_ID (0x61u)
 #define FORCEHIL_CAN_TELEMETRY_CTRL_FRAME_ID (0x71u)
+#define FORCEHIL_CAN_UDS_REQUEST_FRAME_ID (0x701u)
+#define FORCEHIL_CAN_UDS_RESPONSE_FRAME_ID (0x781u)
 
 /* Frame lengths in bytes. */
 #define FORCEHIL_CAN_COMMAND_LENGTH (8u)
@@ -61,6 +63,8 @@ extern "C" {
 #define FORCEHIL_CAN_STATUS_COUNTERS_LENGTH (8u)
 #define FORCEHIL_CAN_TELEMETRY_FORCE_LENGTH (8u)
 #define FORCEHIL_CAN_TELEMETRY_CTRL_LENGTH (8u)
+#define FORCEHIL_CAN_UDS_REQUEST_LENGTH (8u)
+#define FORCEHIL_CAN_UDS_RESPONSE_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define FORCEHIL_CAN_COMMAND_IS_EXTENDED (0)
@@ -70,6 +74,8 @@ extern "C" {
 #define FORCEHIL_CAN_STATUS_COUNTERS_IS_EXTENDED (0)
 #define FORCEHIL_CAN_TELEMETRY_FORCE_IS_EXTENDED (0)
 #define FORCEHIL_CAN_TELEMETRY_CTRL_IS_EXTENDED (0)
+#define FORCEHIL_CAN_UDS_REQUEST_IS_EXTENDED (0)
+#define FORCEHIL_CAN_UDS_RESPONSE_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 
@@ -102,6 +108,8 @@ extern "C" {
 #define FORCEHIL_CAN_STATUS_COUNTERS_NAME "STATUS_COUNTERS"
 #define FORCEHIL_CAN_TELEMETRY_FORCE_NAME "TELEMETRY_FORCE"
 #define FORCEHIL_CAN_TELEMETRY_CTRL_NAME "TELEMETRY_CTRL"
+#define FORCEHIL_CAN_UDS_REQUEST_NAME "UDS_REQUEST"
+#define FORCEHIL_CAN_UDS_RESPONSE_NAME "UDS_RESPONSE"
 
 /* Signal Names. */
 #define FORCEHIL_CAN_COMMAND_MODE_NAME "mode"
@@ -388,6 +396,34 @@ struct forcehil_can_telemetry_ctrl_t {
      * Offset: 0
      */
     uint16_t exec_time_us;
+};
+
+/**
+ * Signals in message UDS_REQUEST.
+ *
+ * Host to drive: UDS (ISO 14229) requests in ISO-TP (ISO 15765-2) frames, padded to 8 bytes with 0xCC. Node n uses 0x700 + n.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct forcehil_can_uds_request_t {
+    /**
+     * Dummy signal in empty message.
+     */
+    uint8_t dummy;
+};
+
+/**
+ * Signals in message UDS_RESPONSE.
+ *
+ * Drive to host: UDS responses in ISO-TP frames, padded to 8 bytes with 0xCC. Node n uses 0x780 + n.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct forcehil_can_uds_response_t {
+    /**
+     * Dummy signal in empty message.
+     */
+    uint8_t dummy;
 };
 
 /**
@@ -1688,6 +1724,80 @@ bool forcehil_can_telemetry_ctrl_exec_time_us_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool forcehil_can_telemetry_ctrl_exec_time_us_is_in_phys_range(float value);
+
+/**
+ * Pack message UDS_REQUEST.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int forcehil_can_uds_request_pack(
+    uint8_t *dst_p,
+    const struct forcehil_can_uds_request_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message UDS_REQUEST.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int forcehil_can_uds_request_unpack(
+    struct forcehil_can_uds_request_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from UDS_REQUEST.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int forcehil_can_uds_request_init(struct forcehil_can_uds_request_t *msg_p);
+
+/**
+ * Pack message UDS_RESPONSE.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int forcehil_can_uds_response_pack(
+    uint8_t *dst_p,
+    const struct forcehil_can_uds_response_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message UDS_RESPONSE.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int forcehil_can_uds_response_unpack(
+    struct forcehil_can_uds_response_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from UDS_RESPONSE.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int forcehil_can_uds_response_init(struct forcehil_can_uds_response_t *msg_p);
 
 
 #ifdef __cplusplus

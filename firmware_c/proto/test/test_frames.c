@@ -134,6 +134,8 @@ static int pack(const char *msg, uint8_t *dst, const void *m)
     if (!strcmp(msg, "STATUS_COUNTERS")) return forcehil_can_status_counters_pack(dst, m, 8);
     if (!strcmp(msg, "TELEMETRY_FORCE")) return forcehil_can_telemetry_force_pack(dst, m, 8);
     if (!strcmp(msg, "TELEMETRY_CTRL")) return forcehil_can_telemetry_ctrl_pack(dst, m, 8);
+    if (!strcmp(msg, "UDS_REQUEST")) return forcehil_can_uds_request_pack(dst, m, 8);
+    if (!strcmp(msg, "UDS_RESPONSE")) return forcehil_can_uds_response_pack(dst, m, 8);
     return -1;
 }
 
@@ -146,6 +148,8 @@ static int unpack(const char *msg, void *m, const uint8_t *src)
     if (!strcmp(msg, "STATUS_COUNTERS")) return forcehil_can_status_counters_unpack(m, src, 8);
     if (!strcmp(msg, "TELEMETRY_FORCE")) return forcehil_can_telemetry_force_unpack(m, src, 8);
     if (!strcmp(msg, "TELEMETRY_CTRL")) return forcehil_can_telemetry_ctrl_unpack(m, src, 8);
+    if (!strcmp(msg, "UDS_REQUEST")) return forcehil_can_uds_request_unpack(m, src, 8);
+    if (!strcmp(msg, "UDS_RESPONSE")) return forcehil_can_uds_response_unpack(m, src, 8);
     return -1;
 }
 
