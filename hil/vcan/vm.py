@@ -547,10 +547,15 @@ class _Stream:
             self.buf = b""
             self.done = True
             return
-        keep = len(self.marker) - 1
-        if len(self.buf) > keep:
-            self._emit(self.buf[:-keep])
-            self.buf = self.buf[-keep:]
+        # Hold back only a tail that could be the start of the end marker.
+        keep = 0
+        for n in range(min(len(self.buf), len(self.marker) - 1), 0, -1):
+            if self.marker.startswith(self.buf[-n:]):
+                keep = n
+                break
+        if keep < len(self.buf):
+            self._emit(self.buf[: len(self.buf) - keep])
+            self.buf = self.buf[len(self.buf) - keep :]
 
     def flush_rest(self) -> None:
         if self.buf and not self.done:

@@ -38,7 +38,7 @@ def main() -> int:
         for i in range(start, stop):
             got = rx.recv(16)
             if got != frame(i):
-                can_id, dlc, data = struct.unpack(FMT, got)
+                can_id, _dlc, data = struct.unpack(FMT, got)
                 print(f"frame {i}: got id {can_id:#x} data {data.hex()}", file=sys.stderr)
                 return 1
     dt = time.perf_counter() - t0
