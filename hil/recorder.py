@@ -292,6 +292,7 @@ class RecorderProcess:
         child.close()
         self._frames_done = 0
         self._ticks_done = 0
+        self._events_done = 0
         self.result: RecorderResult | None = None
 
     def _send(self, msg: tuple[Any, ...]) -> None:
@@ -313,8 +314,12 @@ class RecorderProcess:
         self._send(("block", frames[self._frames_done:], block))
         self._frames_done, self._ticks_done = len(frames), n
 
-    def event(self, t_s: float, kind: str, label: str) -> None:
-        self._send(("event", t_s, kind, label))
+    def events(self, fired: list[tuple[int, str, str]], period_s: float) -> None:
+        """Send the timeline's events that fired since the last call."""
+        new = fired[self._events_done:]
+        self._events_done = len(fired)
+        for tick, kind, label in new:
+            self._send(("event", tick * period_s, kind, label))
 
     def log(self, t_s: float, level: str, message: str, name: str = "hil") -> None:
         self._send(("log", t_s, level, message, name))

@@ -24,12 +24,12 @@ from plant_emulator.lockstep import (
     STATE_NAMES,
     Bus,
     Frame,
-    TickEvent,
     TickRecord,
     drain,
     run_lockstep,
 )
 from plant_emulator.physics import Plant
+from plant_emulator.timeline import Timeline, TimelineEvent
 
 IDLE, ENABLED, FAULT = 1, 2, 3
 
@@ -67,6 +67,22 @@ def _stop_on_signals(flag: list[str]) -> Iterator[None]:
             signal.signal(s, h)
 
 
+def make_timeline(scn: Scenario) -> Timeline:
+    def ticks(s: float) -> int:
+        return round(s / scn.period_s)
+    evs = []
+    for e in scn.events:
+        x = e.extra
+        evs.append(TimelineEvent(
+            kind=e.kind, value=e.value,
+            at_tick=None if e.at_s is None else scn.tick_of(e.at_s), when=e.when,
+            delay_ticks=ticks(e.delay_s), duration_ticks=ticks(x.get("duration_s", 0.0)),
+            amplitude=x.get("amplitude_n", 0.0),
+            f0_hz=x.get("frequency_hz", x.get("f0_hz", 0.0)), f1_hz=x.get("f1_hz", 0.0),
+            label=e.label))
+    return Timeline(evs, scn.period_s)
+
+
 def _write_params(path: Path, firmware: dict[str, float]) -> None:
     lines = ["# firmware parameters of this run (names and ranges: protocols/params.toml)"]
     lines += [f"{k} = {v!r}" for k, v in firmware.items()]
@@ -90,6 +106,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     bus: Bus | None = None
     rec: RecorderProcess | None = None
     rec_result: RecorderResult | None = None
+    timeline: Timeline | None = None
     result = None
     last_status: dict[str, float] | None = None
     t_wall0 = time.monotonic()
@@ -120,16 +137,17 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
                                   attachments={scn.path.name: scn.source})
-                events = [TickEvent(scn.tick_of(e.at_s), e.kind, e.value, e.label)
-                          for e in scn.events]
-                for e in sorted(scn.events, key=lambda e: e.at_s):
-                    rec.event(scn.tick_of(e.at_s) * scn.period_s, e.kind, e.label)
+                timeline = make_timeline(scn)
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
                 r = rec
-                result = run_lockstep(bus, plant, scn.n_ticks, events, record, frames,
-                                      ack_timeout_s=ack_timeout_s,
-                                      on_block=lambda _k: r.feed(frames, record),
+
+                def flush(_k: int) -> None:
+                    r.feed(frames, record)
+                    r.events(timeline.fired, scn.period_s)
+
+                result = run_lockstep(bus, plant, scn.n_ticks, timeline, record, frames,
+                                      ack_timeout_s=ack_timeout_s, on_block=flush,
                                       alive=fw.why_dead, stop=stop)
                 if result.error is not None:
                     raise result.error
@@ -160,6 +178,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     if rec is not None:
         try:
             rec.feed(frames, record)
+            if timeline is not None:
+                rec.events(timeline.fired, scn.period_s)
             if error is None:
                 partial = rec.snapshot()
                 measurements = evaluate_all(scn, run_signals(scn.period_s, record,

@@ -18,14 +18,18 @@ from hil.signals import SIGNALS
 from plant_emulator.physics import PlantParams
 from protocols import NODE_ID_MAX, NODE_ID_MIN, load_params
 
-EVENT_KINDS: dict[str, str | None] = {
-    # kind -> the key holding its value (None: no value)
-    "enable": None,
-    "disable": None,
-    "clear_fault": None,
-    "force": "force_cmd_n",
-    "mass": "mass_kg",
-    "stiffness": "stiffness_n_per_m",
+# event kind -> (the key holding its value or None, other required keys)
+EVENT_KINDS: dict[str, tuple[str | None, tuple[str, ...]]] = {
+    "enable": (None, ()),
+    "disable": (None, ()),
+    "clear_fault": (None, ()),
+    "force": ("force_cmd_n", ()),
+    "force_ramp": ("force_cmd_n", ("duration_s",)),
+    "force_sine": ("force_cmd_n", ("amplitude_n", "frequency_hz", "duration_s")),
+    "force_chirp": ("force_cmd_n", ("amplitude_n", "f0_hz", "f1_hz", "duration_s")),
+    "mass": ("mass_kg", ()),
+    "mass_ramp": ("mass_kg", ("duration_s",)),
+    "stiffness": ("stiffness_n_per_m", ()),
 }
 
 # spec kind -> (required keys, optional keys)
@@ -40,14 +44,21 @@ SPEC_COMMON = {"name", "kind", "doc"}
 
 @dataclass
 class Event:
-    at_s: float
     kind: str
     value: float = 0.0
+    at_s: float | None = None
+    when: str | None = None  # "contact" or "<signal> <op> <number>", see plant_emulator.timeline
+    delay_s: float = 0.0
+    extra: dict[str, float] = field(default_factory=dict)  # duration_s, amplitude_n, ...
 
     @property
     def label(self) -> str:
-        key = EVENT_KINDS[self.kind]
-        return self.kind if key is None else f"{self.kind} {key}={self.value:g}"
+        key = EVENT_KINDS[self.kind][0]
+        text = self.kind if key is None else f"{self.kind} {key}={self.value:g}"
+        text += "".join(f" {k}={v:g}" for k, v in self.extra.items())
+        if self.when is not None:
+            text += f" when {self.when}" + (f" + {self.delay_s:g} s" if self.delay_s else "")
+        return text
 
 
 @dataclass
@@ -85,9 +96,11 @@ class Scenario:
         return math.ceil(t_s / self.period_s - 1e-9)
 
     def final_force_cmd_n(self) -> float:
+        """The force command in force at the end (profiles end on their target/offset)."""
         f = 0.0
-        for e in sorted(self.events, key=lambda e: e.at_s):
-            if e.kind == "force":
+        timed = [e for e in self.events if e.at_s is not None]
+        for e in sorted(timed, key=lambda e: e.at_s or 0.0):
+            if e.kind.startswith("force"):
                 f = e.value
         return f
 
@@ -229,29 +242,7 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     evs = raw.get("events", [])
     if not isinstance(evs, list):
         raise ScenarioError(path, "events", "must be an array of tables [[events]]")
-    events: list[Event] = []
-    for i, e in enumerate(evs):
-        key = f"events[{i}]"
-        e = _table(path, key, e)
-        kind = e.get("kind")
-        if kind not in EVENT_KINDS:
-            raise ScenarioError(path, f"{key}.kind",
-                                f"must be one of {', '.join(EVENT_KINDS)}, got {kind!r}")
-        vkey = EVENT_KINDS[kind]
-        _unknown(path, f"{key}.", e, {"at_s", "kind"} | ({vkey} if vkey else set()))
-        if "at_s" not in e:
-            raise ScenarioError(path, f"{key}.at_s", "missing value")
-        at = _num(path, f"{key}.at_s", e["at_s"], nonneg=True)
-        if at >= duration:
-            raise ScenarioError(path, f"{key}.at_s",
-                                f"{at:g} s is not before the end of the run ({duration:g} s)")
-        value = 0.0
-        if vkey:
-            if vkey not in e:
-                raise ScenarioError(path, f"{key}.{vkey}", "missing value")
-            value = _num(path, f"{key}.{vkey}", e[vkey], positive=kind == "mass",
-                         nonneg=kind == "stiffness")
-        events.append(Event(at, kind, value))
+    events = [_parse_event(path, f"events[{i}]", e, duration) for i, e in enumerate(evs)]
 
     # specs
     sps = raw.get("specs", [])
@@ -288,6 +279,43 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     return Scenario(path=path, name=name, description=str(sc.get("description", "")),
                     duration_s=duration, node_id=node_id, plant=plant, firmware=firmware,
                     events=events, specs=specs, source=source)
+
+
+def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:
+    from plant_emulator.timeline import Timeline
+
+    e = _table(path, key, e)
+    kind = e.get("kind")
+    if kind not in EVENT_KINDS:
+        raise ScenarioError(path, f"{key}.kind",
+                            f"must be one of {', '.join(EVENT_KINDS)}, got {kind!r}")
+    vkey, others = EVENT_KINDS[kind]
+    needed = ([vkey] if vkey else []) + list(others)
+    _unknown(path, f"{key}.", e, {"at_s", "when", "delay_s", "kind", *needed})
+    if ("at_s" in e) == ("when" in e):
+        raise ScenarioError(path, f"{key}.at_s", "give exactly one of at_s and when")
+    at = when = None
+    if "at_s" in e:
+        at = _num(path, f"{key}.at_s", e["at_s"], nonneg=True)
+        if at >= duration:
+            raise ScenarioError(path, f"{key}.at_s",
+                                f"{at:g} s is not before the end of the run ({duration:g} s)")
+    else:
+        when = e["when"]
+        if not isinstance(when, str) or Timeline.parse_condition(when) is None:
+            raise ScenarioError(path, f"{key}.when", "must be 'contact' or '<signal> <op> "
+                                "<number>' with signal force_true_n, pos_m, vel_m_per_s or "
+                                f"current_a and op >, >=, <, <=; got {when!r}")
+    delay = _num(path, f"{key}.delay_s", e.get("delay_s", 0.0), nonneg=True)
+    vals: dict[str, float] = {}
+    for k in needed:
+        if k not in e:
+            raise ScenarioError(path, f"{key}.{k}", "missing value")
+        vals[k] = _num(path, f"{key}.{k}", e[k],
+                       positive=k in ("mass_kg", "duration_s", "frequency_hz", "f0_hz", "f1_hz"),
+                       nonneg=k in ("stiffness_n_per_m", "amplitude_n"))
+    value = vals.pop(vkey) if vkey else 0.0
+    return Event(kind, value, at, when, delay, vals)
 
 
 def _check_spec_params(path: Path, key: str, p: dict[str, Any], duration: float) -> None:

@@ -54,7 +54,7 @@ def _reference(spec: SpecDef, scn: Scenario, sig: RunSignals, default: str) -> f
 def _from_s(spec: SpecDef, scn: Scenario) -> float:
     if "from_s" in spec.params:
         return float(spec.params["from_s"])
-    steps = [e.at_s for e in scn.events if e.kind == "force"]
+    steps = [e.at_s for e in scn.events if e.kind == "force" and e.at_s is not None]
     return max(steps) if steps else 0.0
 
 

@@ -21,6 +21,7 @@ import can
 
 from plant_emulator.errors import RigError
 from plant_emulator.physics import Plant
+from plant_emulator.timeline import Timeline
 from protocols import frame_id
 from protocols.codec import MessageCodec
 
@@ -30,14 +31,6 @@ RCVBUF_BYTES = 8 * 1024 * 1024
 
 DRIVE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE", "TELEMETRY_CTRL")
 STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ENABLED", 3: "FAULT"}
-
-
-@dataclass(frozen=True)
-class TickEvent:
-    tick: int
-    kind: str  # enable, disable, force, clear_fault, mass, stiffness
-    value: float = 0.0
-    label: str = ""
 
 
 class Frame(NamedTuple):
@@ -141,7 +134,7 @@ def run_lockstep(
     bus: Bus,
     plant: Plant,
     n_ticks: int,
-    events: list[TickEvent],
+    timeline: Timeline,
     record: TickRecord,
     frames: list[Frame],
     *,
@@ -173,9 +166,7 @@ def run_lockstep(
     now_wall = time.monotonic_ns
 
     sock.settimeout(ack_timeout_s)
-    ev = sorted(events, key=lambda e: e.tick)
-    ev_i = 0
-    mode, force_cmd = 0, 0.0
+    force_cmd = 0.0
     i_ref = 0.0
     frames_tx = frames_rx = stale = 0
     state = plant.state
@@ -188,23 +179,17 @@ def run_lockstep(
         for k in range(n_ticks):
             if stop:
                 raise RigError("hil", f"stopped by {stop[0]}", tick=k)
-            while ev_i < len(ev) and ev[ev_i].tick <= k:
-                e = ev[ev_i]
-                ev_i += 1
-                if e.kind in ("enable", "disable", "force", "clear_fault"):
-                    if e.kind == "enable":
-                        mode = 1
-                    elif e.kind == "disable":
-                        mode = 0
-                    elif e.kind == "force":
-                        force_cmd = e.value
-                    data = bus.send_command(mode, force_cmd, clear_fault=e.kind == "clear_fault")
-                    fappend(Frame(k, now_wall(), bus.ids["COMMAND"], data, TX))
-                    frames_tx += 1
-                elif e.kind == "mass":
-                    plant.set_mass(e.value)
-                elif e.kind == "stiffness":
-                    plant.set_stiffness(e.value)
+            if not timeline.idle(k):
+                for a in timeline.actions(k, plant):
+                    if a.kind == "command":
+                        data = bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
+                        fappend(Frame(k, now_wall(), bus.ids["COMMAND"], data, TX))
+                        frames_tx += 1
+                    elif a.kind == "mass":
+                        plant.set_mass(a.value)
+                    elif a.kind == "stiffness":
+                        plant.set_stiffness(a.value)
+                force_cmd = timeline.force_cmd_n
             enc = plant.encoder_pos_m()
             raw_pos = round(enc / pos_scale)
             data = ((k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)).to_bytes(8, "little")

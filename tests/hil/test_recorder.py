@@ -46,7 +46,7 @@ def test_blocks_events_verdicts_and_signals(tmp_path: Path) -> None:
     rp = RecorderProcess(path, **KW)
     frames: list[Frame] = []
     rec = TickRecord()
-    rp.event(0.0, "force", "force force_cmd_n=0.1")
+    rp.events([(0, "force", "force force_cmd_n=0.1")], 1e-4)
     for b in range(3):
         _fill(frames, rec, b * 100, (b + 1) * 100)
         rp.feed(frames, rec)

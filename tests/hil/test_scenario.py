@@ -28,6 +28,7 @@ EXPECTED = {
     "duplicate_spec_name.toml": ("specs[1].name", "duplicate spec name 'a'"),
     "cutoff_too_high_for_period.toml": ("firmware.g_dob_rad_per_s", "too high for period_s"),
     "wrong_type.toml": ("scenario.duration_s", "must be a number, got str"),
+    "event_bad_condition.toml": ("events[0].when", "must be 'contact' or"),
 }
 
 
@@ -73,6 +74,34 @@ def test_overrides_are_checked_too(tmp_path):
     assert load_scenario(f, {"plant.mass_kg": 0.5}).plant.mass_kg == 0.5
     with pytest.raises(ScenarioError, match=r"firmware\.mass_rfob_kg"):
         load_scenario(f, {"firmware.mass_rfob_kg": -2.0})
+
+
+def test_event_kinds_and_conditions_parse(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("""
+[scenario]
+duration_s = 3.0
+[[events]]
+at_s = 0.0
+kind = "force_chirp"
+force_cmd_n = 0.1
+amplitude_n = 0.05
+f0_hz = 1.0
+f1_hz = 30.0
+duration_s = 2.0
+[[events]]
+when = "contact"
+delay_s = 0.1
+kind = "mass_ramp"
+mass_kg = 0.8
+duration_s = 0.5
+""")
+    s = load_scenario(f)
+    chirp, ramp = s.events
+    assert chirp.extra == {"amplitude_n": 0.05, "f0_hz": 1.0, "f1_hz": 30.0, "duration_s": 2.0}
+    assert ramp.when == "contact" and ramp.delay_s == 0.1 and ramp.value == 0.8
+    assert "when contact + 0.1 s" in ramp.label
+    assert s.final_force_cmd_n() == 0.1
 
 
 def test_unknown_suite_lists_known():

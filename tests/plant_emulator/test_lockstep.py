@@ -4,8 +4,9 @@ import socket
 
 import pytest
 
-from plant_emulator.lockstep import Frame, TickEvent, TickRecord, run_lockstep
+from plant_emulator.lockstep import Frame, TickRecord, run_lockstep
 from plant_emulator.physics import Plant, PlantParams
+from plant_emulator.timeline import Timeline, TimelineEvent
 from protocols import frame_id
 from tests.plant_emulator.mock_drive import MockDrive
 
@@ -42,7 +43,8 @@ def test_table1_steady_state_with_mock_drive(ratio_kt):
     bus, _ = _rig(ratio_kt, 1.0)
     plant = Plant(PlantParams(), TS)
     rec, frames = TickRecord(), []
-    ev = [TickEvent(0, "enable"), TickEvent(0, "force", 0.1)]
+    ev = Timeline([TimelineEvent("enable", at_tick=0), TimelineEvent("force", 0.1, at_tick=0)],
+                  TS)
     res = run_lockstep(bus, plant, 20000, ev, rec, frames)  # type: ignore[arg-type]
     assert res.error is None
     assert res.ticks_done == 20000
@@ -58,7 +60,8 @@ def test_drive_that_stops_answering_is_reported_with_its_tick():
     bus, _ = _rig(1.0, 1.0, drop_after_tick=100)
     plant = Plant(PlantParams(), TS)
     rec: TickRecord = TickRecord()
-    res = run_lockstep(bus, plant, 1000, [TickEvent(0, "enable")], rec, [],  # type: ignore[arg-type]
+    res = run_lockstep(bus, plant, 1000, Timeline([TimelineEvent("enable", at_tick=0)], TS),
+                       rec, [],  # type: ignore[arg-type]
                        ack_timeout_s=0.2, alive=lambda: None)
     assert res.error is not None
     assert res.error.part == "firmware" and res.error.tick == 101
@@ -69,6 +72,6 @@ def test_drive_that_stops_answering_is_reported_with_its_tick():
 def test_block_callback_runs_every_block():
     bus, _ = _rig(1.0, 1.0)
     seen = []
-    res = run_lockstep(bus, Plant(PlantParams(), TS), 500, [], TickRecord(), [],  # type: ignore[arg-type]
+    res = run_lockstep(bus, Plant(PlantParams(), TS), 500, Timeline([], TS), TickRecord(), [],  # type: ignore[arg-type]
                        on_block=seen.append, block_ticks=200)
     assert res.error is None and seen == [200, 400]
