@@ -446,8 +446,9 @@ def _build_initramfs(kdir: Path, busybox: Path) -> Path:
         entries.append((f"lib/modules/{m.filename}", f | 0o644, m.data, 0))
     data = gzip.compress(_cpio_newc(entries), compresslevel=6)
     for old in kdir.glob("initramfs-*.cpio.gz"):
-        old.unlink()
-    tmp = target.with_suffix(".tmp")
+        with contextlib.suppress(OSError):
+            old.unlink()
+    tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
     tmp.rename(target)
     return target
@@ -498,7 +499,7 @@ def _uncompressed_kernel(kdir: Path) -> Path | None:
     if elf[:4] != b"\x7fELF" or b"Xen\x00" not in elf:  # the PVH ELF note is named "Xen"
         (kdir / "no-vmlinux").write_text("bzImage without an xz-compressed PVH vmlinux\n")
         return None
-    tmp = target.with_suffix(".tmp")
+    tmp = target.with_name(f"vmlinux.{os.getpid()}.tmp")
     tmp.write_bytes(elf)
     tmp.rename(target)
     return target
