@@ -102,9 +102,9 @@ def loop_margins(sys: control.LTI, w: np.ndarray | None = None) -> LoopMargins:
         return complex(evaluate(sys, np.array([x]))[0])
 
     pms: list[tuple[float, float]] = []
-    lg = np.log(np.abs(h))
+    lg = np.log(np.maximum(np.abs(h), 1e-300))
     for i in np.nonzero(np.sign(lg[:-1]) != np.sign(lg[1:]))[0]:
-        wc = brentq(lambda x: math.log(abs(at(x))), w[i], w[i + 1], xtol=1e-12 * w[i])
+        wc = brentq(lambda x: math.log(max(abs(at(x)), 1e-300)), w[i], w[i + 1], xtol=1e-12 * w[i])
         pm = math.degrees(np.angle(at(wc))) + 180.0
         pm = (pm + 180.0) % 360.0 - 180.0
         pms.append((wc, 180.0 if pm == -180.0 else pm))

@@ -14,6 +14,7 @@ SUBCOMMANDS = [
     "run",
     "suite",
     "validate",
+    "analyze",
 ]
 
 EXIT_BAD_INPUT = 2
