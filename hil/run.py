@@ -14,11 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import plant_emulator
+from hil import predictions
 from hil.errors import RigBrokenError
 from hil.firmware import FirmwareProcess, firmware_path
 from hil.recorder import RecorderProcess, RecorderResult, run_signals
 from hil.scenario import Scenario
-from hil.specs import FAIL, PASS, UNSET, Measurement, evaluate_all
+from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError, RigError
 from plant_emulator.lockstep import (
     STATE_NAMES,
@@ -182,8 +183,12 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec.events(timeline.fired, scn.period_s)
             if error is None:
                 partial = rec.snapshot()
+                ctx = EvalContext(prediction=predictions.prepare(scn, out_dir),
+                                  counters=partial.counters,
+                                  stale_actuations=0 if result is None
+                                  else result.stale_actuations)
                 measurements = evaluate_all(scn, run_signals(scn.period_s, record,
-                                                             partial.telemetry))
+                                                             partial.telemetry), ctx)
                 rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
             else:
                 rec.log(len(record) * scn.period_s, "error", str(error))

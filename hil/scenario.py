@@ -32,12 +32,26 @@ EVENT_KINDS: dict[str, tuple[str | None, tuple[str, ...]]] = {
     "stiffness": ("stiffness_n_per_m", ()),
 }
 
-# spec kind -> (required keys, optional keys)
+# spec kind -> (required keys, optional keys); hil/specs.py says what each measures
+_STEP = {"band_pct", "from_s", "expected", "max_s", "min_s", "relative_to", "tolerance_pct"}
 SPEC_KEYS: dict[str, tuple[set[str], set[str]]] = {
-    "steady_state": ({"signal", "window_s", "expected", "tolerance_pct"}, set()),
-    "settling_time": ({"signal"}, {"band_pct", "from_s", "expected", "max_s", "min_s"}),
-    "overshoot": ({"signal", "max_pct"}, {"from_s", "expected"}),
+    "steady_state": ({"signal", "window_s", "tolerance_pct"}, {"expected"}),
+    "settling_time": ({"signal"}, _STEP),
+    "rise_time": ({"signal"}, _STEP),
+    "peak_time": ({"signal"}, _STEP),
+    "overshoot": ({"signal"}, {"max_pct", "from_s", "expected", "relative_to", "tolerance_pct"}),
     "stable": ({"signal"}, {"window_s", "max_ripple_pct"}),
+    "oscillation_peaks": ({"signal"}, {"from_s", "expected", "band_pct", "max", "min"}),
+    "decay_ratio": ({"signal"}, {"from_s", "expected", "max", "min"}),
+    "growth_rate": ({"signal", "window_s"}, {"max", "min"}),
+    "envelope": ({"signal", "tolerance_pct"}, {"window_s"}),
+    "estimate_bias": ({"signal"}, {"truth", "window_s", "max_pct"}),
+    "estimate_lag": ({"signal"}, {"truth", "window_s", "max_s"}),
+    "resonance_frequency": ({"signal"}, {"input", "window_s", "relative_to", "tolerance_pct",
+                                         "min", "max"}),
+    "resonance_peak": ({"signal"}, {"input", "window_s", "relative_to", "tolerance_pct",
+                                    "min", "max"}),
+    "timing": (set(), {"max_late", "max_missing", "max_malformed", "max_stale"}),
 }
 SPEC_COMMON = {"name", "kind", "doc"}
 
@@ -170,6 +184,24 @@ def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> 
     return parse_scenario(path, raw, source)
 
 
+def scenario_table_from_source(path: Path | str, source: bytes,
+                               name: str | None = None) -> dict[str, Any]:
+    """The merged table of a scenario from its stored ``Scenario.source`` (as attached to a
+    trace): the file's text, or for a child the base's text, the separator line that
+    load_scenario writes, and the child's text. Nothing is read from disk. ``path`` names
+    the source in error messages; ``name`` is the file name (default: the path's)."""
+    path = Path(path)
+    sep = b"\n# ---- " + (name or path.name).encode() + b" ----\n"
+    base, found, child = source.rpartition(sep)
+    if not found:
+        return _read_toml(path, source)
+    craw = _read_toml(path, child)
+    bname = craw.get("scenario", {}).get("base", "base")
+    raw = _merge(_read_toml(path.parent / str(bname), base), craw)
+    raw.get("scenario", {}).pop("base", None)
+    return raw
+
+
 def _read_toml(path: Path, source: bytes) -> dict[str, Any]:
     try:
         return tomllib.loads(source.decode("utf-8"))
@@ -268,10 +300,14 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
         if sname in names:
             raise ScenarioError(path, f"{key}.name", f"duplicate spec name {sname!r}")
         names.add(sname)
-        sig = s["signal"]
-        if sig not in SIGNALS:
-            raise ScenarioError(path, f"{key}.signal",
-                                f"unknown signal {sig!r} (known: {', '.join(SIGNALS)})")
+        sig = s.get("signal", "i_ref_a")
+        for k in ("signal", "truth", "input"):
+            if k in s and s[k] not in SIGNALS:
+                raise ScenarioError(path, f"{key}.{k}",
+                                    f"unknown signal {s[k]!r} (known: {', '.join(SIGNALS)})")
+        if "relative_to" in s and "tolerance_pct" not in s:
+            raise ScenarioError(path, f"{key}.tolerance_pct",
+                                "missing value (relative_to needs a tolerance)")
         params = {k: v for k, v in s.items() if k not in SPEC_COMMON | {"signal"}}
         _check_spec_params(path, key, params, duration)
         specs.append(SpecDef(sname, kind, sig, params, str(s.get("doc", ""))))
@@ -331,12 +367,18 @@ def _check_spec_params(path: Path, key: str, p: dict[str, Any], duration: float)
                                     f"[{a:g}, {b:g}] must satisfy start < end <= duration_s")
         elif k == "expected":
             if isinstance(v, str):
-                if v not in ("ideal", "final"):
-                    raise ScenarioError(path, kk,
-                                        f"must be a number, 'ideal' or 'final', got {v!r}")
+                if v not in ("ideal", "final", "predicted"):
+                    raise ScenarioError(path, kk, "must be a number, 'ideal', 'final' or "
+                                        f"'predicted', got {v!r}")
             else:
                 _num(path, kk, v)
+        elif k == "relative_to":
+            if v != "predicted":
+                raise ScenarioError(path, kk, f"must be 'predicted', got {v!r}")
         elif k in ("tolerance_pct", "band_pct", "max_ripple_pct"):
             _num(path, kk, v, positive=True)
-        elif k in ("max_s", "min_s", "from_s", "max_pct"):
+        elif k in ("max_s", "min_s", "from_s", "max_pct", "max_late", "max_missing",
+                   "max_malformed", "max_stale"):
             _num(path, kk, v, nonneg=True)
+        elif k in ("max", "min"):
+            _num(path, kk, v)

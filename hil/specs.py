@@ -1,20 +1,22 @@
 """Specs: declared up front in the scenario, judged on the run's signals.
 
 Each spec yields a Measurement (plain data: name, measured value, unit, the limit as
-text, outcome). UNSET (the value could not be measured: no samples, never settled)
-is an outcome of its own and fails the run.
+text, outcome). UNSET (the value could not be measured: no samples, never settled, no
+prediction to compare with) is an outcome of its own and fails the run. A spec may
+compare with the control model's prediction (``relative_to = "predicted"``,
+``expected = "predicted"``, ``envelope``); the prediction comes from hil.predictions.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from hil.scenario import Scenario, SpecDef
-from hil.signals import SIGNALS, RunSignals
+from hil.signals import SIGNALS, RunSignals, Series
 
 PASS, FAIL, UNSET = "PASS", "FAIL", "UNSET"
 
@@ -29,25 +31,48 @@ class Measurement:
     limit: str
     outcome: str
     detail: str = ""
+    predicted: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+@dataclass
+class EvalContext:
+    """What specs need beyond the signals: the prediction and the rig's counters."""
+
+    prediction: dict[str, Any] | None = None
+    counters: dict[str, float] = field(default_factory=dict)
+    stale_actuations: int = 0
+
+
+class _UnsetError(Exception):
+    pass
 
 
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
-def _reference(spec: SpecDef, scn: Scenario, sig: RunSignals, default: str) -> float | None:
+def _pred(ctx: EvalContext, key: str) -> float:
+    p = ctx.prediction
+    if p is None or p.get(key) is None:
+        raise _UnsetError(f"no prediction of {key} for this scenario")
+    return float(p[key])
+
+
+def _reference(spec: SpecDef, scn: Scenario, s: Series, ctx: EvalContext,
+               default: str) -> float:
     exp = spec.params.get("expected", default)
     if exp == "ideal":
         return scn.ideal_force_n()
+    if exp == "predicted":
+        return _pred(ctx, "steady_state_n")
     if exp == "final":
-        s = sig.get(spec.signal)
-        if s is None:
-            return None
         w = s.window(scn.duration_s * 0.9, scn.duration_s)
-        return float(np.mean(w)) if len(w) else None
+        if not len(w):
+            raise _UnsetError("no samples in the last 10 % of the run")
+        return float(np.mean(w))
     return float(exp)
 
 
@@ -58,73 +83,167 @@ def _from_s(spec: SpecDef, scn: Scenario) -> float:
     return max(steps) if steps else 0.0
 
 
-def evaluate(spec: SpecDef, scn: Scenario, sig: RunSignals) -> Measurement:
+def _after(s: Series, t0: float) -> tuple[np.ndarray, np.ndarray]:
+    m = s.t_s >= t0 - 1e-12
+    return s.t_s[m], s.values[m]
+
+
+def _window(spec: SpecDef, scn: Scenario, default: tuple[float, float]) -> tuple[float, float]:
+    w = spec.params.get("window_s", default)
+    return float(w[0]), float(w[1])
+
+
+def step_time(kind: str, t: np.ndarray, y: np.ndarray, ref: float, t0: float,
+              band_pct: float) -> float:
+    """Settling (last exit from the band), rise (10 % to 90 %) or peak time, from t0."""
+    if kind == "settling_time":
+        outside = np.nonzero(np.abs(y - ref) > band_pct / 100 * abs(ref))[0]
+        if len(outside) and outside[-1] == len(y) - 1:
+            raise _UnsetError(f"still outside the ±{band_pct:g} % band of {_fmt(ref)} at the end")
+        return 0.0 if not len(outside) else float(t[outside[-1] + 1] - t0)
+    if kind == "rise_time":
+        frac = (y - y[0]) / (ref - y[0]) if ref != y[0] else np.zeros_like(y)
+        i10, i90 = np.argmax(frac >= 0.1), np.argmax(frac >= 0.9)
+        if frac[i90] < 0.9:
+            raise _UnsetError("never reached 90 % of the reference")
+        return float(t[i90] - t[i10])
+    if kind == "peak_time":
+        i = int(np.argmax(y) if ref > 0 else np.argmin(y))
+        return float(t[i] - t0)
+    raise AssertionError(kind)
+
+
+def _peaks(e: np.ndarray) -> np.ndarray:
+    """Indexes of local extrema of e (sign changes of the slope)."""
+    d = np.diff(e)
+    return np.nonzero((d[:-1] > 0) & (d[1:] <= 0) | (d[:-1] < 0) & (d[1:] >= 0))[0] + 1
+
+
+def _limits(spec: SpecDef, value: float, lo_key: str = "min", hi_key: str = "max") -> (
+        tuple[str, bool]):
+    parts, ok = [], True
+    if lo_key in spec.params:
+        parts.append(f"{_fmt(spec.params[lo_key])} <= x")
+        ok &= value >= float(spec.params[lo_key])
+    if hi_key in spec.params:
+        parts.append(f"x <= {_fmt(spec.params[hi_key])}")
+        ok &= value <= float(spec.params[hi_key])
+    return " and ".join(parts) or "measured", ok
+
+
+def _relative(spec: SpecDef, value: float, predicted: float) -> tuple[str, bool]:
+    tol = float(spec.params["tolerance_pct"])
+    band = abs(predicted) * tol / 100
+    return (f"{_fmt(predicted - band)} <= x <= {_fmt(predicted + band)} "
+            f"(predicted {_fmt(predicted)} ± {tol:g} %)", abs(value - predicted) <= band)
+
+
+def frequency_response(sig: RunSignals, out: str, inp: str, a: float, b: float) -> (
+        tuple[np.ndarray, np.ndarray]):
+    """|H(f)| of out/in over [a, b] from the FFT ratio (a chirp or sine excitation)."""
+    so, si = sig.get(out), sig.get(inp)
+    if so is None or si is None:
+        raise _UnsetError(f"no samples of {out} or {inp}")
+    y, u = so.window(a, b), si.window(a, b)
+    n = min(len(y), len(u))
+    if n < 16:
+        raise _UnsetError(f"too few samples in [{a:g}, {b:g}] s")
+    y, u = y[:n] - np.mean(y[:n]), u[:n] - np.mean(u[:n])
+    # a chirp fills its record: a flat-topped window keeps the ratio of the spectra close
+    # to H where a Hann window would bias the peak by several percent
+    from scipy.signal.windows import tukey
+    win = tukey(n, 0.1)
+    fy, fu = np.fft.rfft(y * win), np.fft.rfft(u * win)
+    f = np.fft.rfftfreq(n, sig.period_s)
+    strong = np.abs(fu) > 0.05 * np.max(np.abs(fu))  # where the excitation has energy
+    if strong.sum() < 5:
+        raise _UnsetError("the input has no band of frequencies to measure over")
+    return f[strong], np.abs(fy[strong] / fu[strong])
+
+
+def _resonance(sig: RunSignals, spec: SpecDef, scn: Scenario) -> tuple[float, float]:
+    a, b = _window(spec, scn, (0.0, scn.duration_s))
+    f, mag = frequency_response(sig, spec.signal, spec.params.get("input", "force_cmd_n"), a, b)
+    i = int(np.argmax(mag))
+    if 0 < i < len(mag) - 1:  # parabolic interpolation of the peak on a log scale
+        la, lb, lc = np.log(mag[i - 1:i + 2])
+        den = la - 2 * lb + lc
+        off = 0.5 * (la - lc) / den if den else 0.0
+        df = f[i + 1] - f[i]
+        return float(f[i] + off * df), float(np.exp(lb - 0.25 * (la - lc) * off))
+    return float(f[i]), float(mag[i])
+
+
+def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> (
+        tuple[float, str, str, bool, str, float | None]):
+    """-> value, unit, limit text, ok, detail, predicted."""
+    k = spec.kind
     unit = SIGNALS[spec.signal][1]
+    if k == "timing":
+        c = ctx.counters
+        vals = {"late": c.get("late", 0), "missing": c.get("missing", 0),
+                "malformed": c.get("malformed", 0), "stale": ctx.stale_actuations}
+        ok = all(vals[n] <= float(spec.params.get(f"max_{n}", 0)) for n in vals)
+        lim = ", ".join(f"{n} <= {spec.params.get(f'max_{n}', 0):g}" for n in vals)
+        return float(sum(vals.values())), "frames", lim, ok, ", ".join(
+            f"{n} {v:g}" for n, v in vals.items()), None
     s = sig.get(spec.signal)
-
-    def m(value: float | None, u: str, limit: str, ok: bool | None, detail: str = "") -> (
-            Measurement):
-        outcome = UNSET if value is None or ok is None else (PASS if ok else FAIL)
-        return Measurement(spec.name, spec.kind, spec.signal, value, u, limit, outcome, detail)
-
     if s is None or len(s.values) == 0:
-        return m(None, unit, "", None, f"no samples of {spec.signal} in this run")
+        raise _UnsetError(f"no samples of {spec.signal} in this run")
 
-    if spec.kind == "steady_state":
-        a, b = spec.params["window_s"]
+    if k == "steady_state":
+        a, b = _window(spec, scn, (0, 0))
         w = s.window(a, b)
-        ref = _reference(spec, scn, sig, "ideal")
+        if not len(w):
+            raise _UnsetError(f"no samples in window [{a:g}, {b:g}] s")
+        ref = _reference(spec, scn, s, ctx, "ideal")
         tol = float(spec.params["tolerance_pct"])
-        if ref is None or len(w) == 0:
-            return m(None, unit, "", None, f"no samples in window [{a:g}, {b:g}] s")
         lo, hi = sorted((ref * (1 - tol / 100), ref * (1 + tol / 100)))
         mean = float(np.mean(w))
         err = (mean - ref) / ref * 100 if ref else math.inf
-        return m(mean, unit, f"{_fmt(lo)} <= x <= {_fmt(hi)} ({_fmt(ref)} ± {tol:g} %)",
-                 lo <= mean <= hi, f"error {err:+.3f} % over [{a:g}, {b:g}] s")
+        return (mean, unit, f"{_fmt(lo)} <= x <= {_fmt(hi)} ({_fmt(ref)} ± {tol:g} %)",
+                lo <= mean <= hi, f"error {err:+.3f} % over [{a:g}, {b:g}] s",
+                ref if spec.params.get("expected") == "predicted" else None)
 
-    if spec.kind == "settling_time":
-        ref = _reference(spec, scn, sig, "final")
+    if k in ("settling_time", "rise_time", "peak_time"):
+        ref = _reference(spec, scn, s, ctx, "final")
+        if ref == 0:
+            raise _UnsetError("reference value is zero")
         band = float(spec.params.get("band_pct", 2.0))
         t0 = _from_s(spec, scn)
-        if ref is None or ref == 0:
-            return m(None, "s", "", None, "reference value is zero or unknown")
-        mask = s.t_s >= t0 - 1e-12
-        t, y = s.t_s[mask], s.values[mask]
-        outside = np.nonzero(np.abs(y - ref) > band / 100 * abs(ref))[0]
-        if len(outside) and outside[-1] == len(y) - 1:
-            return m(None, "s", "", None,
-                     f"still outside the ±{band:g} % band of {_fmt(ref)} at the end")
-        ts = 0.0 if not len(outside) else float(t[outside[-1] + 1] - t0)
-        lims = []
-        ok = True
-        if "min_s" in spec.params:
-            lims.append(f"{_fmt(spec.params['min_s'])} <= x")
-            ok &= ts >= float(spec.params["min_s"])
-        if "max_s" in spec.params:
-            lims.append(f"x <= {_fmt(spec.params['max_s'])}")
-            ok &= ts <= float(spec.params["max_s"])
-        return m(ts, "s", " and ".join(lims) or "measured", ok,
-                 f"±{band:g} % of {_fmt(ref)} {unit}, from t = {t0:g} s")
+        t, y = _after(s, t0)
+        v = step_time(k, t, y, ref, t0, band)
+        detail = f"of {_fmt(ref)} {unit} from t = {t0:g} s" + (
+            f", ±{band:g} % band" if k == "settling_time" else "")
+        if "relative_to" in spec.params:
+            pred = _pred(ctx, {"settling_time": "settling_time_s", "rise_time": "rise_time_s",
+                               "peak_time": "peak_time_s"}[k])
+            lim, ok = _relative(spec, v, pred)
+            return v, "s", lim, ok, detail, pred
+        lim, ok = _limits(spec, v, "min_s", "max_s")
+        return v, "s", lim, ok, detail, None
 
-    if spec.kind == "overshoot":
-        ref = _reference(spec, scn, sig, "final")
-        t0 = _from_s(spec, scn)
-        if ref is None or ref == 0:
-            return m(None, "%", "", None, "reference value is zero or unknown")
-        y = s.values[s.t_s >= t0 - 1e-12]
+    if k == "overshoot":
+        ref = _reference(spec, scn, s, ctx, "final")
+        if ref == 0:
+            raise _UnsetError("reference value is zero")
+        _, y = _after(s, _from_s(spec, scn))
         peak = float(np.max(y) if ref > 0 else np.min(y))
         ov = max(0.0, (peak - ref) / ref * 100)
-        lim = float(spec.params["max_pct"])
-        return m(ov, "%", f"x <= {lim:g}", ov <= lim, f"peak {_fmt(peak)} {unit}")
+        if "relative_to" in spec.params:
+            pred = _pred(ctx, "overshoot_pct")
+            lim, ok = _relative(spec, ov, pred)
+            return ov, "%", lim, ok, f"peak {_fmt(peak)} {unit}", pred
+        lim, ok = _limits(spec, ov, "min_pct", "max_pct")
+        return ov, "%", lim, ok, f"peak {_fmt(peak)} {unit}", None
 
-    if spec.kind == "stable":
-        a, b = spec.params.get("window_s", [scn.duration_s * 0.8, scn.duration_s])
+    if k == "stable":
+        a, b = _window(spec, scn, (scn.duration_s * 0.8, scn.duration_s))
         w = s.window(a, b)
         if not np.all(np.isfinite(s.values)):
-            return m(math.inf, "%", "finite", False, "non-finite samples")
+            return math.inf, "%", "finite", False, "non-finite samples", None
         if len(w) < 4:
-            return m(None, "%", "", None, f"too few samples in [{a:g}, {b:g}] s")
+            raise _UnsetError(f"too few samples in [{a:g}, {b:g}] s")
         half = len(w) // 2
         mean = float(np.mean(w))
         ripple = float(np.ptp(w)) / abs(mean) * 100 if mean else math.inf
@@ -132,11 +251,109 @@ def evaluate(spec: SpecDef, scn: Scenario, sig: RunSignals) -> Measurement:
         dev2 = float(np.sqrt(np.mean((w[half:] - mean) ** 2)))
         lim = float(spec.params.get("max_ripple_pct", 1.0))
         growing = dev2 > dev1 * 1.05 and dev2 > 1e-6 * abs(mean)
-        return m(ripple, "%", f"x <= {lim:g}, not growing", ripple <= lim and not growing,
-                 f"peak-to-peak over [{a:g}, {b:g}] s; deviation RMS {dev1:.3g} -> {dev2:.3g}")
+        return (ripple, "%", f"x <= {lim:g}, not growing", ripple <= lim and not growing,
+                f"peak-to-peak over [{a:g}, {b:g}] s; deviation RMS {dev1:.3g} -> {dev2:.3g}",
+                None)
 
-    raise AssertionError(spec.kind)
+    if k in ("oscillation_peaks", "decay_ratio"):
+        ref = _reference(spec, scn, s, ctx, "final")
+        t, y = _after(s, _from_s(spec, scn))
+        e = y - ref
+        idx = _peaks(e)
+        band = float(spec.params.get("band_pct", 2.0)) / 100 * abs(ref)
+        big = idx[np.abs(e[idx]) > band]
+        if k == "oscillation_peaks":
+            lim, ok = _limits(spec, float(len(big)))
+            return (float(len(big)), "peaks", lim, ok,
+                    f"extrema beyond ±{spec.params.get('band_pct', 2.0):g} % of {_fmt(ref)}",
+                    None)
+        maxima = [i for i in idx if e[i] > 0]
+        if len(maxima) < 2 or e[maxima[0]] <= 0:
+            raise _UnsetError("fewer than two overshoots to compare")
+        ratio = float(e[maxima[1]] / e[maxima[0]])
+        lim, ok = _limits(spec, ratio)
+        return ratio, "", lim, ok, (f"2nd/1st overshoot at t = {t[maxima[0]]:.4g}, "
+                                    f"{t[maxima[1]]:.4g} s"), None
+
+    if k == "growth_rate":
+        a, b = _window(spec, scn, (0, 0))
+        m = (s.t_s >= a) & (s.t_s <= b)
+        t, y = s.t_s[m], s.values[m]
+        e = np.abs(y - np.mean(y))
+        idx = _peaks(y - np.mean(y))
+        idx = idx[e[idx] > 1e-12]
+        if len(idx) < 4:
+            raise _UnsetError(f"fewer than 4 oscillation peaks in [{a:g}, {b:g}] s")
+        slope = float(np.polyfit(t[idx], np.log(e[idx]), 1)[0])
+        lim, ok = _limits(spec, slope)
+        return slope, "1/s", lim, ok, f"fit of ln|peak| over {len(idx)} peaks", None
+
+    if k == "envelope":
+        p = ctx.prediction
+        if p is None or "step" not in p:
+            raise _UnsetError("no predicted response for this scenario")
+        pt = np.asarray(p["step"]["t_s"])
+        py = np.asarray(p["step"]["force_n"])
+        a, b = _window(spec, scn, (0.0, scn.duration_s))
+        m = (s.t_s >= a) & (s.t_s <= b)
+        yp = np.interp(s.t_s[m], pt, py)
+        dev = np.abs(s.values[m] - yp)
+        fc = abs(scn.final_force_cmd_n()) or 1.0
+        worst = float(np.max(dev) / fc * 100)
+        tol = float(spec.params["tolerance_pct"])
+        i = int(np.argmax(dev))
+        return (worst, "%", f"x <= {tol:g} (of |F_cmd|, around the prediction)", worst <= tol,
+                f"largest deviation at t = {s.t_s[m][i]:.4g} s", None)
+
+    if k in ("estimate_bias", "estimate_lag"):
+        truth = sig.get(spec.params.get("truth", "force_true_n"))
+        if truth is None:
+            raise _UnsetError("no truth signal")
+        a, b = _window(spec, scn, (0.0, scn.duration_s))
+        m = (s.t_s >= a) & (s.t_s <= b)
+        te, ye = s.t_s[m], s.values[m]
+        yt = np.interp(te, truth.t_s, truth.values)
+        fc = abs(scn.final_force_cmd_n()) or 1.0
+        if k == "estimate_bias":
+            bias = float(np.mean(ye - yt)) / fc * 100
+            lim, ok = _limits(spec, abs(bias), "min_pct", "max_pct")
+            return bias, "%", lim.replace("x", "|x|"), ok, f"over [{a:g}, {b:g}] s", None
+        # the lag that best lines the estimate up with the truth (least squares, bias
+        # removed so that it does not pull the alignment)
+        dt = sig.period_s
+        lags = np.arange(0, min(len(te) // 4, round(0.05 / dt)) + 1)
+        errs = [np.var(ye[j:] - yt[:len(yt) - j]) for j in lags]
+        lag = float(lags[int(np.argmin(errs))] * dt)
+        lim, ok = _limits(spec, lag, "min_s", "max_s")
+        return lag, "s", lim, ok, f"least-squares alignment over [{a:g}, {b:g}] s", None
+
+    if k in ("resonance_frequency", "resonance_peak"):
+        f_hz, peak = _resonance(sig, spec, scn)
+        v, u, key = ((f_hz, "Hz", "resonance_hz") if k == "resonance_frequency"
+                     else (peak, "", "resonance_peak"))
+        detail = f"peak |H| {peak:.4g} at {f_hz:.4g} Hz ({2 * math.pi * f_hz:.4g} rad/s)"
+        if "relative_to" in spec.params:
+            pred = _pred(ctx, key)
+            lim, ok = _relative(spec, v, pred)
+            return v, u, lim, ok, detail, pred
+        lim, ok = _limits(spec, v)
+        return v, u, lim, ok, detail, None
+
+    raise AssertionError(k)
 
 
-def evaluate_all(scn: Scenario, sig: RunSignals) -> list[Measurement]:
-    return [evaluate(s, scn, sig) for s in scn.specs]
+def evaluate(spec: SpecDef, scn: Scenario, sig: RunSignals,
+             ctx: EvalContext | None = None) -> Measurement:
+    ctx = ctx or EvalContext()
+    try:
+        value, unit, limit, ok, detail, pred = _measure(spec, scn, sig, ctx)
+    except _UnsetError as e:
+        return Measurement(spec.name, spec.kind, spec.signal, None,
+                           SIGNALS[spec.signal][1], "", UNSET, str(e))
+    return Measurement(spec.name, spec.kind, spec.signal, value, unit, limit,
+                       PASS if ok else FAIL, detail, pred)
+
+
+def evaluate_all(scn: Scenario, sig: RunSignals,
+                 ctx: EvalContext | None = None) -> list[Measurement]:
+    return [evaluate(s, scn, sig, ctx) for s in scn.specs]

@@ -19,11 +19,13 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil import predictions
     from hil.report import verdict_table
     from hil.run import run_scenario
     from hil.scenario import load_scenario
 
     scn = load_scenario(args.scenario, parse_sets(args.set))  # bad input: exit 2, nothing started
+    predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
     ensure_vcan(args, [args.out])
     outcome = run_scenario(scn, args.out, channel=args.channel)
     print(verdict_table([outcome]))

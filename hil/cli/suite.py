@@ -18,11 +18,15 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil import predictions
     from hil.report import checks_table, verdict_table
     from hil.run import run_scenario
     from hil.suite import evaluate_checks, find_suites, load_suite, write_suite_summary
 
     suites = [load_suite(p) for p in find_suites(args.suite)]  # all checked before any run
+    for suite in suites:  # on the host: python-control is slow in the VM
+        for scn in suite.scenarios:
+            predictions.prepare(scn, args.out / suite.name / scn.name)
     ensure_vcan(args, [args.out])
     worst = 0
     for suite in suites:
