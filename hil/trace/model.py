@@ -1,0 +1,129 @@
+"""A run's trace as the trace commands see it: topics, decoded messages, metadata."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from hil.trace.errors import TraceError
+from hil.trace.mcapfile import McapScan, Msg, scan_mcap
+from protocols import frame_id
+
+TRUTH_TOPIC = "/plant/truth"
+TELEMETRY_TOPIC = "/drive/telemetry"
+EVENTS_TOPIC = "/scenario/events"
+VERDICTS_TOPIC = "/hil/verdicts"
+LOG_TOPIC = "/hil/log"
+FRAME_SCHEMA_NAME = "can_msgs/Frame"
+META_NAME = "forcehil"
+RECOVERY_META_NAME = "forcehil.recovery"
+# frames the plant/host side sends; every other identifier of the node is the drive's
+PLANT_SIDE_MESSAGES = ("SENSOR", "COMMAND")
+
+
+@dataclass
+class Record:
+    log_time_ns: int
+    publish_time_ns: int
+    sequence: int
+    data: dict[str, Any]
+
+    @property
+    def log_time_s(self) -> float:
+        return self.log_time_ns / 1e9
+
+
+class Trace:
+    def __init__(self, scan: McapScan) -> None:
+        self.scan = scan
+        self.path = scan.path
+        self._by_channel: dict[int, list[Msg]] = {}
+        for m in scan.messages:
+            self._by_channel.setdefault(m.channel_id, []).append(m)
+
+    @property
+    def topics(self) -> list[str]:
+        return [c.topic for c in self.scan.channels.values()]
+
+    def schema_name(self, topic: str) -> str:
+        ch = self.scan.channel_by_topic()[topic]
+        s = self.scan.schemas.get(ch.schema_id)
+        return s.name if s else ""
+
+    def raw(self, topic: str) -> list[Msg]:
+        ch = self.scan.channel_by_topic().get(topic)
+        return [] if ch is None else self._by_channel.get(ch.id, [])
+
+    def count(self, topic: str) -> int:
+        return len(self.raw(topic))
+
+    def records(self, topic: str) -> list[Record]:
+        out = []
+        for m in self.raw(topic):
+            try:
+                d = json.loads(m.data)
+            except (json.JSONDecodeError, UnicodeDecodeError) as e:
+                raise TraceError(self.path, f"{topic}: message at log time {m.log_time} ns "
+                                 f"is not JSON: {e}") from e
+            out.append(Record(m.log_time, m.publish_time, m.sequence, d))
+        return out
+
+    @cached_property
+    def metadata(self) -> dict[str, dict[str, str]]:
+        return {m.name: dict(m.metadata) for m in self.scan.metadata}
+
+    @property
+    def run_meta(self) -> dict[str, str]:
+        return self.metadata.get(META_NAME, {})
+
+    @property
+    def recovered(self) -> bool:
+        return RECOVERY_META_NAME in self.metadata
+
+    @property
+    def frame_topics(self) -> list[str]:
+        return [t for t in self.topics if self.schema_name(t) == FRAME_SCHEMA_NAME]
+
+    @property
+    def node_id(self) -> int:
+        try:
+            return int(self.run_meta.get("node_id", "1"))
+        except ValueError as e:
+            raise TraceError(self.path, f"metadata {META_NAME}.node_id is not a number: "
+                             f"{self.run_meta['node_id']!r}") from e
+
+    @property
+    def period_s(self) -> float:
+        v = self.run_meta.get("period_s")
+        if v is None:
+            raise TraceError(self.path, f"no metadata {META_NAME}.period_s: not a forcehil run "
+                             "trace?")
+        try:
+            return float(v)
+        except ValueError as e:
+            raise TraceError(self.path, f"metadata {META_NAME}.period_s is not a number: "
+                             f"{v!r}") from e
+
+    def plant_side_ids(self) -> set[int]:
+        return {frame_id(m, self.node_id) for m in PLANT_SIDE_MESSAGES}
+
+    def time_range_ns(self) -> tuple[int, int] | None:
+        if not self.scan.messages:
+            return None
+        times = [m.log_time for m in self.scan.messages]
+        return min(times), max(times)
+
+
+def open_trace(path: Path, *, need_finished: bool = True) -> Trace:
+    """Read a trace; TraceError if it is not one, or (``need_finished``) was never finished."""
+    scan = scan_mcap(path)
+    if need_finished and not scan.finished:
+        why = "; ".join(scan.problems) or "no footer"
+        raise TraceError(path, f"the trace is not finished ({why}); "
+                         f"`hil trace recover {path}` copies what it holds into a new file")
+    if scan.problems and need_finished:
+        raise TraceError(path, f"damaged: {'; '.join(scan.problems)} (see `hil trace verify`)")
+    return Trace(scan)

@@ -1,0 +1,106 @@
+"""`recover`: a finished MCAP from a trace whose writer was killed (no summary, no footer).
+
+Every complete record before the cut is copied: schemas and channels (same ids and
+order), metadata, attachments and messages (same times and sequence numbers). The
+complete messages at the start of a chunk that the cut runs through are kept too; they
+have no CRC to check (it covers the whole chunk), which the report says. A metadata
+record `forcehil.recovery` says where the copy came from and what was lost.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer
+
+from hil.trace.errors import TraceError
+from hil.trace.mcapfile import McapScan, scan_mcap
+from hil.trace.model import RECOVERY_META_NAME
+
+CHUNK_SIZE = 1024 * 1024  # as the recorder writes
+
+
+@dataclass
+class Recovery:
+    source: Path
+    out: Path
+    messages: Counter[str] = field(default_factory=Counter)
+    last_log_time_ns: dict[str, int] = field(default_factory=dict)
+    salvaged_messages: int = 0
+    problems: list[str] = field(default_factory=list)
+    source_bytes: int = 0
+    good_bytes: int = 0
+    was_finished: bool = False
+
+    @property
+    def total(self) -> int:
+        return sum(self.messages.values())
+
+
+def default_out(path: Path) -> Path:
+    return path.with_name(path.stem + ".recovered" + path.suffix)
+
+
+def recover(path: Path, out: Path | None = None) -> Recovery:
+    out = out or default_out(path)
+    if out.resolve() == path.resolve():
+        raise TraceError(path, "the recovered copy must go to another file (--out)")
+    scan = scan_mcap(path, salvage=True)
+    if not scan.channels and not scan.metadata and not scan.attachments:
+        raise TraceError(path, "nothing to recover: no complete chunk, channel, metadata or "
+                         f"attachment before the cut ({'; '.join(scan.problems)})")
+    rec = Recovery(path, out, problems=list(scan.problems), source_bytes=scan.size,
+                   good_bytes=scan.good_until, was_finished=scan.finished)
+    _write(scan, out, rec)
+    return rec
+
+
+def _write(scan: McapScan, out: Path, rec: Recovery) -> None:
+    salvaged = sum(c.n_messages for c in scan.chunks if c.salvaged)
+    rec.salvaged_messages = salvaged
+    tmp = out.with_name(out.name + ".part")
+    with tmp.open("wb") as f:
+        w = Writer(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        h = scan.header
+        w.start(profile=h.profile if h else "", library=h.library if h else "forcehil")
+        # the writer numbers schemas and channels from 1 in registration order
+        schema_ids: dict[int, int] = {0: 0}
+        for sid in sorted(scan.schemas):
+            s = scan.schemas[sid]
+            schema_ids[sid] = w.register_schema(name=s.name, encoding=s.encoding, data=s.data)
+        channel_ids: dict[int, int] = {}
+        for cid in sorted(scan.channels):
+            c = scan.channels[cid]
+            channel_ids[cid] = w.register_channel(
+                topic=c.topic, message_encoding=c.message_encoding,
+                schema_id=schema_ids.get(c.schema_id, 0), metadata=dict(c.metadata))
+        for m in scan.metadata:
+            w.add_metadata(m.name, dict(m.metadata))
+        recovery_meta = {
+            "source": scan.path.name,
+            "source_bytes": str(scan.size),
+            "complete_bytes": str(scan.good_until),
+            "salvaged_messages": str(salvaged),
+            "problems": "; ".join(scan.problems),
+        }
+        w.add_metadata(RECOVERY_META_NAME, recovery_meta)
+        for a in scan.attachments:
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        topics = {cid: c.topic for cid, c in scan.channels.items()}
+        dropped = 0
+        for m in scan.messages:
+            new = channel_ids.get(m.channel_id)
+            if new is None:  # its channel record was lost with the cut
+                dropped += 1
+                continue
+            w.add_message(channel_id=new, log_time=m.log_time, data=m.data,
+                          publish_time=m.publish_time, sequence=m.sequence)
+            t = topics[m.channel_id]
+            rec.messages[t] += 1
+            rec.last_log_time_ns[t] = max(rec.last_log_time_ns.get(t, 0), m.log_time)
+        if dropped:
+            rec.problems.append(f"{dropped} messages dropped: their channel is unknown")
+        w.finish()
+    tmp.replace(out)

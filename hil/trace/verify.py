@@ -1,0 +1,301 @@
+"""`verify`: is a trace whole, and does it agree with itself and with its run?
+
+Structure and CRCs come from the record-level scan (mcapfile); then the summary's
+statistics against what is really in the file, log times per channel, every message
+against its channel's JSON Schema, and the frames on the bus against the run's own
+counters (summary.json) and against what the drive says it saw (STATUS_COUNTERS).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hil.trace.errors import TraceError
+from hil.trace.mcapfile import McapScan, scan_mcap
+from hil.trace.model import Trace
+from protocols import frame_id
+from protocols.codec import MessageCodec
+
+MAX_PER_KIND = 5  # problems of one kind listed before "... and N more"
+COUNTER_MAX = (1 << 20) - 1  # STATUS_COUNTERS fields are 20 bits and saturate
+TICK_MASK = (1 << 24) - 1
+SENSOR_LEN = COMMAND_LEN = 8
+
+
+@dataclass
+class Report:
+    path: Path
+    problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    _kinds: Counter[str] = field(default_factory=Counter)
+
+    def problem(self, kind: str, text: str) -> None:
+        self._kinds[kind] += 1
+        if self._kinds[kind] <= MAX_PER_KIND:
+            self.problems.append(text)
+
+    def close(self) -> None:
+        for kind, n in self._kinds.items():
+            if n > MAX_PER_KIND:
+                self.problems.append(f"... and {n - MAX_PER_KIND} more problems of kind {kind}")
+
+    @property
+    def ok(self) -> bool:
+        return not self._kinds
+
+
+def verify(path: Path) -> Report:
+    """Check ``path``; raises TraceUnreadableError when it is not an MCAP file at all."""
+    scan = scan_mcap(path)
+    rep = Report(path)
+    for p in scan.problems:
+        rep.problem("structure", p)
+    trace = Trace(scan)
+    if scan.finished:
+        _check_summary(scan, rep)
+    _check_times(trace, rep)
+    _check_schemas(trace, rep)
+    try:
+        _check_frames(trace, rep)
+    except TraceError as e:
+        rep.problem("frames", f"frames not compared with the counters: {e.problem}")
+    rep.close()
+    return rep
+
+
+def _check_summary(scan: McapScan, rep: Report) -> None:
+    st = scan.statistics
+    if st is None:
+        rep.notes.append("no statistics record in the summary: counts not cross-checked")
+        return
+    have = Counter(m.channel_id for m in scan.messages)
+    for cid in sorted(set(have) | set(st.channel_message_counts)):
+        topic = scan.channels[cid].topic if cid in scan.channels else f"channel {cid}"
+        n_stat = st.channel_message_counts.get(cid, 0)
+        if have[cid] != n_stat:
+            rep.problem("statistics", f"{topic}: {have[cid]} messages in the file, "
+                        f"the summary statistics say {n_stat}")
+    real_chunks = [c for c in scan.chunks if not c.salvaged]
+    pairs = [("message_count", st.message_count, len(scan.messages)),
+             ("chunk_count", st.chunk_count, len(real_chunks)),
+             ("attachment_count", st.attachment_count, len(scan.attachments)),
+             ("metadata_count", st.metadata_count, len(scan.metadata)),
+             ("schema_count", st.schema_count, len(scan.schemas)),
+             ("channel_count", st.channel_count, len(scan.channels))]
+    if scan.messages:
+        times = [m.log_time for m in scan.messages]
+        pairs += [("message_start_time", st.message_start_time, min(times)),
+                  ("message_end_time", st.message_end_time, max(times))]
+    for name, stated, real in pairs:
+        if stated != real:
+            rep.problem("statistics", f"summary statistics {name} = {stated}, the file has "
+                        f"{real}")
+    if scan.chunk_indexes:
+        idx = sorted(c.chunk_start_offset for c in scan.chunk_indexes)
+        if idx != [c.offset for c in real_chunks]:
+            rep.problem("statistics", f"the summary indexes {len(idx)} chunks, the file holds "
+                        f"{len(real_chunks)} at other offsets")
+
+
+def _check_times(trace: Trace, rep: Report) -> None:
+    last: dict[int, int] = {}
+    for m in trace.scan.messages:
+        prev = last.get(m.channel_id)
+        if prev is not None and m.log_time < prev:
+            ch = trace.scan.channels.get(m.channel_id)
+            topic = ch.topic if ch else f"channel {m.channel_id}"
+            rep.problem("log time", f"{topic}: log time goes back from {prev} ns to "
+                        f"{m.log_time} ns (sequence {m.sequence})")
+        last[m.channel_id] = m.log_time
+
+
+def _check_schemas(trace: Trace, rep: Report) -> None:
+    import jsonschema
+
+    validators: dict[int, Any] = {}
+    shape_only: dict[int, bool] = {}
+    for cid, ch in trace.scan.channels.items():
+        if ch.message_encoding != "json":
+            rep.notes.append(f"{ch.topic}: message encoding {ch.message_encoding!r} "
+                             "not checked")
+            continue
+        s = trace.scan.schemas.get(ch.schema_id)
+        if s is None or s.encoding != "jsonschema":
+            rep.notes.append(f"{ch.topic}: no JSON Schema, messages only checked to be JSON")
+            validators[cid] = None
+            continue
+        try:
+            schema = json.loads(s.data)
+            cls = jsonschema.validators.validator_for(schema, jsonschema.Draft202012Validator)
+            cls.check_schema(schema)
+            validators[cid] = cls(schema)
+            shape_only[cid] = _shape_only(schema)
+        except (json.JSONDecodeError, jsonschema.SchemaError) as e:
+            rep.problem("schema", f"{ch.topic}: schema {s.name!r} is not a valid JSON Schema: "
+                        f"{str(e).splitlines()[0]}")
+    memo: dict[tuple[int, Any], bool] = {}
+    for m in trace.scan.messages:
+        if m.channel_id not in validators:
+            if m.channel_id not in trace.scan.channels:
+                rep.problem("message", f"message on unknown channel {m.channel_id} at log "
+                            f"time {m.log_time} ns")
+            continue
+        topic = trace.scan.channels[m.channel_id].topic
+        try:
+            doc = json.loads(m.data)
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            rep.problem("message", f"{topic}: message {m.sequence} at {m.log_time} ns is not "
+                        f"JSON: {e}")
+            continue
+        v = validators[m.channel_id]
+        if v is None:
+            continue
+        # jsonschema takes ~80 us a message; where the schema constrains only types and
+        # keys, every document of one shape gets the same answer, so ask once per shape
+        key = (m.channel_id, _shape(doc)) if shape_only[m.channel_id] else None
+        if key is not None and memo.get(key) is True:
+            continue
+        err = jsonschema.exceptions.best_match(v.iter_errors(doc))
+        if key is not None:
+            memo[key] = err is None
+        if err is not None:
+            where = "/".join(map(str, err.absolute_path)) or "(top)"
+            rep.problem("message", f"{topic}: message {m.sequence} at {m.log_time} ns "
+                        f"does not match its schema at {where}: {err.message}")
+
+
+# JSON Schema keywords under which validity depends only on a document's shape
+_SHAPE_KEYWORDS = {"$schema", "$id", "title", "description", "type", "properties", "required",
+                   "items", "additionalProperties"}
+
+
+def _shape_only(schema: Any) -> bool:
+    if not isinstance(schema, dict) or not set(schema) <= _SHAPE_KEYWORDS:
+        return False
+    ap = schema.get("additionalProperties", False)
+    props = schema.get("properties", {})
+    return (isinstance(ap, bool) and isinstance(props, dict)
+            and all(_shape_only(p) for p in props.values())
+            and ("items" not in schema or _shape_only(schema["items"])))
+
+
+def _shape(v: Any) -> Any:
+    """Keys, lengths and JSON types (integral floats apart: JSON Schema counts them as
+    integers) of a document."""
+    if isinstance(v, dict):
+        return tuple((k, _shape(x)) for k, x in v.items())
+    if isinstance(v, list):
+        return ("[", *map(_shape, v))
+    if isinstance(v, bool):
+        return "b"
+    if isinstance(v, int):
+        return "i"
+    if isinstance(v, float):
+        return "F" if v.is_integer() else "f"
+    if isinstance(v, str):
+        return "s"
+    return "n"
+
+
+def _check_frames(trace: Trace, rep: Report) -> None:
+    topics = trace.frame_topics
+    if not topics:
+        return
+    node = trace.node_id
+    ids = {n: frame_id(n, node) for n in ("SENSOR", "COMMAND", "ACTUATION", "STATUS",
+                                          "STATUS_COUNTERS", "TELEMETRY_FORCE",
+                                          "TELEMETRY_CTRL")}
+    plant_side = trace.plant_side_ids()
+    counters_codec = MessageCodec("STATUS_COUNTERS")
+    tx = rx = 0
+    by_id: Counter[int] = Counter()
+    derived = {"late": 0, "missing": 0, "malformed": 0}
+    last_tick: int | None = None
+    last_report: tuple[dict[str, float], dict[str, int], int] | None = None
+    for topic in topics:
+        for r in trace.records(topic):
+            d = r.data
+            cid, data = int(d.get("id", -1)), bytes(d.get("data", []))
+            by_id[cid] += 1
+            if cid in plant_side:
+                tx += 1
+            else:
+                rx += 1
+            # what the drive should have counted (firmware_c/app: on_sensor, on_command)
+            if cid == ids["SENSOR"]:
+                if len(data) != SENSOR_LEN:
+                    _count(derived, "malformed")
+                    continue
+                tick = int.from_bytes(data[:3], "little")
+                if last_tick is not None:
+                    diff = (tick - last_tick) & TICK_MASK
+                    if diff == 0 or diff >= 1 << 23:
+                        _count(derived, "late")
+                        continue
+                    _count(derived, "missing", diff - 1)
+                last_tick = tick
+            elif cid == ids["COMMAND"]:
+                if len(data) != COMMAND_LEN or (data[0] & 0x0F) not in (0, 1):
+                    _count(derived, "malformed")
+            elif cid == ids["STATUS_COUNTERS"] and len(data) == counters_codec.length:
+                last_report = (counters_codec.decode(data), dict(derived), r.log_time_ns)
+    rep.notes.append(f"frames: {tx} from the plant/host side, {rx} from the drive")
+
+    summary = trace.path.parent / "summary.json"
+    if summary.exists() and not trace.recovered:
+        _check_summary_json(summary, trace, tx, rx, rep)
+
+    if last_report is not None:
+        said, want, t_ns = last_report
+        for k, n in want.items():
+            if int(said.get(k, -1)) != n:
+                rep.problem("counters", f"the drive's last STATUS_COUNTERS (at {t_ns / 1e9:g} s) "
+                            f"says {k} = {int(said.get(k, -1))}, the SENSOR/COMMAND frames in "
+                            f"the trace up to then give {n}")
+
+    # decoded topics hold one message per well-formed frame of their kind
+    bus = trace.run_meta.get("channel")
+    for name in ("COMMAND", "STATUS", "STATUS_COUNTERS"):
+        topic = next((t for t in trace.topics if t.endswith(f"/decoded/{name}")
+                      and (bus is None or t == f"/can/{bus}/decoded/{name}")), None)
+        if topic is None:
+            continue
+        n_frames = by_id[ids[name]]
+        if trace.count(topic) > n_frames:
+            rep.problem("decoded", f"{topic}: {trace.count(topic)} messages for "
+                        f"{n_frames} {name} frames")
+    tel = next((t for t in trace.topics if t == "/drive/telemetry"), None)
+    if tel is not None:
+        most = min(by_id[ids["TELEMETRY_FORCE"]], by_id[ids["TELEMETRY_CTRL"]])
+        if trace.count(tel) > most:
+            rep.problem("decoded", f"{tel}: {trace.count(tel)} messages, more than the "
+                        f"{most} complete pairs of TELEMETRY frames")
+
+
+def _count(c: dict[str, int], key: str, n: int = 1) -> None:
+    c[key] = min(COUNTER_MAX, c[key] + n)
+
+
+def _check_summary_json(path: Path, trace: Trace, tx: int, rx: int, rep: Report) -> None:
+    try:
+        summ = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        rep.problem("summary.json", f"{path}: cannot read: {e}")
+        return
+    named = summ.get("trace")
+    if named and Path(named).name != trace.path.name:
+        rep.notes.append(f"{path} describes {Path(named).name}, not this file: not compared")
+        return
+    metrics = summ.get("metrics") or {}
+    for key, have in (("frames_tx", tx), ("frames_rx", rx)):
+        want = metrics.get(key)
+        if want is None:
+            continue
+        if want != have:
+            side = "plant/host side" if key == "frames_tx" else "drive"
+            rep.problem("summary.json", f"{path}: metrics.{key} = {want}, the trace holds "
+                        f"{have} frames from the {side}")

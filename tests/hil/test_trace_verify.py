@@ -1,0 +1,99 @@
+"""hil trace verify: a good trace passes; damage, miscounts and bad messages are named."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.writer import Writer
+
+from hil.cli import main
+from hil.trace.errors import TraceUnreadableError
+from hil.trace.verify import verify
+from tests.hil.trace_synth import make_run
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("run")
+    make_run(folder)
+    return folder
+
+
+def test_a_good_trace_verifies(run_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rep = verify(run_dir / "trace.mcap")
+    assert rep.ok, rep.problems
+    assert main(["trace", "verify", str(run_dir / "trace.mcap")]) == 0
+    assert "OK" in capsys.readouterr().out
+
+
+def test_a_flipped_byte_in_a_chunk_fails_its_crc(run_dir: Path, tmp_path: Path) -> None:
+    data = bytearray((run_dir / "trace.mcap").read_bytes())
+    i = data.index(b"\x06", 200)  # a chunk record after the header/metadata/attachments
+    data[i + 200] ^= 0xFF
+    bad = tmp_path / "trace.mcap"
+    bad.write_bytes(bytes(data))
+    rep = verify(bad)
+    assert not rep.ok
+    assert main(["trace", "verify", str(bad)]) == 1
+
+
+def test_a_truncated_trace_is_a_problem_not_a_crash(run_dir: Path, tmp_path: Path) -> None:
+    data = (run_dir / "trace.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    rep = verify(cut)
+    assert not rep.ok
+    assert any("cut short" in p for p in rep.problems)
+
+
+def test_not_an_mcap_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "notes.mcap"
+    f.write_text("hello")
+    with pytest.raises(TraceUnreadableError):
+        verify(f)
+    assert main(["trace", "verify", str(f)]) == 2
+    assert "notes.mcap" in capsys.readouterr().err
+    assert main(["trace", "verify", str(tmp_path / "missing.mcap")]) == 2
+
+
+def test_frame_counts_are_checked_against_summary_json(run_dir: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "r"
+    folder.mkdir()
+    (folder / "trace.mcap").write_bytes((run_dir / "trace.mcap").read_bytes())
+    summ = json.loads((run_dir / "summary.json").read_text())
+    summ["metrics"]["frames_rx"] += 3
+    summ["trace"] = str(folder / "trace.mcap")
+    (folder / "summary.json").write_text(json.dumps(summ))
+    rep = verify(folder / "trace.mcap")
+    assert any("metrics.frames_rx" in p for p in rep.problems), rep.problems
+
+
+def test_sensor_gaps_agree_with_the_drives_missing_counter(tmp_path: Path) -> None:
+    # the synthetic drive counts the dropped SENSOR ticks, as the firmware does
+    make_run(tmp_path, drop_sensor_ticks=(30, 31, 77))
+    rep = verify(tmp_path / "trace.mcap")
+    assert rep.ok, rep.problems
+
+
+def test_messages_are_checked_against_their_schema(tmp_path: Path) -> None:
+    f = tmp_path / "bad.mcap"
+    with f.open("wb") as out:
+        w = Writer(out)
+        w.start()
+        sid = w.register_schema("t", "jsonschema", json.dumps(
+            {"type": "object", "properties": {"x": {"type": "number"}},
+             "required": ["x"]}).encode())
+        ch = w.register_channel("/t", "json", sid)
+        w.add_message(ch, 1, b'{"x": 1.5}', 1, 0)
+        w.add_message(ch, 2, b'{"x": "no"}', 2, 1)
+        w.add_message(ch, 1, b'{"y": 1}', 3, 2)  # also goes back in time
+        w.add_message(ch, 3, b'not json', 3, 3)
+        w.finish()
+    rep = verify(f)
+    text = "\n".join(rep.problems)
+    assert "/t: message 1" in text and "'no' is not of type 'number'" in text
+    assert "'x' is a required property" in text
+    assert "log time goes back" in text
+    assert "is not JSON" in text
