@@ -106,7 +106,10 @@ def run_export(args: argparse.Namespace) -> int:
 
     trace = open_trace(args.file)
     if args.out is None:
-        n = write_csv(trace, args.topic, sys.stdout)
+        try:
+            write_csv(trace, args.topic, sys.stdout)
+        except BrokenPipeError:  # `| head`: the reader has what it wanted
+            sys.stderr.close()
     else:
         with args.out.open("w", newline="") as f:
             n = write_csv(trace, args.topic, f)

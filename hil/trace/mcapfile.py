@@ -168,6 +168,11 @@ def scan_mcap(path: Path, *, salvage: bool = False) -> McapScan:
         buf = path.read_bytes()
     except OSError as e:
         raise TraceUnreadableError(path, f"cannot read: {e.strerror}") from e
+    return scan_bytes(buf, path, salvage=salvage)
+
+
+def scan_bytes(buf: bytes, path: Path, *, salvage: bool = False) -> McapScan:
+    """scan_mcap of bytes already read; ``path`` names them in messages."""
     scan = McapScan(path, len(buf))
     if not buf.startswith(MAGIC):
         what = "is empty" if not buf else "does not start with the MCAP magic"

@@ -71,6 +71,17 @@ class Trace:
             out.append(Record(m.log_time, m.publish_time, m.sequence, d))
         return out
 
+    def records_head(self, topic: str) -> dict[str, Any]:
+        """The first message of a topic, flattened to dotted fields ({} if none)."""
+        from hil.trace.fields import flatten
+        msgs = self.raw(topic)
+        if not msgs:
+            return {}
+        try:
+            return flatten(json.loads(msgs[0].data))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            return {}
+
     @cached_property
     def metadata(self) -> dict[str, dict[str, str]]:
         return {m.name: dict(m.metadata) for m in self.scan.metadata}

@@ -203,7 +203,7 @@ def _shape(v: Any) -> Any:
 
 def _check_frames(trace: Trace, rep: Report) -> None:
     topics = trace.frame_topics
-    if not topics:
+    if not topics or not trace.run_meta:  # only a forcehil run says who sent which id
         return
     node = trace.node_id
     ids = {n: frame_id(n, node) for n in ("SENSOR", "COMMAND", "ACTUATION", "STATUS",
