@@ -11,12 +11,14 @@ from typing import Any
 
 import numpy as np
 
+from hil import predictions
 from hil.errors import ScenarioError
 from hil.scenario import Scenario, parse_scenario, scenario_table_from_source
 from hil.signals import SIGNALS, RunSignals
-from hil.specs import Measurement, evaluate_all
+from hil.specs import EvalContext, Measurement, evaluate_all
 from hil.trace.errors import TraceError
 from hil.trace.model import TELEMETRY_TOPIC, TRUTH_TOPIC, VERDICTS_TOPIC, Trace
+from protocols import frame_id
 
 DBC_ATTACHMENT = "forcehil.dbc"
 
@@ -117,9 +119,36 @@ def same_value(a: float | None, b: float | None) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
+def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
+    """What the run gave the specs besides the signals, rebuilt from the trace: the
+    drive's last STATUS_COUNTERS, the stale ACTUATIONs (answering another tick than the
+    SENSOR of the tick they arrived in) and the prediction (the run folder's, else
+    computed again)."""
+    counters: dict[str, float] = {}
+    stale = 0
+    period = trace.period_s
+    act_id = frame_id("ACTUATION", trace.node_id)
+    for topic in trace.topics:
+        if topic.endswith("/decoded/STATUS_COUNTERS"):
+            recs = trace.records(topic)
+            if recs:
+                counters = {k: v for k, v in recs[-1].data.items() if k != "tick"}
+    for topic in trace.frame_topics:
+        for r in trace.records(topic):
+            d = r.data
+            tick = round(r.log_time_ns * 1e-9 / period)
+            if d.get("id") == act_id and len(d.get("data", [])) == 8 and tick < scn.n_ticks:
+                if int.from_bytes(bytes(d["data"][:3]), "little") != tick & 0xFFFFFF:
+                    stale += 1
+    prediction = None
+    if predictions.needs_prediction(scn):
+        prediction = predictions.load(scn, trace.path.parent) or predictions.compute(scn)
+    return EvalContext(prediction=prediction, counters=counters, stale_actuations=stale)
+
+
 def check(trace: Trace, specfile: Path | None = None) -> CheckResult:
     scn = load_check_scenario(trace, specfile)
-    ms = evaluate_all(scn, trace_signals(trace))
+    ms = evaluate_all(scn, trace_signals(trace), trace_context(trace, scn))
     stored = {r.data.get("name", ""): r.data for r in trace.records(VERDICTS_TOPIC)}
     diffs = []
     for m in ms:

@@ -19,6 +19,12 @@ def passing(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def dropped(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    # SENSOR frames of three ticks never sent: the drive counts them missing
+    return make_run(tmp_path_factory.mktemp("drop"), drop_sensor_ticks=(30, 31, 77))
+
+
+@pytest.fixture(scope="module")
 def failing(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # 2 % off the ideal force and too slow for its settling spec
     return make_run(tmp_path_factory.mktemp("fail"), gain=1.02, max_settle=0.05)
@@ -29,10 +35,10 @@ def test_the_attached_base_and_child_source_parses_as_load_scenario_does(tmp_pat
     raw = scenario_table_from_source("x/trace.mcap#step.toml", scn.source, "step.toml")
     assert raw["scenario"]["name"] == "synthetic_step"
     assert raw["firmware"]["mass_rfob_kg"] == 1.0 and raw["firmware"]["period_s"] == 1e-3
-    assert "base" not in raw["scenario"] and len(raw["specs"]) == 3
+    assert "base" not in raw["scenario"] and len(raw["specs"]) == 4
 
 
-@pytest.mark.parametrize("which", ["passing", "failing"])
+@pytest.mark.parametrize("which", ["passing", "failing", "dropped"])
 def test_same_verdicts_and_values_as_the_run(which: str, request: pytest.FixtureRequest) -> None:
     trace = open_trace(request.getfixturevalue(which))
     res = check(trace)
@@ -44,6 +50,8 @@ def test_same_verdicts_and_values_as_the_run(which: str, request: pytest.Fixture
     outcomes = {m.name: m.outcome for m in res.measurements}
     if which == "failing":
         assert outcomes["steady_state"] == "FAIL" and outcomes["settling"] == "FAIL"
+    elif which == "dropped":
+        assert outcomes["timing"] == "FAIL"
     else:
         assert set(outcomes.values()) == {"PASS"}
 

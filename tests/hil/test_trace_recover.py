@@ -66,7 +66,7 @@ def _chunk_end(data: bytes, offset: int) -> int:
 def test_a_finished_trace_recovers_whole(trace: Path, tmp_path: Path) -> None:
     r = recover(trace, tmp_path / "copy.mcap")
     assert r.was_finished and r.total == len(scan_mcap(trace).messages)
-    assert r.messages["/hil/verdicts"] == 3
+    assert r.messages["/hil/verdicts"] == 4
 
 
 def test_cli_reports_what_was_recovered(trace: Path, tmp_path: Path,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from hil.recorder import RunRecorder, run_signals
 from hil.scenario import load_scenario
-from hil.specs import evaluate_all
+from hil.specs import EvalContext, evaluate_all
 from plant_emulator.lockstep import RX, TX, Frame, TickRecord
 from protocols import frame_id
 from protocols.codec import MessageCodec
@@ -59,6 +59,12 @@ kind = "stable"
 signal = "force_hat_n"
 window_s = [{w0}, {duration_s}]
 max_ripple_pct = 5.0
+
+[[specs]]
+name = "timing"
+kind = "timing"
+max_missing = 0
+max_stale = 0
 """
 
 CHILD = """\
@@ -159,7 +165,9 @@ def make_run(folder: Path, *, duration_s: float = 0.2, period_s: float = 1e-3,
             rec.write_ticks(record)
             frames.clear()
             record = TickRecord()
-    ms = evaluate_all(scn, run_signals(period_s, all_ticks, rec.result().telemetry))
+    res = rec.result()
+    ms = evaluate_all(scn, run_signals(period_s, all_ticks, res.telemetry),
+                      EvalContext(counters=res.counters))
     rec.verdicts(scn.duration_s, [m.to_dict() for m in ms])
     rec.finish()
     if summary:
