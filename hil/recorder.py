@@ -266,10 +266,11 @@ def run_signals(period_s: float, record: TickRecord,
     for name, (source, _, _) in SIGNALS.items():
         if source in ("plant", "host") or name == "i_ref_a":
             sig.put(name, ticks, np.asarray(getattr(record, name), dtype=float))
-    if telemetry:
-        tt = np.array(sorted(telemetry))
+    # only ticks whose two telemetry frames both arrived, as in the trace's /drive/telemetry
+    full = sorted(k for k, row in telemetry.items() if all(f in row for f in TELEMETRY_FIELDS))
+    if full:
         for f in TELEMETRY_FIELDS:
-            sig.put(f, tt, np.asarray([telemetry[k].get(f, np.nan) for k in tt], dtype=float))
+            sig.put(f, np.array(full), np.asarray([telemetry[k][f] for k in full], dtype=float))
     return sig
 
 

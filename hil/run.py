@@ -117,6 +117,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "node_id": str(scn.node_id), "period_s": repr(scn.period_s),
         "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "host": platform.node(), "in_vm": str(in_vm).lower(),
+        "overrides": json.dumps(scn.overrides, sort_keys=True),
     }
     stop: list[str] = []
     try:

@@ -96,6 +96,7 @@ class Scenario:
     events: list[Event]
     specs: list[SpecDef]
     source: bytes = field(repr=False, default=b"")
+    overrides: dict[str, Any] = field(default_factory=dict)  # `--set` on top of the file
 
     @property
     def period_s(self) -> float:
@@ -182,24 +183,6 @@ def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> 
             d = d.setdefault(p, {})
         d[leaf] = value
     return parse_scenario(path, raw, source)
-
-
-def scenario_table_from_source(path: Path | str, source: bytes,
-                               name: str | None = None) -> dict[str, Any]:
-    """The merged table of a scenario from its stored ``Scenario.source`` (as attached to a
-    trace): the file's text, or for a child the base's text, the separator line that
-    load_scenario writes, and the child's text. Nothing is read from disk. ``path`` names
-    the source in error messages; ``name`` is the file name (default: the path's)."""
-    path = Path(path)
-    sep = b"\n# ---- " + (name or path.name).encode() + b" ----\n"
-    base, found, child = source.rpartition(sep)
-    if not found:
-        return _read_toml(path, source)
-    craw = _read_toml(path, child)
-    bname = craw.get("scenario", {}).get("base", "base")
-    raw = _merge(_read_toml(path.parent / str(bname), base), craw)
-    raw.get("scenario", {}).pop("base", None)
-    return raw
 
 
 def scenario_table_from_source(path: Path | str, source: bytes,

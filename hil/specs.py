@@ -318,11 +318,17 @@ def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) ->
             bias = float(np.mean(ye - yt)) / fc * 100
             lim, ok = _limits(spec, abs(bias), "min_pct", "max_pct")
             return bias, "%", lim.replace("x", "|x|"), ok, f"over [{a:g}, {b:g}] s", None
-        # the lag that best lines the estimate up with the truth (least squares, bias
-        # removed so that it does not pull the alignment)
+        # the lag that best lines the estimate up with the truth: for each lag, the least
+        # squares fit est = a truth + b, so that a scale error (Ktn_rfob != Kt) or a bias
+        # does not pull the alignment
         dt = sig.period_s
         lags = np.arange(0, min(len(te) // 4, round(0.05 / dt)) + 1)
-        errs = [np.var(ye[j:] - yt[:len(yt) - j]) for j in lags]
+        errs = []
+        for j in lags:
+            x, y = yt[:len(yt) - j], ye[j:]
+            design = np.column_stack([x, np.ones_like(x)])
+            res = np.linalg.lstsq(design, y, rcond=None)[1]
+            errs.append(float(res[0]) / len(x) if len(res) else 0.0)
         lag = float(lags[int(np.argmin(errs))] * dt)
         lim, ok = _limits(spec, lag, "min_s", "max_s")
         return lag, "s", lim, ok, f"least-squares alignment over [{a:g}, {b:g}] s", None

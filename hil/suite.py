@@ -25,6 +25,7 @@ class SuiteCheck:
     spec: str
     scenarios: list[str]
     doc: str = ""
+    informational: bool = False  # a claim to report (HOLDS / DOES NOT HOLD), not to fail on
 
 
 @dataclass
@@ -42,8 +43,14 @@ class CheckResult:
     kind: str
     spec: str
     values: list[tuple[str, float | None]]
-    outcome: str
+    outcome: str  # PASS, FAIL, UNSET; for informational checks HOLDS or DOES NOT HOLD
     detail: str
+    informational: bool = False
+    doc: str = ""
+
+    @property
+    def fails_suite(self) -> bool:
+        return not self.informational and self.outcome != "PASS"
 
 
 def find_suites(name_or_path: str) -> list[Path]:
@@ -88,7 +95,7 @@ def load_suite(path: Path) -> Suite:
     for i, c in enumerate(raw.get("checks", [])):
         key = f"checks[{i}]"
         for k in c:
-            if k not in ("name", "kind", "spec", "scenarios", "doc"):
+            if k not in ("name", "kind", "spec", "scenarios", "doc", "informational"):
                 raise ScenarioError(path, f"{key}.{k}", "unknown key")
         for k in ("name", "kind", "spec", "scenarios"):
             if k not in c:
@@ -102,8 +109,10 @@ def load_suite(path: Path) -> Suite:
             if c["spec"] not in {sp.name for sp in sc.specs}:
                 raise ScenarioError(path, f"{key}.spec",
                                     f"scenario {sn!r} has no spec named {c['spec']!r}")
+        if not isinstance(c.get("informational", False), bool):
+            raise ScenarioError(path, f"{key}.informational", "must be true or false")
         checks.append(SuiteCheck(c["name"], c["kind"], c["spec"], list(c["scenarios"]),
-                                 str(c.get("doc", ""))))
+                                 str(c.get("doc", "")), bool(c.get("informational", False))))
     return Suite(path, str(s.get("name", path.parent.name)), str(s.get("description", "")),
                  scenarios, checks)
 
@@ -122,10 +131,14 @@ def evaluate_checks(suite: Suite, outcomes: dict[str, RunOutcome]) -> list[Check
         else:
             sign = -1.0 if c.kind == "decreasing" else 1.0
             ok = all(sign * (b - a) > 0 for a, b in itertools.pairwise(nums))
-            outcome = "PASS" if ok else "FAIL"
+            if c.informational:
+                outcome = "HOLDS" if ok else "DOES NOT HOLD"
+            else:
+                outcome = "PASS" if ok else "FAIL"
             op = " > " if c.kind == "decreasing" else " < "
             detail = op.join(f"{v:.4g}" for v in nums)
-        results.append(CheckResult(c.name, c.kind, c.spec, vals, outcome, detail))
+        results.append(CheckResult(c.name, c.kind, c.spec, vals, outcome, detail,
+                                   c.informational, c.doc))
     return results
 
 

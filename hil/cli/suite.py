@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
                 return 130
         checks = evaluate_checks(suite, outcomes)
         verdicts = [o.exit_code for o in outcomes.values()]
-        verdicts += [0 if c.outcome == "PASS" else 1 for c in checks]
+        verdicts += [1 if c.fails_suite else 0 for c in checks]
         code = max(verdicts)
         verdict = {0: "PASS", 1: "FAIL"}.get(code, "ERROR")
         write_suite_summary(out / "suite.json", suite, outcomes, checks, verdict)

@@ -100,6 +100,10 @@ def test_estimate_bias_and_lag():
     assert b.value == pytest.approx(0.5, abs=0.01) and b.outcome == PASS
     lg = evaluate(_spec("estimate_lag", "force_hat_n", max_s=0.01), scn, sig)
     assert lg.value == pytest.approx(lag * TS)
+    # a scale error (Ktn_rfob != Kt) does not move the lag
+    scaled = _sig(force_true_n=y, force_hat_n=1.2 * est)
+    assert evaluate(_spec("estimate_lag", "force_hat_n"), scn, scaled).value == pytest.approx(
+        lag * TS)
 
 
 def test_growth_rate_of_an_oscillation():
