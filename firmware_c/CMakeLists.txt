@@ -2,6 +2,9 @@ cmake_minimum_required(VERSION 3.16)
 project(forcehil_fw C)
 
 set(FORCEHIL_FW_VERSION "1.0.0" CACHE STRING "Firmware version X.Y.Z")
+set(FORCEHIL_BOARD_ID "0x46480001" CACHE STRING "Board/variant id the boot stage accepts")
+set(FORCEHIL_PUBKEY_FILE "${CMAKE_CURRENT_SOURCE_DIR}/../tests/data/keys/TEST_ONLY_ed25519.pub"
+    CACHE FILEPATH "Ed25519 public key (hex) the boot stage trusts; the default is a TEST key")
 option(FORCEHIL_SANITIZE "Build with AddressSanitizer and UBSan (UB fails tests)" OFF)
 
 if(NOT FORCEHIL_FW_VERSION MATCHES "^([0-9]+)\\.([0-9]+)\\.([0-9]+)$")
@@ -38,11 +41,32 @@ endif()
 
 # proto: generated codec + typed wrappers + parameters
 add_library(fh_proto STATIC
-  proto/gen/forcehil_can.c proto/gen/params_table.c proto/frames.c proto/params.c)
-target_include_directories(fh_proto PUBLIC proto proto/gen)
+  proto/gen/forcehil_can.c proto/gen/params_table.c proto/frames.c proto/params.c
+  proto/isotp.c proto/uds_server.c)
+target_include_directories(fh_proto PUBLIC proto proto/gen port)
 target_link_libraries(fh_proto PUBLIC fh_core)
 # The generated codec is not ours to fix; keep -Werror but silence its known noise.
 set_source_files_properties(proto/gen/forcehil_can.c PROPERTIES COMPILE_OPTIONS "-Wno-unused-function")
+
+# boot: image header, slots, verification, boot decision, UDS programming (no OS)
+add_library(fh_boot STATIC boot/boot.c boot/boot_uds.c)
+target_include_directories(fh_boot PUBLIC boot port)
+target_link_libraries(fh_boot PUBLIC fh_proto)
+
+# libsodium (Ed25519, SHA-256) for the Linux port's boot stage
+find_path(SODIUM_INCLUDE_DIR sodium.h)
+find_library(SODIUM_LIB sodium)
+if(NOT SODIUM_INCLUDE_DIR OR NOT SODIUM_LIB)
+  message(FATAL_ERROR "libsodium not found (apt-get install libsodium-dev)")
+endif()
+file(STRINGS "${FORCEHIL_PUBKEY_FILE}" FH_PUBKEY_LINES REGEX "^[0-9a-fA-F]+$")
+list(GET FH_PUBKEY_LINES 0 FH_PUBKEY_HEX)
+add_library(fh_port_linux_boot STATIC port/linux/flash_file.c port/linux/crypto_sodium.c
+  port/linux/boot_stage.c)
+target_include_directories(fh_port_linux_boot PUBLIC port/linux ${SODIUM_INCLUDE_DIR})
+target_compile_definitions(fh_port_linux_boot PRIVATE FORCEHIL_BOARD_ID=${FORCEHIL_BOARD_ID}u
+  FORCEHIL_PUBKEY_HEX="${FH_PUBKEY_HEX}")
+target_link_libraries(fh_port_linux_boot PUBLIC fh_boot ${SODIUM_LIB})
 
 # app: drive state machine (talks to hardware only through port/hal.h)
 add_library(fh_app STATIC app/drive.c)
@@ -50,7 +74,7 @@ target_include_directories(fh_app PUBLIC app port)
 target_link_libraries(fh_app PUBLIC fh_proto fh_core)
 
 # ports
-add_library(fh_port_fake STATIC port/fake/can_fake.c)
+add_library(fh_port_fake STATIC port/fake/can_fake.c port/fake/flash_fake.c)
 target_include_directories(fh_port_fake PUBLIC port port/fake)
 target_link_libraries(fh_port_fake PUBLIC fh_core)
 
@@ -59,7 +83,7 @@ target_include_directories(forcehil-fw PRIVATE port/linux)
 target_compile_definitions(forcehil-fw PRIVATE
   FW_VERSION_MAJOR=${FW_VERSION_MAJOR} FW_VERSION_MINOR=${FW_VERSION_MINOR}
   FW_VERSION_PATCH=${FW_VERSION_PATCH})
-target_link_libraries(forcehil-fw PRIVATE fh_app)
+target_link_libraries(forcehil-fw PRIVATE fh_app fh_port_linux_boot)
 
 # tests
 enable_testing()
@@ -83,6 +107,11 @@ fh_test(test_drive app/test/test_drive.c fh_app fh_port_fake)
 target_compile_definitions(test_drive PRIVATE
   FW_VERSION_MAJOR=${FW_VERSION_MAJOR} FW_VERSION_MINOR=${FW_VERSION_MINOR}
   FW_VERSION_PATCH=${FW_VERSION_PATCH})
+
+fh_test(test_isotp proto/test/test_isotp.c fh_proto fh_port_fake)
+fh_test(test_uds_server proto/test/test_uds_server.c fh_proto fh_port_fake)
+fh_test(test_boot boot/test/test_boot.c fh_boot fh_port_fake fh_port_linux_boot)
+fh_test(test_boot_uds boot/test/test_boot_uds.c fh_boot fh_port_fake fh_port_linux_boot)
 
 # CLI behaviour without a CAN bus: --help, --version, bad options/parameters, no interface
 add_test(NAME test_cli

@@ -18,6 +18,7 @@ HERE = Path(__file__).resolve().parent
 DBC_PATH = HERE / "forcehil.dbc"
 PARAMS_PATH = HERE / "params.toml"
 IMAGE_PATH = HERE / "image.toml"
+UDS_PATH = HERE / "uds.toml"
 VECTORS_DIR = HERE / "vectors"
 
 # Identifiers in the DBC are those of node 1; node n uses identifier - 1 + n.
@@ -87,4 +88,11 @@ def frame_id(message: str, node_id: int) -> int:
 def load_image_layout() -> dict:
     """protocols/image.toml: {"header": {...}, "fields": {name: {offset, size, kind, doc}}}."""
     with IMAGE_PATH.open("rb") as f:
+        return tomllib.load(f)
+
+
+@functools.cache
+def load_uds() -> dict:
+    """protocols/uds.toml: UDS identifiers, routines, security, timing, verdict codes."""
+    with UDS_PATH.open("rb") as f:
         return tomllib.load(f)

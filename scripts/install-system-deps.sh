@@ -4,10 +4,11 @@
 #   qemu-system-x86      the throwaway VM with vcan, for kernels without CAN
 #   busybox-static       its initramfs
 #   iproute2 procps      ip (vcan interfaces), pgrep (tests)
+#   libsodium-dev        Ed25519/SHA-256 for the firmware's boot stage (Linux port)
 # The VM's kernel package is fetched into a cache by `python -m hil.vcan prepare`.
 set -euo pipefail
 need=()
-for pkg in cmake gcc make qemu-system-x86 busybox-static iproute2 procps; do
+for pkg in cmake gcc make qemu-system-x86 busybox-static iproute2 procps libsodium-dev; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 [ ${#need[@]} -eq 0 ] && exit 0

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "fh_err.h"
+#include "forcehil_can.h"
 
 #define TICK_MASK 0xffffffu
 #define TICK_HALF 0x800000u
@@ -57,6 +58,8 @@ int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal
     if (d->watchdog_ticks == 0u || d->telemetry_decimation == 0u || d->status_decimation == 0u) {
         return FH_ERR_RANGE;
     }
+    d->params = cfg->params;
+    d->cfg_watchdog_timeout_ns = cfg->watchdog_timeout_ns;
     d->watchdog_timeout_ns = cfg->watchdog_timeout_ns;
     if (d->watchdog_timeout_ns == 0u) {
         d->watchdog_timeout_ns =
@@ -281,6 +284,13 @@ int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dl
     if (d == NULL || (data == NULL && dlc > 0u)) {
         return FH_ERR_INVAL;
     }
+    if (d->uds != NULL && id == FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + d->node_id) {
+        struct fh_can_frame uf = { .id = id, .dlc = dlc > FH_CAN_MAX_DLC ? FH_CAN_MAX_DLC : dlc };
+        if (uf.dlc > 0u) {
+            memcpy(uf.data, data, uf.dlc);
+        }
+        return uds_server_on_frame(d->uds, &uf, now_ns);
+    }
     enum frames_msg msg;
     if (frames_classify(id, d->node_id, &msg) != FH_OK ||
         (msg != FRAMES_MSG_COMMAND && msg != FRAMES_MSG_SENSOR)) {
@@ -311,7 +321,7 @@ int drive_poll(struct drive *d, uint64_t now_ns)
     if (d == NULL) {
         return FH_ERR_INVAL;
     }
-    int err = FH_OK;
+    int err = d->uds != NULL ? uds_server_poll(d->uds, now_ns) : FH_OK;
     if (d->state == FRAMES_STATE_ENABLED && elapsed_ns(now_ns, d->last_sensor_ns) >= d->watchdog_timeout_ns) {
         enter_fault(d, FRAMES_FAULT_SENSOR_TIMEOUT);
     }
@@ -321,4 +331,98 @@ int drive_poll(struct drive *d, uint64_t now_ns)
         send_status(d, now_ns, &err);
     }
     return err;
+}
+
+void drive_attach_uds(struct drive *d, struct uds_server *uds)
+{
+    if (d != NULL) {
+        d->uds = uds;
+    }
+}
+
+static int param_by_did(uint16_t did)
+{
+    for (unsigned i = 0; i < PARAM_COUNT; i++) {
+        if (param_table[i].did == did) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+uint8_t drive_uds_read_did(struct drive *d, uint16_t did, uint8_t *out, uint16_t cap,
+                           uint16_t *len)
+{
+    if (did == UDS_DID_DRIVE_STATE) {
+        if (cap < 1u) {
+            return UDS_NRC_RESPONSE_TOO_LONG;
+        }
+        out[0] = (uint8_t)d->state;
+        *len = 1u;
+        return UDS_NRC_OK;
+    }
+    const int i = param_by_did(did);
+    if (i < 0) {
+        return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    }
+    if (cap < 4u) {
+        return UDS_NRC_RESPONSE_TOO_LONG;
+    }
+    uint32_t bits;
+    memcpy(&bits, &d->params.values[i], sizeof bits);
+    out[0] = (uint8_t)(bits >> 24);
+    out[1] = (uint8_t)(bits >> 16);
+    out[2] = (uint8_t)(bits >> 8);
+    out[3] = (uint8_t)bits;
+    *len = 4u;
+    return UDS_NRC_OK;
+}
+
+uint8_t drive_uds_write_did(struct drive *d, uint16_t did, const uint8_t *data, uint16_t len)
+{
+    const int i = param_by_did(did);
+    if (i < 0) {
+        return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    }
+    if (len != 4u) {
+        return UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
+    }
+    if (d->state == FRAMES_STATE_ENABLED) {
+        return UDS_NRC_CONDITIONS_NOT_CORRECT;   /* never retune a running loop */
+    }
+    const uint32_t bits = ((uint32_t)data[0] << 24) | ((uint32_t)data[1] << 16) |
+                          ((uint32_t)data[2] << 8) | data[3];
+    float value;
+    memcpy(&value, &bits, sizeof value);
+    struct param_set ps = d->params;
+    if (params_set(&ps, (enum param_id)i, value) != FH_OK) {
+        return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    }
+    struct core_config cc;
+    drive_core_config(&ps, &cc);
+    struct core_state cs;
+    if (core_config_problem(&cc) != NULL || core_init(&cs, &cc) != FH_OK) {
+        return UDS_NRC_REQUEST_OUT_OF_RANGE;   /* in range alone, not with the others */
+    }
+    d->params = ps;
+    d->core_cfg = cc;
+    d->core = cs;
+    const float *v = ps.values;
+    d->watchdog_ticks = (uint32_t)v[PARAM_WATCHDOG_TICKS];
+    d->telemetry_decimation = (uint32_t)v[PARAM_TELEMETRY_DECIMATION];
+    d->status_decimation = (uint32_t)v[PARAM_STATUS_DECIMATION];
+    d->telemetry_count %= d->telemetry_decimation;
+    d->status_count %= d->status_decimation;
+    d->watchdog_timeout_ns = d->cfg_watchdog_timeout_ns != 0u
+        ? d->cfg_watchdog_timeout_ns
+        : (uint64_t)((double)d->watchdog_ticks * (double)v[PARAM_PERIOD_S] * 1e9 + 0.5);
+    return UDS_NRC_OK;
+}
+
+uint8_t drive_uds_session_check(struct drive *d, uint8_t session)
+{
+    if (session == UDS_SESSION_PROGRAMMING && d->state == FRAMES_STATE_ENABLED) {
+        return UDS_NRC_CONDITIONS_NOT_CORRECT;
+    }
+    return UDS_NRC_OK;
 }

@@ -14,6 +14,7 @@
 #include "frames.h"
 #include "hal.h"
 #include "params.h"
+#include "uds_server.h"
 
 #define DRIVE_STATUS_PERIOD_NS 100000000ull   /* wall heartbeat while no SENSOR arrives */
 
@@ -57,6 +58,10 @@ struct drive {
     struct drive_counters counters;
     float i_ref_a;            /* last sent */
     bool saturated;
+
+    struct param_set params;  /* in force; UDS writes replace it while not ENABLED */
+    uint64_t cfg_watchdog_timeout_ns;
+    struct uds_server *uds;   /* NULL: no diagnostics */
 };
 
 /**
@@ -95,5 +100,17 @@ int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dl
  * @retval other a HAL send error
  */
 int drive_poll(struct drive *d, uint64_t now_ns);
+
+/** Route this node's UDS_REQUEST frames to uds (and poll it from drive_poll). */
+void drive_attach_uds(struct drive *d, struct uds_server *uds);
+
+/** UDS hooks (for boot_uds_app): a parameter DID reads/writes 4 bytes, IEEE-754 float32
+ *  big-endian, in the parameter's unit. Writes only while not ENABLED (0x22), within
+ *  the declared range and accepted by the control core (else 0x31). @return an NRC */
+uint8_t drive_uds_read_did(struct drive *d, uint16_t did, uint8_t *out, uint16_t cap,
+                           uint16_t *len);
+uint8_t drive_uds_write_did(struct drive *d, uint16_t did, const uint8_t *data, uint16_t len);
+/** Programming session only while not ENABLED. @return an NRC */
+uint8_t drive_uds_session_check(struct drive *d, uint8_t session);
 
 #endif

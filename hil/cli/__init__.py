@@ -14,6 +14,10 @@ SUBCOMMANDS = [
     "run",
     "suite",
     "validate",
+    "flash",
+    "image",
+    "keygen",
+    "param",
     "trace",
     "analyze",
 ]

@@ -1,7 +1,7 @@
 /*
  * forcehil-fw: the drive firmware as a Linux process on SocketCAN.
  *   forcehil-fw --channel vcan0 [--node-id N] [--params FILE] [--set name=value]...
- *               [--watchdog-timeout-ms MS]
+ *               [--watchdog-timeout-ms MS] [--flash FILE]
  * Exit 0 on SIGINT/SIGTERM, 2 on a bad option, parameter or missing interface, 1 on a
  * CAN failure while running.
  */
@@ -12,10 +12,14 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "boot_stage.h"
+#include "boot_uds.h"
 #include "can_socketcan.h"
 #include "clock_linux.h"
+#include "crypto_sodium.h"
 #include "drive.h"
 #include "fh_err.h"
+#include "forcehil_can.h"
 #include "params.h"
 
 #ifndef FW_VERSION_MAJOR
@@ -30,7 +34,12 @@
 #define PARAM_FILE_MAX (64u * 1024u)
 #define MAX_SETS 64
 
+#ifndef FORCEHIL_SECURITY_SECRET
+#define FORCEHIL_SECURITY_SECRET "forcehil-TEST-ONLY-security-secret"
+#endif
+
 static volatile sig_atomic_t g_stop;
+static char **g_argv;   /* ECUReset re-runs the boot stage with the same arguments */
 
 static void on_signal(int sig)
 {
@@ -52,6 +61,8 @@ static void usage(FILE *out)
             "  --set name=value          override one parameter (after --params; repeatable)\n"
             "  --watchdog-timeout-ms MS  sensor timeout while ENABLED (default\n"
             "                            watchdog_ticks * period_s)\n"
+            "  --flash FILE              file-backed flash with A/B image slots: boot the\n"
+            "                            image it holds and accept updates over UDS\n"
             "  --version                 print the version and exit\n"
             "  --help                    print this help and exit\n"
             "\n"
@@ -125,10 +136,48 @@ static int apply_set(struct param_set *ps, const char *arg)
     return 0;
 }
 
+static uint8_t app_session_check(void *ctx, uint8_t session)
+{
+    return drive_uds_session_check(ctx, session);
+}
+
+static uint8_t app_read_did(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, uint16_t *len)
+{
+    return drive_uds_read_did(ctx, did, out, cap, len);
+}
+
+static uint8_t app_write_did(void *ctx, uint16_t did, const uint8_t *data, uint16_t len)
+{
+    return drive_uds_write_did(ctx, did, data, len);
+}
+
+static void app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
+{
+    (void)ctx;
+    crypto_sodium_seed(seed, UDS_SEED_LEN);
+}
+
+static void app_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+{
+    (void)ctx;
+    static const char secret[] = FORCEHIL_SECURITY_SECRET;
+    crypto_sodium_key((const uint8_t *)secret, sizeof secret - 1u, seed, UDS_SEED_LEN, key,
+                      UDS_KEY_LEN);
+}
+
+static void app_reset(void *ctx, uint8_t type)
+{
+    (void)ctx;
+    (void)type;   /* hard and soft reset both restart through the boot stage */
+    boot_stage_reset(g_argv);
+}
+
 int main(int argc, char **argv)
 {
     const char *channel = NULL;
     const char *params_path = NULL;
+    const char *flash_path = NULL;
+    g_argv = argv;
     unsigned long node_id = 1;
     unsigned long watchdog_ms = 0;
     const char *sets[MAX_SETS];
@@ -147,7 +196,8 @@ int main(int argc, char **argv)
         }
         const int takes_value = strcmp(a, "--channel") == 0 || strcmp(a, "--node-id") == 0 ||
                                 strcmp(a, "--params") == 0 || strcmp(a, "--set") == 0 ||
-                                strcmp(a, "--watchdog-timeout-ms") == 0;
+                                strcmp(a, "--watchdog-timeout-ms") == 0 ||
+                                strcmp(a, "--flash") == 0;
         if (!takes_value) {
             return fail("unknown option '%s'%s (see --help)", a, "");
         }
@@ -163,6 +213,8 @@ int main(int argc, char **argv)
             }
         } else if (strcmp(a, "--params") == 0) {
             params_path = v;
+        } else if (strcmp(a, "--flash") == 0) {
+            flash_path = v;
         } else if (strcmp(a, "--watchdog-timeout-ms") == 0) {
             if (parse_ulong(v, 1, 3600000ul, &watchdog_ms) != FH_OK) {
                 return fail("--watchdog-timeout-ms %s: %s", v,
@@ -202,6 +254,16 @@ int main(int argc, char **argv)
     cfg.fw_minor = FW_VERSION_MINOR;
     cfg.fw_patch = FW_VERSION_PATCH;
 
+    /* The boot stage: with a flash, this call execs the chosen image (same arguments)
+     * and returns only in that image, or to run the built-in one. */
+    static struct boot_stage bs;
+    if (flash_path != NULL) {
+        char why[192] = "";
+        if (boot_stage_enter(&bs, flash_path, argv, why, sizeof why) != FH_OK) {
+            return fail("--flash %s: %s", flash_path, why);
+        }
+    }
+
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;   /* no SA_RESTART: a blocked read returns at once */
@@ -228,7 +290,36 @@ int main(int argc, char **argv)
     }
     uint64_t now = 0;
     (void)hal_clock_now_ns(&clk, &now);
+    static struct boot_uds bu;
+    static struct uds_server uds;
+    const struct boot_uds_app app = {
+        .session_check = app_session_check, .read_did = app_read_did,
+        .write_did = app_write_did, .make_seed = app_make_seed, .compute_key = app_compute_key,
+        .reset = app_reset, .ctx = &drive,
+    };
+    boot_uds_init(&bu, flash_path != NULL ? &bs.boot : NULL, &app,
+                  flash_path != NULL ? bs.slot : BOOT_SLOT_NONE, flash_path != NULL && bs.trial,
+                  FW_VERSION_MAJOR, FW_VERSION_MINOR, FW_VERSION_PATCH);
+    const struct isotp_config link = {
+        .rx_id = FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + (uint32_t)node_id,
+        .tx_id = FORCEHIL_CAN_UDS_RESPONSE_FRAME_ID - 1u + (uint32_t)node_id,
+        .padding = UDS_PADDING, .block_size = 0u, .st_min = 0u,
+    };
+    if (uds_server_init(&uds, &link, &can, &boot_uds_ops, &bu, now) == FH_OK) {
+        drive_attach_uds(&drive, &uds);
+    }
     (void)drive_start(&drive, now);   /* if refused, the 100 ms heartbeat sends the next */
+    if (flash_path != NULL && bs.trial) {
+        /* Self-test passed (parameters, CAN, control core up): keep this image. The
+         * test hook below stands for an image that dies before it gets here. */
+        const char *fail_env = getenv("FORCEHIL_TEST_FAIL_SELFTEST");
+        if (fail_env != NULL && fail_env[0] == '1') {
+            fprintf(stderr, PROG ": self-test failed (FORCEHIL_TEST_FAIL_SELFTEST)\n");
+            can_socketcan_close(&sc);
+            return 3;
+        }
+        bu.running_on_trial = boot_stage_confirm(&bs) != FH_OK;
+    }
 
     int rc = 0;
     while (!g_stop) {

@@ -1,0 +1,37 @@
+/*
+ * forcehil proto: UDS negative response codes, verbatim from ISO 14229-1 (Table A.1).
+ * Wire values; kept apart from the firmware's internal enum fh_err.
+ */
+#ifndef FH_UDS_NRC_H
+#define FH_UDS_NRC_H
+
+#include <stdint.h>
+
+enum uds_nrc {
+    UDS_NRC_OK = 0x00, /* not an NRC: "positive response" in the server's ops */
+    UDS_NRC_GENERAL_REJECT = 0x10,
+    UDS_NRC_SERVICE_NOT_SUPPORTED = 0x11,
+    UDS_NRC_SUB_FUNCTION_NOT_SUPPORTED = 0x12,
+    UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT = 0x13,
+    UDS_NRC_RESPONSE_TOO_LONG = 0x14,
+    UDS_NRC_BUSY_REPEAT_REQUEST = 0x21,
+    UDS_NRC_CONDITIONS_NOT_CORRECT = 0x22,
+    UDS_NRC_REQUEST_SEQUENCE_ERROR = 0x24,
+    UDS_NRC_REQUEST_OUT_OF_RANGE = 0x31,
+    UDS_NRC_SECURITY_ACCESS_DENIED = 0x33,
+    UDS_NRC_INVALID_KEY = 0x35,
+    UDS_NRC_EXCEEDED_NUMBER_OF_ATTEMPTS = 0x36,
+    UDS_NRC_REQUIRED_TIME_DELAY_NOT_EXPIRED = 0x37,
+    UDS_NRC_UPLOAD_DOWNLOAD_NOT_ACCEPTED = 0x70,
+    UDS_NRC_TRANSFER_DATA_SUSPENDED = 0x71,
+    UDS_NRC_GENERAL_PROGRAMMING_FAILURE = 0x72,
+    UDS_NRC_WRONG_BLOCK_SEQUENCE_COUNTER = 0x73,
+    UDS_NRC_RESPONSE_PENDING = 0x78,
+    UDS_NRC_SUB_FUNCTION_NOT_SUPPORTED_IN_ACTIVE_SESSION = 0x7E,
+    UDS_NRC_SERVICE_NOT_SUPPORTED_IN_ACTIVE_SESSION = 0x7F
+};
+
+/** ISO 14229 name of an NRC, e.g. "requestOutOfRange". Never NULL. */
+const char *uds_nrc_str(uint8_t nrc);
+
+#endif

@@ -1,0 +1,278 @@
+"""Flash an image into a drive over UDS, step by step, and prove it runs afterwards.
+
+Steps: identify (read the drive's board id, slot capacity, anti-rollback counter and
+version), check the header against them (nothing is erased for an image the header
+already condemns), extended then programming session, SecurityAccess, erase routine
+(the drive re-checks the header), RequestDownload, TransferData blocks,
+RequestTransferExit, checkMemory (hash and signature on the drive),
+checkDependencies (marks it bootable), ECUReset, then wait until the drive reports
+the new version.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import NoReturn
+
+import udsoncan
+import udsoncan.exceptions as uexc
+from udsoncan import MemoryLocation
+from udsoncan.common.dids import DataIdentifier  # noqa: F401  (udsoncan's DID names)
+
+import protocols
+from hil import image as img_mod
+from hil.flash import errors as fe
+from hil.flash.uds import BusOptions, uds_client
+
+Progress = Callable[[int, int, int, int], None]   # (block, blocks, bytes, total)
+
+UDS = protocols.load_uds()
+DID = UDS["dids"]
+RID = UDS["routines"]
+VERDICTS = {v: k for k, v in UDS["verdicts"].items()}
+
+_VERDICT_ERROR: dict[str, type[fe.FlashError]] = {
+    "bad_magic": fe.CorruptImageError,
+    "bad_header_version": fe.CorruptImageError,
+    "wrong_board": fe.WrongBoardError,
+    "too_large": fe.ImageTooLargeError,
+    "rollback": fe.RollbackRefusedError,
+    "unsigned": fe.UnsignedImageError,
+    "bad_hash": fe.CorruptImageError,
+    "bad_signature": fe.BadSignatureError,
+    "flash_error": fe.ProgrammingFailureError,
+    "incomplete": fe.CorruptImageError,
+}
+_VERDICT_TEXT = {
+    "bad_magic": "not a forcehil image (bad magic)",
+    "bad_header_version": "unsupported image header version",
+    "wrong_board": "built for another board",
+    "too_large": "larger than a flash slot",
+    "rollback": "anti-rollback counter older than the drive's",
+    "unsigned": "unsigned",
+    "bad_hash": "payload does not match its SHA-256 (modified after signing?)",
+    "bad_signature": "signature does not verify with the drive's key",
+    "flash_error": "flash read error on the drive",
+    "incomplete": "incomplete",
+}
+
+
+@dataclass
+class DriveInfo:
+    version: str
+    board_id: int
+    slot_capacity: int
+    rollback_min: int
+    running_slot: int
+
+
+@dataclass
+class FlashReport:
+    old: DriveInfo
+    new: DriveInfo
+    image_bytes: int
+    blocks: int
+    block_len: int
+    transfer_s: float
+    total_s: float
+    steps_s: dict[str, float] = field(default_factory=dict)
+
+
+def verdict_error(name: str, where: str) -> fe.FlashError:
+    cls = _VERDICT_ERROR.get(name, fe.ImageRejectedError)
+    return cls(f"{where}: image refused: {_VERDICT_TEXT.get(name, name)}")
+
+
+def _fail(step: str, e: Exception, block: int | None = None) -> NoReturn:
+    where = step if block is None else f"{step}, block {block}"
+    if isinstance(e, uexc.NegativeResponseException):
+        code = e.response.code
+        name = e.response.code_name
+        msg = f"{where}: drive answered negative response 0x{code:02X} ({name})"
+        if code == 0x72:
+            raise fe.ProgrammingFailureError(msg) from e
+        if code in (0x33, 0x35, 0x36, 0x37):
+            raise fe.SecurityDeniedError(msg) from e
+        raise fe.NegativeResponseError(msg, code) from e
+    if isinstance(e, uexc.TimeoutException):
+        raise fe.NoResponseError(f"{where}: no answer from the drive ({e})") from e
+    if isinstance(e, (uexc.InvalidResponseException, uexc.UnexpectedResponseException)):
+        raise fe.NegativeResponseError(f"{where}: malformed or unexpected response ({e})", 0) from e
+    raise fe.FlashError(f"{where}: {e}") from e
+
+
+def read_info(client: udsoncan.client.Client) -> DriveInfo:
+    try:
+        r = client.read_data_by_identifier([DID["sw_version"], DID["board_id"],
+                                            DID["slot_capacity"], DID["rollback_min"],
+                                            DID["running_slot"]])
+    except Exception as e:
+        _fail("identify (ReadDataByIdentifier)", e)
+    v = r.service_data.values
+    return DriveInfo(version=v[DID["sw_version"]], board_id=v[DID["board_id"]],
+                     slot_capacity=v[DID["slot_capacity"]], rollback_min=v[DID["rollback_min"]],
+                     running_slot=v[DID["running_slot"]])
+
+
+def check_header(image: img_mod.Image, info: DriveInfo) -> None:
+    """What the header alone tells, before anything is erased. Raises ImageRejectedError."""
+    h = image.header
+    lay = img_mod.layout()["header"]
+    if h.magic != lay["magic"]:
+        raise verdict_error("bad_magic", "local check")
+    if h.header_version != lay["version"] or h.header_size != lay["size"]:
+        raise verdict_error("bad_header_version", "local check")
+    if h.payload_len != len(image.payload):
+        raise fe.CorruptImageError(f"local check: header says {h.payload_len} payload bytes, "
+                              f"the file has {len(image.payload)}")
+    if not h.signed:
+        raise verdict_error("unsigned", "local check")
+    if h.board_id != info.board_id:
+        raise fe.WrongBoardError(f"local check: image is for board 0x{h.board_id:08X}, the drive "
+                            f"is board 0x{info.board_id:08X}")
+    if len(image.to_bytes()) > info.slot_capacity:
+        raise fe.ImageTooLargeError(f"local check: image is {len(image.to_bytes())} bytes, a slot "
+                               f"takes {info.slot_capacity}")
+    if h.rollback_counter < info.rollback_min:
+        raise fe.RollbackRefusedError(f"local check: anti-rollback counter {h.rollback_counter} is "
+                                 f"below the drive's {info.rollback_min}")
+
+
+def _routine_status(resp: udsoncan.Response) -> int:
+    rec = resp.service_data.routine_status_record
+    return rec[0] if rec else 0
+
+
+def _drive_verdict(client: udsoncan.client.Client) -> str:
+    try:
+        v = client.read_data_by_identifier_first(DID["last_verdict"])
+        return VERDICTS.get(int(v), f"verdict {v}")
+    except Exception:
+        return "unknown"
+
+
+def wait_for_version(opts: BusOptions, version: str, timeout_s: float,
+                     request_timeout_s: float) -> DriveInfo:
+    deadline = time.monotonic() + timeout_s
+    last: DriveInfo | None = None
+    err: Exception | None = None
+    while time.monotonic() < deadline:
+        try:
+            with uds_client(opts, request_timeout_s=request_timeout_s) as c:
+                last = read_info(c)
+                if last.version == version:
+                    return last
+        except fe.FlashError as e:
+            err = e
+        time.sleep(0.2)
+    if last is not None:
+        raise fe.NotUpdatedError(f"after reset: the drive runs {last.version}, not {version} "
+                            f"(slot {last.running_slot}); the new image did not confirm "
+                            "itself and the drive went back to the previous one")
+    raise fe.NoResponseError(
+        f"after reset: no answer from the drive within {timeout_s:g} s ({err})")
+
+
+def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None = None,
+                local_checks: bool = True, progress: Progress | None = None,
+                request_timeout_s: float = 5.0, boot_timeout_s: float = 30.0,
+                reset: bool = True) -> FlashReport:
+    """Flash image into the drive; returns once the drive runs it. Raises FlashError."""
+    t0 = time.monotonic()
+    steps: dict[str, float] = {}
+    data = image.to_bytes()
+    with uds_client(opts, secret, request_timeout_s) as c:
+        old = read_info(c)
+        if local_checks:
+            check_header(image, old)
+        ts = time.monotonic()
+        for step, sess in (("DiagnosticSessionControl extended", 3),
+                           ("DiagnosticSessionControl programming", 2)):
+            try:
+                c.change_session(sess)
+            except Exception as e:
+                _fail(step, e)
+        try:
+            c.unlock_security_access(int(UDS["security"]["level"]))
+        except Exception as e:
+            _fail("SecurityAccess", e)
+        steps["session_security_s"] = time.monotonic() - ts
+        ts = time.monotonic()
+        try:
+            c.start_routine(RID["erase"], data[:img_mod.header_size()])
+        except uexc.NegativeResponseException as e:
+            if e.response.code == 0x31:
+                raise verdict_error(_drive_verdict(c), "erase (drive's header check)") from e
+            _fail("RoutineControl erase", e)
+        except Exception as e:
+            _fail("RoutineControl erase", e)
+        steps["erase_s"] = time.monotonic() - ts
+        try:
+            r = c.request_download(MemoryLocation(0, len(data), 32, 32))
+        except Exception as e:
+            _fail("RequestDownload", e)
+        block_len = int(r.service_data.max_length) - 2
+        blocks = (len(data) + block_len - 1) // block_len
+        ts = time.monotonic()
+        for i in range(blocks):
+            chunk = data[i * block_len:(i + 1) * block_len]
+            try:
+                c.transfer_data((i + 1) & 0xFF, chunk)
+            except Exception as e:
+                _fail("TransferData", e, block=i + 1)
+            if progress is not None:
+                progress(i + 1, blocks, min((i + 1) * block_len, len(data)), len(data))
+        transfer_s = time.monotonic() - ts
+        steps["transfer_s"] = transfer_s
+        try:
+            c.request_transfer_exit()
+        except Exception as e:
+            _fail("RequestTransferExit", e)
+        ts = time.monotonic()
+        try:
+            status = _routine_status(c.start_routine(RID["check_memory"]))
+        except Exception as e:
+            _fail("RoutineControl checkMemory", e)
+        if status != 0:
+            raise verdict_error(VERDICTS.get(status, str(status)), "checkMemory (drive)")
+        steps["check_memory_s"] = time.monotonic() - ts
+        try:
+            status = _routine_status(c.start_routine(RID["check_dependencies"]))
+        except Exception as e:
+            _fail("RoutineControl checkProgrammingDependencies", e)
+        if status != 0:
+            raise verdict_error(VERDICTS.get(status, str(status)), "checkDependencies (drive)")
+        if not reset:
+            return FlashReport(old, old, len(data), blocks, block_len, transfer_s,
+                               time.monotonic() - t0, steps)
+        try:
+            c.ecu_reset(1)
+        except Exception as e:
+            _fail("ECUReset", e)
+    ts = time.monotonic()
+    new = wait_for_version(opts, image.header.version, boot_timeout_s, request_timeout_s)
+    steps["reboot_s"] = time.monotonic() - ts
+    return FlashReport(old, new, len(data), blocks, block_len, transfer_s,
+                       time.monotonic() - t0, steps)
+
+
+def text_progress(stream=sys.stderr) -> Progress:
+    """A progress bar on a terminal, a line per 10 % elsewhere."""
+    start = time.monotonic()
+    last_pct = [-10]
+
+    def show(block: int, blocks: int, done: int, total: int) -> None:
+        pct = 100 * done // total
+        rate = done / max(time.monotonic() - start, 1e-6) / 1024
+        bar = "#" * (pct // 4) + "." * (25 - pct // 4)
+        line = f"[{bar}] {pct:3d}% block {block}/{blocks} {rate:.1f} KiB/s"
+        if stream.isatty():
+            stream.write("\r" + line + ("\n" if block == blocks else ""))
+            stream.flush()
+        elif pct >= last_pct[0] + 10 or block == blocks:
+            last_pct[0] = pct
+            stream.write(line + "\n")
+    return show
