@@ -20,6 +20,7 @@ SUBCOMMANDS = [
     "param",
     "trace",
     "analyze",
+    "report",
 ]
 
 EXIT_BAD_INPUT = 2
