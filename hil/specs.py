@@ -276,15 +276,28 @@ def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) ->
                                     f"{t[maxima[1]]:.4g} s"), None
 
     if k == "growth_rate":
+        # fit ln|peak| over the peaks of the linear range: above a noise floor (encoder
+        # quantization) and below half the mean (beyond it an object that pushes and
+        # never pulls would let go, and the loop is no longer the linear one)
         a, b = _window(spec, scn, (0, 0))
         m = (s.t_s >= a) & (s.t_s <= b)
         t, y = s.t_s[m], s.values[m]
-        e = np.abs(y - np.mean(y))
-        idx = _peaks(y - np.mean(y))
-        idx = idx[e[idx] > 1e-12]
+        if not len(y):
+            raise _UnsetError(f"no samples in [{a:g}, {b:g}] s")
+        level = abs(scn.ideal_force_n()) or abs(float(np.median(y)))
+        e = y - level
+        idx = _peaks(e)
+        amp = np.abs(e[idx])
+        keep = (amp > 1e-4 * level) & (amp < 0.5 * level)
+        # stop at the first peak past the ceiling: what follows is not linear any more
+        over = np.nonzero(amp >= 0.5 * level)[0]
+        if len(over):
+            keep[over[0]:] = False
+        idx = idx[keep]
         if len(idx) < 4:
-            raise _UnsetError(f"fewer than 4 oscillation peaks in [{a:g}, {b:g}] s")
-        slope = float(np.polyfit(t[idx], np.log(e[idx]), 1)[0])
+            raise _UnsetError(f"fewer than 4 oscillation peaks in the linear range in "
+                              f"[{a:g}, {b:g}] s")
+        slope = float(np.polyfit(t[idx], np.log(np.abs(e[idx])), 1)[0])
         lim, ok = _limits(spec, slope)
         return slope, "1/s", lim, ok, f"fit of ln|peak| over {len(idx)} peaks", None
 

@@ -12,6 +12,7 @@ from typing import Any
 from hil.errors import ScenarioError
 from hil.run import RunOutcome
 from hil.scenario import Scenario, load_scenario
+from hil.search import SearchDef, SearchResult, parse_search
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = ROOT / "scenarios"
@@ -35,6 +36,7 @@ class Suite:
     description: str
     scenarios: list[Scenario]
     checks: list[SuiteCheck] = field(default_factory=list)
+    searches: list[SearchDef] = field(default_factory=list)
 
 
 @dataclass
@@ -77,15 +79,17 @@ def load_suite(path: Path) -> Suite:
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(path, "", f"not valid TOML: {e}") from e
     for k in raw:
-        if k not in ("suite", "checks"):
-            raise ScenarioError(path, k, "unknown key (known: checks, suite)")
+        if k not in ("suite", "checks", "searches"):
+            raise ScenarioError(path, k, "unknown key (known: checks, searches, suite)")
     s: dict[str, Any] = raw.get("suite", {})
     for k in s:
         if k not in ("name", "description", "scenarios"):
             raise ScenarioError(path, f"suite.{k}", "unknown key (known: description, name, "
                                 "scenarios)")
-    files = s.get("scenarios")
-    if not isinstance(files, list) or not files:
+    files = s.get("scenarios", [])
+    searches = [parse_search(path, f"searches[{i}]", x)
+                for i, x in enumerate(raw.get("searches", []))]
+    if not isinstance(files, list) or not (files or searches):
         raise ScenarioError(path, "suite.scenarios", "missing list of scenario files")
     scenarios = [load_scenario(path.parent / f) for f in files]
     names = [sc.name for sc in scenarios]
@@ -114,7 +118,7 @@ def load_suite(path: Path) -> Suite:
         checks.append(SuiteCheck(c["name"], c["kind"], c["spec"], list(c["scenarios"]),
                                  str(c.get("doc", "")), bool(c.get("informational", False))))
     return Suite(path, str(s.get("name", path.parent.name)), str(s.get("description", "")),
-                 scenarios, checks)
+                 scenarios, checks, searches)
 
 
 def evaluate_checks(suite: Suite, outcomes: dict[str, RunOutcome]) -> list[CheckResult]:
@@ -143,7 +147,8 @@ def evaluate_checks(suite: Suite, outcomes: dict[str, RunOutcome]) -> list[Check
 
 
 def write_suite_summary(path: Path, suite: Suite, outcomes: dict[str, RunOutcome],
-                        checks: list[CheckResult], verdict: str) -> None:
+                        checks: list[CheckResult], verdict: str,
+                        searches: list[SearchResult] | None = None) -> None:
     data = {
         "suite": suite.name,
         "verdict": verdict,
@@ -151,5 +156,6 @@ def write_suite_summary(path: Path, suite: Suite, outcomes: dict[str, RunOutcome
                      "measurements": [m.to_dict() for m in o.measurements]}
                  for n, o in outcomes.items()},
         "checks": [vars(c) for c in checks],
+        "searches": [r.to_dict() for r in searches or []],
     }
     path.write_text(json.dumps(data, indent=2, default=str) + "\n")

@@ -28,14 +28,30 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
 
 def add_bus_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channel", default="vcan0", help="SocketCAN channel (default vcan0)")
+    # set when the host hands the runs to the VM: the host does the rest
+    p.add_argument("--runs-only", action="store_true", help=argparse.SUPPRESS)
 
 
-def ensure_vcan(args: argparse.Namespace, writable: list[Path]) -> None:
-    """Return where the channel exists or can be made here; else rerun this command in the VM."""
+def run_where_vcan(args: argparse.Namespace, writable: list[Path]) -> int | None:
+    """None where the channel exists or can be made here; else run this same command in
+    the VM (runs only) and return its exit code."""
     if os.environ.get("FORCEHIL_IN_VM") == "1" or Path(f"/sys/class/net/{args.channel}").exists():
-        return
-    from hil.vcan import ensure_vcan_or_reexec
+        return None
+    from hil.vcan import choose_mode, exec_command, native_interfaces
+
+    mode, why = choose_mode(4)
+    if mode == "native":
+        cm = native_interfaces([f"vcan{i}" for i in range(4)])
+        cm.__enter__()
+        import atexit
+        atexit.register(cm.__exit__, None, None, None)
+        return None
+    if mode == "none":
+        from hil.errors import EnvironmentProblemError
+        raise EnvironmentProblemError(why)
     for w in writable:
         w.mkdir(parents=True, exist_ok=True)
-    ensure_vcan_or_reexec(["hil.cli", *sys.argv[1:]], n_interfaces=4,
-                          writable=[str(w) for w in writable])
+    argv = [sys.executable, "-m", "hil.cli", *sys.argv[1:]]
+    if "--runs-only" not in argv:
+        argv.append("--runs-only")
+    return exec_command(argv, n_interfaces=4, writable=writable)

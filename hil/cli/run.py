@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.cli.common import add_bus_args, ensure_vcan, parse_sets
+from hil.cli.common import add_bus_args, parse_sets, run_where_vcan
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -25,8 +25,11 @@ def run(args: argparse.Namespace) -> int:
     from hil.scenario import load_scenario
 
     scn = load_scenario(args.scenario, parse_sets(args.set))  # bad input: exit 2, nothing started
-    predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
-    ensure_vcan(args, [args.out])
+    if not args.runs_only:
+        predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
+    code = run_where_vcan(args, [args.out])
+    if code is not None:
+        return code
     outcome = run_scenario(scn, args.out, channel=args.channel)
     print(verdict_table([outcome]))
     print(f"\ntrace: {args.out / 'trace.mcap'}\nsummary: {args.out / 'summary.json'}")

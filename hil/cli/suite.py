@@ -1,60 +1,119 @@
-"""`hil suite NAME|PATH --out DIR`: run every scenario of one or more suites."""
+"""`hil suite NAME|PATH --out DIR`: run every scenario and search of one or more suites.
+
+The host computes the model predictions first (python-control is slow inside the test
+VM), the runs happen where vcan is (here, or in the VM), and the host writes the reports
+(JUnit XML, HTML with figures) from what the runs left behind.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
-from hil.cli.common import add_bus_args, ensure_vcan
+from hil.cli.common import add_bus_args, run_where_vcan
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("suite", help="run a suite (a folder under scenarios/, or a suite.toml)")
     p.add_argument("suite", help="suite name (e.g. paper) or path")
     p.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs)")
+    p.add_argument("--no-report", action="store_true", help="skip the JUnit and HTML reports")
     add_bus_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from hil import predictions
-    from hil.report import checks_table, verdict_table
-    from hil.run import run_scenario
-    from hil.suite import evaluate_checks, find_suites, load_suite, write_suite_summary
+    from hil.search import predicted_boundary
+    from hil.suite import find_suites, load_suite
 
     suites = [load_suite(p) for p in find_suites(args.suite)]  # all checked before any run
-    for suite in suites:  # on the host: python-control is slow in the VM
-        for scn in suite.scenarios:
-            predictions.prepare(scn, args.out / suite.name / scn.name)
-    ensure_vcan(args, [args.out])
+    if not args.runs_only:
+        for suite in suites:
+            for scn in suite.scenarios:
+                predictions.prepare(scn, args.out / suite.name / scn.name)
+            for sd in suite.searches:
+                f = args.out / suite.name / sd.name / "predicted.json"
+                f.parent.mkdir(parents=True, exist_ok=True)
+                f.write_text(json.dumps(predicted_boundary(sd)))
+    code = run_where_vcan(args, [args.out])
+    if code is None:  # vcan is here
+        code = _run_suites(args, suites)
+    if not (args.no_report or args.runs_only):
+        _reports(args, suites)
+    return code
+
+
+def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[type-arg]
+    from hil.report import checks_table, verdict_table
+    from hil.report.progress import Progress
+    from hil.run import run_scenario
+    from hil.search import run_search
+    from hil.suite import evaluate_checks, write_suite_summary
+
     worst = 0
     for suite in suites:
         out = args.out / suite.name
         outcomes = {}
-        n = len(suite.scenarios)
-        for i, scn in enumerate(suite.scenarios, 1):
-            print(f"[{i}/{n}] {suite.name}/{scn.name} ...", end=" ", flush=True)
+        total = len(suite.scenarios) + sum(sd.probes for sd in suite.searches)
+        bar = Progress(total, f"suite {suite.name}")
+        done = 0
+        for scn in suite.scenarios:
             o = run_scenario(scn, out / scn.name, channel=args.channel)
             outcomes[scn.name] = o
             m = o.summary["metrics"]
             rate = m.get("ticks_per_s")
-            print(f"{o.verdict} ({m['ticks']} ticks, "
-                  f"{'-' if rate is None else f'{rate:.0f}'} ticks/s)", flush=True)
+            done += 1
+            bar.update(done, f"{scn.name}: {o.verdict} ({m['ticks']} ticks, "
+                       f"{'-' if rate is None else f'{rate:.0f}'} ticks/s)")
             if o.summary.get("interrupted"):
+                bar.close()
                 print("interrupted", file=sys.stderr)
                 return 130
+        searches = []
+        for sd in suite.searches:
+            pf = out / sd.name / "predicted.json"
+            predicted = json.loads(pf.read_text()) if pf.exists() else {}
+
+            def step(text: str, b: Progress = bar) -> None:
+                nonlocal done
+                done += 1
+                b.update(done, text)
+
+            searches.append(run_search(
+                sd, out / sd.name, lambda s, d: run_scenario(s, d, channel=args.channel),
+                predicted, step))
+        bar.close()
         checks = evaluate_checks(suite, outcomes)
-        verdicts = [o.exit_code for o in outcomes.values()]
-        verdicts += [1 if c.fails_suite else 0 for c in checks]
-        code = max(verdicts)
+        codes = [o.exit_code for o in outcomes.values()]
+        codes += [1 if c.fails_suite else 0 for c in checks]
+        codes += [0 if r.outcome == "PASS" else 1 for r in searches]
+        code = max(codes) if codes else 0
         verdict = {0: "PASS", 1: "FAIL"}.get(code, "ERROR")
-        write_suite_summary(out / "suite.json", suite, outcomes, checks, verdict)
+        write_suite_summary(out / "suite.json", suite, outcomes, checks, verdict, searches)
         print(f"\nsuite {suite.name}: {verdict}\n")
-        print(verdict_table(list(outcomes.values())))
+        if outcomes:
+            print(verdict_table(list(outcomes.values())))
         if checks:
             print()
             print(checks_table(checks))
+        for r in searches:
+            print(f"\nsearch {r.name} ({r.parameter}): {r.outcome}: {r.detail}")
+            for p in r.probes:
+                g = "-" if p.growth_per_s is None else f"{p.growth_per_s:+.4g} 1/s"
+                print(f"  {p.value:.6g}: growth {g}, {'unstable' if p.unstable else 'stable'}")
         print(f"\ntraces: {out}/<scenario>/trace.mcap\nsummary: {out / 'suite.json'}\n")
         worst = max(worst, code)
     return worst
+
+
+def _reports(args: argparse.Namespace, suites: list) -> None:  # type: ignore[type-arg]
+    from hil.report import write_suite_report
+
+    for suite in suites:
+        d = args.out / suite.name
+        if (d / "suite.json").exists():
+            paths = write_suite_report(d)
+            print(f"report: {paths.get('html')}  junit: {paths.get('junit')}")

@@ -80,7 +80,7 @@ class MockDrive(threading.Thread):
                 d_hat = kt_n * self.qd_i(u_prev) - m_n * self.qd_x(x)
                 f_hat = kt_r * self.qr_i(u_prev) - m_r * self.qr_x(x)
                 a_ref = cf * (f_cmd - f_hat)
-                u = (m_n * a_ref + d_hat) / kt_n
+                u = min(max((m_n * a_ref + d_hat) / kt_n, -10.0), 10.0)
             u_prev = u
             out = self.act.encode({"tick": s["tick"], "i_ref_a": u, "saturated": 0,
                                    "state": 2 if enabled else 1})
