@@ -1,0 +1,322 @@
+"""pytest plugin: HIL tests written in Python against a real rig.
+
+Registered through the ``pytest11`` entry point, so any project with forcehil installed
+gets it::
+
+    def test_force_step(hil_rig):
+        hil_rig.scenario("scenarios/paper/table1/ktn1.0_mn1.0.toml")
+        r = hil_rig.run(0.3, force_cmd_n=0.1,
+                        events=[{"at_s": 0.15, "kind": "mass", "mass_kg": 1.2}])
+        assert r.verdict != "ERROR"
+        f = r.signals.get("force_true_n")
+        assert r.measure({"name": "ss", "kind": "steady_state", "signal": "force_true_n",
+                          "window_s": [0.25, 0.3], "expected": "ideal",
+                          "tolerance_pct": 5}).outcome == "PASS"
+
+Every run starts the firmware process and the plant over SocketCAN through
+hil.run.run_scenario, exactly as `hil run` does. Tests using the rig fixtures get the
+``hil`` marker automatically (they need vcan: `python -m hil.vcan exec -- pytest -m hil`).
+Options: ``--hil-channel`` (default vcan0), ``--hil-out DIR`` (keep the run folders).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pytest
+
+if TYPE_CHECKING:  # the harness is imported on use: pytest loads this plugin everywhere
+    from hil.run import RunOutcome
+    from hil.scenario import Scenario, SpecDef
+    from hil.signals import RunSignals
+    from hil.specs import EvalContext, Measurement
+
+RIG_FIXTURES = ("hil_rig", "hil_rig_session")
+DEFAULT_SCENARIO = Path("scenarios/paper/table1/ktn1.0_mn1.0.toml")  # under the repo root
+TABLE_ORDER = ("scenario", "plant", "firmware")
+ARRAY_ORDER = ("events", "specs")
+
+
+# --- scenarios from Python values (no CAN: unit-tested on the host) ------------------------
+
+def scenario_table(src: Path | str | dict[str, Any]) -> dict[str, Any]:
+    """The merged scenario table of a file (its base applied) or a copy of a dict."""
+    from hil.scenario import load_scenario, scenario_table_from_source
+
+    if isinstance(src, dict):
+        return copy.deepcopy(src)
+    scn = load_scenario(src)  # checks the file, and reads its base
+    return scenario_table_from_source(scn.path, scn.source)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else
+                                                  ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a TOML basic string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} {v!r} as a TOML value")
+
+
+def to_toml(table: dict[str, Any]) -> str:
+    """TOML text of a scenario table (tables of scalars, arrays of tables), so that the
+    trace carries a scenario file that `hil trace check` and `hil run` read back."""
+    out: list[str] = []
+    for key in (*TABLE_ORDER, *(k for k in table if k not in TABLE_ORDER + ARRAY_ORDER)):
+        if key in table:
+            out.append(f"[{key}]")
+            out += [f"{k} = {_toml_value(v)}" for k, v in table[key].items()]
+            out.append("")
+    for key in ARRAY_ORDER:
+        for item in table.get(key, []):
+            out.append(f"[[{key}]]")
+            out += [f"{k} = {_toml_value(v)}" for k, v in item.items()]
+            out.append("")
+    return "\n".join(out)
+
+
+def _is_force_cmd(e: dict[str, Any]) -> bool:
+    return str(e.get("kind", "")).startswith("force")
+
+
+def build_table(table: dict[str, Any], *, duration_s: float | None = None,
+                force_cmd_n: float | None = None, events: list[dict[str, Any]] | None = None,
+                specs: list[dict[str, Any]] | None = None, name: str | None = None,
+                sets: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A run's table from a scenario's.
+
+    ``force_cmd_n``: the scenario's force-command events become one step at t = 0 (the
+    drive enabled at 0 if nothing enables it). ``events`` are added to the timeline.
+    ``specs`` replace the scenario's; without them a new ``duration_s`` drops them (they
+    were written for the scenario's duration). ``sets``: dotted keys, as `hil run --set`.
+    """
+    raw = copy.deepcopy(table)
+    raw.setdefault("scenario", {}).pop("base", None)
+    for dotted, value in (sets or {}).items():
+        *parents, leaf = dotted.split(".")
+        d = raw
+        for p in parents:
+            d = d.setdefault(p, {})
+        d[leaf] = value
+    sc = raw["scenario"]
+    if duration_s is not None and duration_s != sc.get("duration_s"):
+        sc["duration_s"] = float(duration_s)
+        if specs is None:
+            raw["specs"] = []
+    if name is not None:
+        sc["name"] = name
+    evs = list(raw.get("events", []))
+    if force_cmd_n is not None:
+        evs = [e for e in evs if not _is_force_cmd(e)]
+        if not any(e.get("kind") == "enable" for e in evs):
+            evs.insert(0, {"at_s": 0.0, "kind": "enable"})
+        evs.append({"at_s": 0.0, "kind": "force", "force_cmd_n": float(force_cmd_n)})
+    evs += [dict(e) for e in events or []]
+    raw["events"] = evs
+    if specs is not None:
+        raw["specs"] = [dict(s) for s in specs]
+    return raw
+
+
+def build_scenario(raw: dict[str, Any], path: Path) -> Scenario:
+    """Check the table as a scenario file is checked (ScenarioError names the key)."""
+    from hil.scenario import parse_scenario
+
+    text = to_toml(raw)
+    return parse_scenario(path, raw, text.encode())
+
+
+def parse_spec(table: dict[str, Any], spec: dict[str, Any], path: Path) -> SpecDef:
+    """A SpecDef from a dict, checked against the run's scenario (signals, windows)."""
+    from hil.scenario import parse_scenario
+
+    raw = {**copy.deepcopy(table), "specs": [dict(spec)]}
+    return parse_scenario(path, raw).specs[0]
+
+
+# --- results and the rig -------------------------------------------------------------------
+
+@dataclass
+class HilResult:
+    """One run: its scenario, the outcome of run_scenario, the signals from its trace."""
+
+    scenario: Scenario
+    table: dict[str, Any]
+    out_dir: Path
+    outcome: RunOutcome | None = None
+    _signals: RunSignals | None = field(default=None, repr=False)
+
+    @property
+    def verdict(self) -> str:
+        return "?" if self.outcome is None else self.outcome.verdict
+
+    @property
+    def error(self) -> str | None:
+        return None if self.outcome is None else self.outcome.error
+
+    @property
+    def measurements(self) -> list[Measurement]:
+        return [] if self.outcome is None else self.outcome.measurements
+
+    @property
+    def trace_path(self) -> Path:
+        return self.out_dir / "trace.mcap"
+
+    @cached_property
+    def signals(self) -> RunSignals:
+        """Plant truth and drive telemetry as the trace stored them."""
+        if self._signals is not None:
+            return self._signals
+        from hil.trace.check import trace_signals
+        from hil.trace.model import open_trace
+
+        return trace_signals(open_trace(self.trace_path))
+
+    def prediction(self) -> dict[str, Any]:
+        """The sampled-data model's prediction (prediction.json), computed if not there."""
+        from hil import predictions
+
+        p = predictions.prepare(self.scenario, self.out_dir, force=True)
+        assert p is not None
+        return p
+
+    def _context(self, scn: Scenario) -> EvalContext:
+        from hil import predictions
+        from hil.specs import EvalContext
+
+        if self.trace_path.exists():
+            from hil.trace.check import trace_context
+            from hil.trace.model import open_trace
+
+            ctx = trace_context(open_trace(self.trace_path), scn)
+        else:
+            ctx = EvalContext()
+        if ctx.prediction is None and predictions.needs_prediction(scn):
+            ctx.prediction = self.prediction()
+        return ctx
+
+    def measure(self, spec: dict[str, Any]) -> Measurement:
+        """Judge one spec (a dict as a [[specs]] table) on this run's signals."""
+        from dataclasses import replace
+
+        from hil.specs import evaluate
+
+        sd = parse_spec(self.table, spec, self.scenario.path)
+        scn = replace(self.scenario, specs=[sd])
+        return evaluate(sd, scn, self.signals, self._context(scn))
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")[:80] or "run"
+
+
+class HilRig:
+    """Runs scenarios over a real rig; ``scenario()`` picks the one ``run()`` starts from."""
+
+    def __init__(self, channel: str, out_dir: Path, root: Path | None = None) -> None:
+        self.channel = channel
+        self.out_dir = out_dir
+        self.root = root if root is not None else Path(__file__).resolve().parent.parent
+        self._table: dict[str, Any] | None = None
+        self._runs = 0
+
+    def scenario(self, src: Path | str | dict[str, Any], **sets: Any) -> Scenario:
+        """Start from a scenario file (relative paths from the repository root too) or a
+        table; ``sets``: dotted keys with '__' for '.', e.g. plant__mass_kg=0.9."""
+        if not isinstance(src, dict):
+            p = Path(src)
+            src = p if p.exists() or p.is_absolute() else self.root / p
+        table = scenario_table(src)
+        self._table = build_table(table, sets={k.replace("__", "."): v
+                                               for k, v in sets.items()})
+        return build_scenario(self._table, self.out_dir / "scenario.toml")
+
+    def run(self, duration_s: float | None = None, *, force_cmd_n: float | None = None,
+            events: list[dict[str, Any]] | None = None,
+            specs: list[dict[str, Any]] | None = None, name: str | None = None,
+            ack_timeout_s: float | None = None) -> HilResult:
+        from hil.run import run_scenario
+
+        if self._table is None:
+            self.scenario(DEFAULT_SCENARIO)
+        assert self._table is not None
+        self._runs += 1
+        base_name = str(self._table.get("scenario", {}).get("name", "run"))
+        name = name or f"{base_name}_{self._runs}"
+        out = self.out_dir / _slug(name)
+        out.mkdir(parents=True, exist_ok=True)
+        raw = build_table(self._table, duration_s=duration_s, force_cmd_n=force_cmd_n,
+                          events=events, specs=specs, name=name)
+        path = out / "scenario.toml"
+        path.write_text(to_toml(raw))  # to rerun it with `hil run`
+        scn = build_scenario(raw, path)
+        outcome = run_scenario(scn, out, channel=self.channel, ack_timeout_s=ack_timeout_s)
+        return HilResult(scn, raw, out, outcome)
+
+
+# --- pytest hooks and fixtures -------------------------------------------------------------
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    g = parser.getgroup("hil", "forcehil HIL rig")
+    g.addoption("--hil-channel", default="vcan0", help="SocketCAN channel (default vcan0)")
+    g.addoption("--hil-out", default=None, type=Path,
+                help="keep the run folders (trace.mcap, summary.json) under this folder")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "hil: needs real SocketCAN (vcan); run through "
+                            "`python -m hil.vcan exec`")
+
+
+@pytest.hookimpl(tryfirst=True)  # before conftest hooks that act on the hil marker
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        names = getattr(item, "fixturenames", ())
+        if any(f in names for f in RIG_FIXTURES) and item.get_closest_marker("hil") is None:
+            item.add_marker(pytest.mark.hil)
+
+
+@pytest.fixture(scope="session")
+def hil_channel(pytestconfig: pytest.Config) -> str:
+    return str(pytestconfig.getoption("--hil-channel"))
+
+
+def _out(config: pytest.Config, fallback: Path, sub: str) -> Path:
+    keep = config.getoption("--hil-out")
+    return Path(keep) / _slug(sub) if keep else fallback
+
+
+@pytest.fixture(scope="session")
+def hil_firmware() -> Path:
+    """The firmware executable, built once if needed."""
+    from hil.firmware import firmware_path
+
+    return firmware_path(build=True)
+
+
+@pytest.fixture
+def hil_rig(request: pytest.FixtureRequest, tmp_path: Path, hil_channel: str,
+            hil_firmware: Path) -> Iterator[HilRig]:
+    """A rig for one test; its runs go to the test's tmp_path (or --hil-out)."""
+    yield HilRig(hil_channel, _out(request.config, tmp_path, request.node.name))
+
+
+@pytest.fixture(scope="session")
+def hil_rig_session(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
+                    hil_channel: str, hil_firmware: Path) -> Iterator[HilRig]:
+    """One rig shared by the session's tests (runs numbered in order)."""
+    yield HilRig(hil_channel, _out(request.config, tmp_path_factory.mktemp("hil"), "session"))
