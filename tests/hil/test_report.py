@@ -40,6 +40,7 @@ kt_rfob_n_per_a = {kt_rfob}
 mass_rfob_kg = {mass_rfob}
 g_dob_rad_per_s = 500.0
 g_rfob_rad_per_s = 300.0
+{fw_extra}
 
 [[events]]
 at_s = 0.0
@@ -55,13 +56,14 @@ CHIRP_EXTRA = "amplitude_n = 0.05\nf0_hz = 1.0\nf1_hz = 100.0\nduration_s = 0.3\
 
 
 def _write_run(folder: Path, name: str, *, kt_rfob: float = 15.0, mass_rfob: float = 1.0,
-               chirp: bool = False, tau_s: float = 0.02) -> dict[str, object]:
+               chirp: bool = False, tau_s: float = 0.02, fw_extra: str = "",
+               margins: dict[str, float] | None = None) -> dict[str, object]:
     """A run folder (trace.mcap, summary.json, prediction.json); returns its suite.json entry."""
     folder.mkdir(parents=True)
     src = folder / f"{name}.toml"
     src.write_text(STEP_TOML.format(name=name, kt_rfob=kt_rfob, mass_rfob=mass_rfob,
                                     force_kind="force_chirp" if chirp else "force",
-                                    extra=CHIRP_EXTRA if chirp else ""))
+                                    extra=CHIRP_EXTRA if chirp else "", fw_extra=fw_extra))
     scn = load_scenario(src)
     node = scn.node_id
     tel = MessageCodec("TELEMETRY_FORCE")
@@ -101,7 +103,9 @@ def _write_run(folder: Path, name: str, *, kt_rfob: float = 15.0, mass_rfob: flo
     t_pred = [k * PERIOD for k in range(scn.n_ticks)]
     (folder / "prediction.json").write_text(json.dumps({
         "digest": "x", "steady_state_n": gain * 0.1, "settling_time_s": 0.08,
-        "overshoot_pct": 0.0, "step": {"t_s": t_pred, "force_n": [
+        "overshoot_pct": 0.0, "full": {"sampled": {"margins": {
+            k: {"phase_margin_deg": v} for k, v in (margins or {}).items()}}},
+        "step": {"t_s": t_pred, "force_n": [
             gain * 0.1 * (1 - math.exp(-t / 0.021)) for t in t_pred]}}))
     meas = [{"name": "settling", "kind": "settling_time", "signal": "force_true_n",
              "value": 0.078, "unit": "s", "limit": "0.0776 <= x <= 0.0824", "outcome": "FAIL",
@@ -219,3 +223,23 @@ def test_progress_bar_redraws_in_place_on_a_tty() -> None:
         p.update(2, "half")
     out = buf.getvalue()
     assert out.startswith("\r") and out.endswith("\n") and "#" in out and "2/4" in out
+
+
+def test_table2_suite_gets_figures_per_virtual_mass_and_the_margin_table(
+        tmp_path: Path) -> None:
+    d = tmp_path / "table2"
+    runs = {}
+    for mv in (0.94, 0.8):
+        for lead in (1, 0):
+            n = f"table2_mv{mv}_{'comp' if lead else 'plain'}"
+            runs[n] = _write_run(d / n, n, mass_rfob=round(mv * (0.85 if lead else 1), 3),
+                                 fw_extra=f"mass_dob_kg = {mv}\nlead_enabled = {lead}",
+                                 margins={"L1": 61.5 if lead else 12.25, "L2": 80.0})
+    (d / "suite.json").write_text(json.dumps({"suite": "table2", "verdict": "FAIL",
+                                              "runs": runs, "checks": []}))
+    out = write_suite_report(d)
+    assert {"table2-mv0.94", "table2-mv0.8"} <= set(out)
+    page = out["html"].read_text()
+    assert "Table 2: phase-lead compensation" in page
+    assert "61.5 deg" in page and "12.25 deg" in page
+    assert "report-table2-mv0.94.png" in page
