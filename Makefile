@@ -48,6 +48,7 @@ test-py: venv
 # HIL tests need vcan: natively where the kernel has it, else inside the VM.
 test-hil: venv firmware
 	$(PY) -m hil.vcan prepare
+	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -m hil -p no:cacheprovider tests
 
 clean:

@@ -25,7 +25,7 @@ def firmware_path(build: bool = True) -> Path:
             raise EnvironmentProblemError(f"FORCEHIL_FIRMWARE={env}: not an executable file")
         return p
     exe = BUILD_DIR / FIRMWARE_NAME
-    if build:
+    if build and os.environ.get("FORCEHIL_IN_VM") != "1":  # the host builds; cmake is slow there
         build_firmware()
     if not exe.exists():
         raise EnvironmentProblemError(f"firmware not built: {exe} is missing (run `make firmware`)")

@@ -11,6 +11,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,8 @@ from hil.scenario import Scenario
 
 PREDICTION_FILE = "prediction.json"
 PREDICTED_KINDS = ("envelope",)
+# predictions by scenario digest, shared by runs (and visible inside the test VM)
+CACHE_DIR = Path(__file__).resolve().parent.parent / "build" / "predictions"
 
 
 def needs_prediction(scn: Scenario) -> bool:
@@ -82,9 +86,22 @@ def prepare(scn: Scenario, out_dir: Path, force: bool = False) -> dict[str, Any]
     cached = load(scn, out_dir)
     if cached is not None:
         return cached
-    pred = compute(scn)
+    cache = CACHE_DIR / f"{scenario_digest(scn)}.json"
+    if cache.exists():
+        text = cache.read_text()
+        pred = json.loads(text)
+    else:
+        pred = _clean(compute(scn))
+        text = json.dumps(pred)
+        try:
+            CACHE_DIR.mkdir(parents=True, exist_ok=True)
+            tmp = cache.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(text)
+            tmp.replace(cache)
+        except OSError:
+            pass  # a read-only tree: the run folder still gets its copy
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / PREDICTION_FILE).write_text(json.dumps(_clean(pred)))
+    (out_dir / PREDICTION_FILE).write_text(text)
     return pred
 
 
@@ -97,3 +114,32 @@ def load(scn: Scenario, out_dir: Path) -> dict[str, Any] | None:
     except (OSError, json.JSONDecodeError):
         return None
     return data if data.get("digest") == scenario_digest(scn) else None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m hil.predictions PATH...`: fill the cache for every scenario under PATH
+    (files or folders) whose specs need a prediction: the test VM then reads them."""
+    from hil.errors import HilError
+    from hil.scenario import load_scenario
+
+    n = 0
+    for arg in argv if argv is not None else sys.argv[1:]:
+        p = Path(arg)
+        files = sorted(p.rglob("*.toml")) if p.is_dir() else [p]
+        for f in files:
+            if f.name == "suite.toml":
+                continue
+            try:
+                scn = load_scenario(f)
+            except HilError:
+                continue  # base files and broken test data are not runs
+            if needs_prediction(scn) and not (CACHE_DIR / f"{scenario_digest(scn)}.json"
+                                              ).exists():
+                prepare(scn, CACHE_DIR / "runs" / scn.name)
+                n += 1
+    print(f"predictions: {n} computed, cache {CACHE_DIR}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

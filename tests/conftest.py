@@ -26,5 +26,8 @@ def _needs_vcan() -> None:
 
 @pytest.fixture(scope="session")
 def firmware_exe() -> Path:
+    import os
+
     from hil.firmware import firmware_path
-    return firmware_path(build=True)
+    # inside the test VM the build was done on the host (make test-hil); cmake there is slow
+    return firmware_path(build=os.environ.get("FORCEHIL_IN_VM") != "1")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -41,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     code = run_where_vcan(args, [args.out])
     if code is None:  # vcan is here
         code = _run_suites(args, suites)
-    if not (args.no_report or args.runs_only):
+    if not (args.no_report or args.runs_only or os.environ.get("FORCEHIL_IN_VM") == "1"):
         _reports(args, suites)
     return code
 

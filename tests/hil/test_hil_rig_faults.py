@@ -18,10 +18,13 @@ SCENARIO = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
 pytestmark = pytest.mark.hil
 
 
+TICKS = 200_000  # a long run (20 s simulated), so that it is surely cut mid-way
+
+
 def _start_run(out: Path, channel: str) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--out",
-                             str(out), "--channel", channel], cwd=ROOT, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             str(out), "--channel", channel, "--set", "scenario.duration_s=20"],
+                            cwd=ROOT, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
 def _firmware_pids(channel: str) -> list[int]:
@@ -30,14 +33,15 @@ def _firmware_pids(channel: str) -> list[int]:
     return [int(p) for p in r.stdout.split()]
 
 
-def _wait_for_ticks(out: Path, channel: str, timeout_s: float = 60.0) -> None:
-    """Wait until the firmware runs and the trace holds at least one block of ticks."""
+def _wait_for_ticks(out: Path, channel: str, timeout_s: float = 300.0) -> None:
+    """Wait until the firmware runs and the trace holds its first chunks of ticks (inside
+    the test VM everything runs 15-30 times slower than natively)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         trace = out / "trace.mcap"
-        if _firmware_pids(channel) and trace.exists() and trace.stat().st_size > 200_000:
+        if _firmware_pids(channel) and trace.exists() and trace.stat().st_size > 100_000:
             return
-        time.sleep(0.05)
+        time.sleep(0.1)
     raise AssertionError("the run did not get going")
 
 
@@ -47,14 +51,14 @@ def test_killing_the_firmware_mid_run_exits_2_and_names_it(tmp_path, firmware_ex
     _wait_for_ticks(out, "vcan1")
     for pid in _firmware_pids("vcan1"):
         subprocess.run(["kill", "-KILL", str(pid)])
-    stdout, stderr = p.communicate(timeout=120)
+    stdout, stderr = p.communicate(timeout=300)
     assert p.returncode == 2, stdout + stderr
     assert "firmware" in stdout and "SIGKILL" in stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["verdict"] == "ERROR" and summary["error_part"] == "firmware"
     # the trace written up to then opens, with its index, and says what happened
     counts = topic_counts(out / "trace.mcap")
-    assert 0 < counts["/plant/truth"] < 20000
+    assert 0 < counts["/plant/truth"] < TICKS
     logs = [m["message"] for m in messages(out / "trace.mcap", "/hil/log")]
     assert any("SIGKILL" in m for m in logs)
 
@@ -64,8 +68,10 @@ def test_ctrl_c_stops_everything_and_finishes_the_trace(tmp_path, firmware_exe):
     p = _start_run(out, "vcan1")
     _wait_for_ticks(out, "vcan1")
     p.send_signal(signal.SIGINT)
-    stdout, stderr = p.communicate(timeout=120)
+    stdout, stderr = p.communicate(timeout=300)
     assert p.returncode == 130, stdout + stderr
     assert _firmware_pids("vcan1") == []
     counts = topic_counts(out / "trace.mcap")
-    assert 0 < counts["/plant/truth"] < 20000
+    assert 0 < counts["/plant/truth"] < TICKS
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and "SIGINT" in summary["error"]

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hil.scenario import load_scenario
 from tests.hil.trace_read import messages, topic_counts
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,7 +30,7 @@ def test_suite_passes_and_prints_verdict_table(table1):
     code, _, stdout = table1
     assert code == 0, stdout
     assert "suite table1: PASS" in stdout
-    assert "settling_shortens_as_mn_rfob_grows" in stdout
+    assert "settling_shortens_as_mn_rfob_grows_ktn1.0" in stdout
     assert "trace.mcap" in stdout
 
 
@@ -61,7 +62,8 @@ def test_trace_has_every_frame_both_directions(table1):
     # the drive's own counters: nothing late, missing or malformed in a clean run
     assert m["drive_counters"] == {"late": 0, "missing": 0, "malformed": 0}
     assert counts["/drive/telemetry"] >= 19990
-    assert counts["/hil/verdicts"] == len(summary["measurements"]) == 4
+    n_specs = len(load_scenario(ROOT / "scenarios/paper/table1/ktn1.0_mn1.0.toml").specs)
+    assert counts["/hil/verdicts"] == len(summary["measurements"]) == n_specs
 
 
 def test_settling_time_shortens_as_mn_rfob_grows(table1):
