@@ -219,7 +219,8 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 
 def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scenario:
-    _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs"})
+    # [sweep] belongs to `hil sweep` (hil/sweep.py); a single run ignores it
+    _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs", "sweep"})
     if "scenario" not in raw:
         raise ScenarioError(path, "scenario", "missing table [scenario]")
     sc = _table(path, "scenario", raw["scenario"])

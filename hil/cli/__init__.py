@@ -14,6 +14,7 @@ SUBCOMMANDS = [
     "run",
     "suite",
     "validate",
+    "sweep",
     "flash",
     "image",
     "keygen",

@@ -1,0 +1,39 @@
+"""`hil sweep SCENARIO --out DIR`: the scenario's [sweep], cases in parallel on own buses."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hil.cli.common import add_bus_args, run_where_vcan
+
+
+def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("sweep", help="run a scenario's grid or Monte Carlo sweep")
+    p.add_argument("scenario", type=Path, help="scenario file with a [sweep] table")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--parallel", type=int, default=None,
+                   help="buses (workers) in parallel, 1-4 (default: the file's, else 2)")
+    add_bus_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.errors import ScenarioError
+    from hil.report.progress import Progress
+    from hil.sweep import load_sweep, matrix_table, run_sweep
+
+    sd = load_sweep(args.scenario)  # every case checked before anything starts
+    parallel = args.parallel or sd.parallel
+    if not 1 <= parallel <= 4:
+        raise ScenarioError("--parallel", "", f"must be 1 to 4, got {parallel}")
+    code = run_where_vcan(args, [args.out])
+    if code is not None:
+        return code
+    bar = Progress(len(sd.cases), f"sweep {args.scenario.stem}")
+    summary = run_sweep(sd, args.out, parallel, bar.update)
+    bar.close()
+    print(matrix_table(summary))
+    print(f"\nsummary: {args.out / 'sweep.json'}")
+    return 0 if summary["failed"] == 0 and summary["errors"] == 0 else (
+        1 if summary["errors"] == 0 else 2)
