@@ -31,10 +31,6 @@ def test_force_step_with_a_mass_change(hil_rig) -> None:
     # the RFOB's estimate follows the true force before the mass changes
     assert abs(est.window(0.1, 0.149).mean() - truth.window(0.1, 0.149).mean()) < 0.01
 
-    ss = r.measure({"name": "ss", "kind": "steady_state", "signal": "force_true_n",
-                    "window_s": [0.1, 0.15], "expected": "ideal", "tolerance_pct": 5.0})
-    assert ss.outcome == "PASS", ss
-
     # before the mass change the run is the model's step response, tick for tick
     p = r.prediction()
     t_pred, f_pred = np.asarray(p["step"]["t_s"]), np.asarray(p["step"]["force_n"])
@@ -42,3 +38,14 @@ def test_force_step_with_a_mass_change(hil_rig) -> None:
     ahead = truth.t_s < 0.15
     dev = np.abs(truth.values[ahead] - np.interp(truth.t_s[ahead], t_pred, f_pred))
     assert dev.max() < 0.02 * 0.1  # within 2 % of F_cmd, as the Table 1 envelope spec
+
+    # the same as specs, judged on the trace (still ringing at 0.15 s: compare with the
+    # model over the window, not with the final value)
+    in_window = (t_pred >= 0.1) & (t_pred <= 0.15)
+    mean = r.measure({"name": "mean", "kind": "steady_state", "signal": "force_true_n",
+                      "window_s": [0.1, 0.15], "expected": float(f_pred[in_window].mean()),
+                      "tolerance_pct": 2.0})
+    assert mean.outcome == "PASS", mean
+    env = r.measure({"name": "envelope", "kind": "envelope", "signal": "force_true_n",
+                     "window_s": [0.0, 0.149], "tolerance_pct": 2.0})
+    assert env.outcome == "PASS", env
