@@ -152,7 +152,7 @@ class SuiteData:
     verdict: str
     runs: list[RunData]
     checks: list[dict[str, Any]]
-    search: dict[str, Any] | None = None
+    search: dict[str, Any] | list[dict[str, Any]] | None = None  # hil.search results
     description: str = ""
 
 

@@ -212,13 +212,18 @@ def _first(d: dict[str, Any], *keys: str) -> Any:
 def search_probes(search: dict[str, Any]) -> list[tuple[float, float]]:
     out = []
     for p in search.get("probes") or []:
-        v, g = (p.get("value"), p.get("growth_rate")) if isinstance(p, dict) else p[:2]
+        v, g = ((p.get("value"), _first(p, "growth_per_s", "growth_rate"))
+                if isinstance(p, dict) else p[:2])
         if v is not None and g is not None:
             out.append((float(v), float(g)))
     return sorted(out)
 
 
-def search_figures(search: dict[str, Any] | None, out_dir: Path) -> list[Figure]:
+def search_figures(search: dict[str, Any] | list[dict[str, Any]] | None,
+                   out_dir: Path) -> list[Figure]:
+    if isinstance(search, list):  # several searches: one figure each
+        return [f for i, s in enumerate(search)
+                for f in search_figures({**s, "_index": i}, out_dir)]
     if not search:
         return []
     probes = search_probes(search)
@@ -230,10 +235,12 @@ def search_figures(search: dict[str, Any] | None, out_dir: Path) -> list[Figure]
     ax.plot(v, g, "o-", color="C0", label="HIL probes")
     ax.axhline(0.0, color="k", lw=0.8)
     marks = (("eq. (13) limit", ("eq13_limit", "eq13"), "C3", "--"),
-             ("exact boundary (model)", ("exact_boundary", "exact", "boundary"), "C2", "-."),
+             ("exact boundary (sampled model)", ("exact_sampled", "exact_boundary", "exact"),
+              "C2", "-."),
              ("estimate from probes", ("estimate",), "C1", ":"))
+    known = {**(search.get("predicted") or {}), **search}  # hil.search keeps the model's apart
     for label, keys, color, ls in marks:
-        x = _first(search, *keys)
+        x = _first(known, *keys)
         if isinstance(x, (int, float)):
             ax.axvline(float(x), color=color, ls=ls, label=f"{label}: {float(x):.4g}")
     param = search.get("parameter", "Mn_rfob [kg]")
@@ -241,7 +248,8 @@ def search_figures(search: dict[str, Any] | None, out_dir: Path) -> list[Figure]
            ylabel="growth rate [1/s]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return [_save(fig, out_dir, "search", "eq. (13) boundary search",
+    name = "search" if "_index" not in search else f"search-{search['_index']}"
+    return [_save(fig, out_dir, name, f"eq. (13) boundary search {search.get('name', '')}",
                   "growth rate of the oscillation per probe; > 0 grows (unstable)")]
 
 

@@ -193,12 +193,14 @@ def render(suite: SuiteData, figures: list[Figure]) -> str:
             ["scenario", "Mv", "variant", "oscillation peaks", "overshoot", "settling",
              "predicted overshoot", "predicted settling", "PM L1", "PM L2", "PM L3"],
             t2, set(range(3, 11)) | {1})]
-    if suite.search:
-        s = suite.search
-        parts += ["<h2>Stability boundary search</h2>", _table(
+    searches = suite.search if isinstance(suite.search, list) else [suite.search] if (
+        suite.search) else []
+    for s in searches:
+        flat = {**s, **{f"predicted {k}": v for k, v in (s.get("predicted") or {}).items()}}
+        parts += [f"<h2>Stability boundary search {_e(s.get('name', ''))}</h2>", _table(
             ["quantity", "value"],
-            [[_e(k), _num(s[k]) if isinstance(s[k], (int, float)) else _e(s[k])]
-             for k in s if k != "probes"], {1})]
+            [[_e(k), _num(v) if isinstance(v, (int, float)) else _e(v)]
+             for k, v in flat.items() if k not in ("probes", "predicted")], {1})]
     if figures:
         parts.append("<h2>Figures</h2>")
         parts += [_figure_html(f, suite.path) for f in figures]

@@ -144,8 +144,11 @@ def suite_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
         {"name": "unset_check", "kind": "decreasing", "spec": "settling", "values": [],
          "outcome": "UNSET", "detail": "a value is missing"},
     ]
-    search = {"parameter": "Mn_rfob [kg]", "probes": [[1.0, -20.0], [1.4, -5.0], [1.8, 3.0]],
-              "estimate": 1.7, "eq13_limit": 1.6, "exact_boundary": 1.72}
+    search = {"name": "eq13", "parameter": "firmware.mass_rfob_kg", "estimate": 1.7,
+              "probes": [{"value": 1.0, "growth_per_s": -20.0}, {"value": 1.4,
+                                                                "growth_per_s": -5.0},
+                         {"value": 1.8, "growth_per_s": 3.0}],
+              "predicted": {"eq13_limit": 1.6, "exact_sampled": 1.72}}
     (d / "suite.json").write_text(json.dumps({"suite": "table1", "verdict": "ERROR",
                                               "runs": runs, "checks": checks,
                                               "search": search}))
