@@ -73,6 +73,17 @@ add_library(fh_app STATIC app/drive.c)
 target_include_directories(fh_app PUBLIC app port)
 target_link_libraries(fh_app PUBLIC fh_proto fh_core)
 
+# software-in-the-loop: the core (+ the SIL plant/drive mirror) as a shared library for
+# ctypes (hil/sil.py); compiled from source so that it is position independent
+add_library(forcehil_core_shared SHARED sil/sil.c
+  common/fh_err.c
+  core/qfilter.c core/lead_filter.c core/dob.c core/rfob.c core/force_ctrl.c core/core_step.c)
+target_include_directories(forcehil_core_shared PRIVATE common core proto/gen sil)
+set_target_properties(forcehil_core_shared PROPERTIES OUTPUT_NAME forcehil_sil)
+if(M_LIB)
+  target_link_libraries(forcehil_core_shared PRIVATE ${M_LIB})
+endif()
+
 # ports
 add_library(fh_port_fake STATIC port/fake/can_fake.c port/fake/flash_fake.c)
 target_include_directories(fh_port_fake PUBLIC port port/fake)

@@ -1,0 +1,547 @@
+"""Software-in-the-loop: the firmware's control core, in process, against the same plant.
+
+The core is built as a shared library (firmware_c/sil, CMake target forcehil_core_shared)
+and driven through ctypes. Same scenario, plant (plant_emulator.physics.Plant, its exact
+Phi matrices), Timeline, specs and trace topics as a HIL run; what is not there is CAN.
+For speed, sil_run_block steps plant and core in C for every tick between two timeline
+actions; a tick whose step changes the contact mode is handed back to the Python plant,
+which locates the switch exactly. The frames a bus would have carried are synthesized
+with the DBC's scales, so /can/<bus>/frames and the decoded topics look the same.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import platform
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+import plant_emulator
+from hil.errors import EnvironmentProblemError, RigBrokenError
+from hil.firmware import BUILD_DIR, FIRMWARE_SRC
+from hil.recorder import RunRecorder, run_signals
+from hil.run import RunOutcome, make_timeline
+from hil.scenario import Scenario
+from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
+from plant_emulator.errors import PlantError
+from plant_emulator.lockstep import TX, Frame, TickRecord
+from plant_emulator.physics import Plant
+from plant_emulator.timeline import Timeline
+from protocols import frame_id, load_params
+from protocols.codec import MessageCodec
+
+LIB_NAME = "libforcehil_sil.so"
+SIL_TARGET = "forcehil_core_shared"
+ABI_VERSION = 1
+NCOLS = 11
+POS, ENC, VEL, CUR, IREF, FTRUE, CONTACT, FHAT, DHAT, AREF, EXEC_US = range(NCOLS)
+RX = 1
+IDLE, ENABLED, FAULT = 1, 2, 3
+
+
+class SilPlant(ctypes.Structure):
+    """Mirror of struct sil_plant (firmware_c/sil/sil.h); size checked at load."""
+
+    _fields_: ClassVar[list[tuple[str, Any]]] = [("phi", ctypes.c_double * 6 * 4 * 2),
+                ("pos_m", ctypes.c_double), ("vel_m_per_s", ctypes.c_double),
+                ("current_a", ctypes.c_double), ("deflection_m", ctypes.c_double),
+                ("in_contact", ctypes.c_int32), ("stroke_violation", ctypes.c_int32),
+                ("contact_pos_m", ctypes.c_double), ("stiffness", ctypes.c_double),
+                ("damping", ctypes.c_double), ("current_limit_a", ctypes.c_double),
+                ("encoder_resolution_m", ctypes.c_double), ("stroke_min_m", ctypes.c_double),
+                ("stroke_max_m", ctypes.c_double)]
+
+
+_LIB: ctypes.CDLL | None = None
+
+
+def library_path(build: bool = True) -> Path:
+    """$FORCEHIL_SIL_LIB, or the project's build of the SIL library (built if needed)."""
+    env = os.environ.get("FORCEHIL_SIL_LIB")
+    if env:
+        return Path(env)
+    lib = BUILD_DIR / LIB_NAME
+    if build and os.environ.get("FORCEHIL_IN_VM") != "1":
+        if not (BUILD_DIR / "CMakeCache.txt").exists():
+            subprocess.run(["cmake", "-S", str(FIRMWARE_SRC), "-B", str(BUILD_DIR),
+                            "-DCMAKE_BUILD_TYPE=Release"], capture_output=True, check=False)
+        r = subprocess.run(["cmake", "--build", str(BUILD_DIR), "--target", SIL_TARGET, "-j2"],
+                           capture_output=True, text=True)
+        if r.returncode != 0 and not lib.exists():
+            raise EnvironmentProblemError(f"SIL library build failed:\n{r.stdout}{r.stderr}")
+    if not lib.exists():
+        raise EnvironmentProblemError(f"SIL library not built: {lib} is missing "
+                                      "(run `make firmware`)")
+    return lib
+
+
+def load_library() -> ctypes.CDLL:
+    global _LIB
+    if _LIB is not None:
+        return _LIB
+    lib = ctypes.CDLL(str(library_path()))
+    vp, dp, i32p = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int32)
+    lib.sil_create.restype = vp
+    lib.sil_destroy.argtypes = [vp]
+    lib.sil_init.argtypes = [vp, dp, ctypes.c_int]
+    lib.sil_problem.argtypes = [vp]
+    lib.sil_problem.restype = ctypes.c_char_p
+    lib.sil_reset.argtypes = [vp]
+    lib.sil_command.argtypes = [vp, ctypes.c_int, ctypes.c_int, ctypes.c_int32]
+    lib.sil_state.argtypes = [vp]
+    lib.sil_sensor.argtypes = [vp, ctypes.c_int64, ctypes.POINTER(ctypes.c_float)]
+    lib.sil_sensor.restype = ctypes.c_int32
+    lib.sil_run_block.argtypes = [vp, ctypes.POINTER(SilPlant), ctypes.c_int, dp, ctypes.c_int,
+                                  ctypes.c_int, i32p]
+    if lib.sil_abi_version() != ABI_VERSION or lib.sil_plant_size() != ctypes.sizeof(SilPlant):
+        raise EnvironmentProblemError(f"{LIB_NAME}: ABI mismatch (rebuild: `make firmware`)")
+    _LIB = lib
+    return lib
+
+
+class SilCore:
+    """One instance of the drive's control core (create/init/command/step/reset)."""
+
+    def __init__(self, firmware: dict[str, float]) -> None:
+        self.lib = load_library()
+        self.h = self.lib.sil_create()
+        if not self.h:
+            raise MemoryError("sil_create")
+        names = list(load_params())  # protocols/params.toml order, as the C table
+        arr = (ctypes.c_double * len(names))(*[float(firmware[n]) for n in names])
+        if self.lib.sil_init(self.h, arr, len(names)) != 0:
+            why = self.lib.sil_problem(self.h)
+            raise PlantError(f"firmware parameters refused by the core: "
+                             f"{(why or b'invalid').decode()}")
+
+    def __del__(self) -> None:
+        h = getattr(self, "h", None)
+        if h:
+            self.lib.sil_destroy(h)
+            self.h = None
+
+    def command(self, mode: int, clear_fault: bool, force_raw: int) -> None:
+        self.lib.sil_command(self.h, mode, int(clear_fault), force_raw)
+
+    def state(self) -> int:
+        return int(self.lib.sil_state(self.h))
+
+    def reset(self) -> None:
+        self.lib.sil_reset(self.h)
+
+    def step(self, pos_raw: int) -> tuple[int, tuple[float, float, float, float]]:
+        """One SENSOR -> (ACTUATION raw count, telemetry)."""
+        t = (ctypes.c_float * 4)()
+        raw = self.lib.sil_sensor(self.h, pos_raw, t)
+        return int(raw), (t[0], t[1], t[2], t[3])
+
+
+def _load_plant(cp: SilPlant, plant: Plant) -> None:
+    p = plant.params
+    for m in (0, 1):
+        phi = plant._modes[bool(m)].phi
+        for i in range(4):
+            for j in range(6):
+                cp.phi[m][i][j] = phi[i][j]
+    cp.contact_pos_m, cp.stiffness = p.contact_pos_m, p.env_stiffness_n_per_m
+    cp.damping, cp.current_limit_a = p.env_damping_n_s_per_m, p.amp_current_limit_a
+    cp.encoder_resolution_m = p.encoder_resolution_m
+    cp.stroke_min_m, cp.stroke_max_m = p.stroke_min_m, p.stroke_max_m
+    _to_c(cp, plant)
+
+
+def _to_c(cp: SilPlant, plant: Plant) -> None:
+    s = plant.state
+    cp.pos_m, cp.vel_m_per_s, cp.current_a = s.pos_m, s.vel_m_per_s, s.current_a
+    cp.deflection_m, cp.in_contact = s.deflection_m, int(s.in_contact)
+    cp.stroke_violation = int(plant.stroke_violation)
+
+
+def _from_c(cp: SilPlant, plant: Plant) -> None:
+    s = plant.state
+    s.pos_m, s.vel_m_per_s, s.current_a = cp.pos_m, cp.vel_m_per_s, cp.current_a
+    s.deflection_m, s.in_contact = cp.deflection_m, bool(cp.in_contact)
+    plant.stroke_violation = bool(cp.stroke_violation)
+
+
+def _idle_until(tl: Timeline, k: int, n: int) -> int:
+    """First tick j > k at which the timeline is not idle (or n). idle(j) only turns
+    false as j grows (the next timed event), so a binary search finds it."""
+    if k + 1 >= n or not tl.idle(k + 1):
+        return min(k + 1, n)
+    lo, hi = k + 1, n  # idle(lo) holds; find the first j in (lo, n) that is not idle
+    if tl.idle(n - 1):
+        return n
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if tl.idle(mid):
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+@dataclass
+class Command:
+    tick: int
+    mode: int
+    clear_fault: bool
+    force_cmd_n: float
+    data: bytes
+    state_after: int
+
+
+@dataclass
+class SilResult:
+    n_ticks: int
+    cols: np.ndarray  # (NCOLS, n_ticks)
+    force_cmd_n: np.ndarray
+    mass_kg: np.ndarray
+    commands: list[Command]
+    fired: list[tuple[int, str, str]]
+    stroke_violation: bool
+    loop_wall_s: float
+    blocks: int
+    python_steps: int
+    error: str | None = None
+
+    def record(self) -> TickRecord:
+        """The per-tick ground truth as the lockstep loop records it (numpy columns)."""
+        c = self.cols
+        n = self.n_ticks
+        return TickRecord(tick=np.arange(n), pos_m=c[POS], enc_pos_m=c[ENC],  # type: ignore[arg-type]
+                          vel_m_per_s=c[VEL], current_a=c[CUR], i_ref_a=c[IREF],  # type: ignore[arg-type]
+                          force_true_n=c[FTRUE], force_cmd_n=self.force_cmd_n,  # type: ignore[arg-type]
+                          mass_kg=self.mass_kg, in_contact=c[CONTACT] != 0,  # type: ignore[arg-type]
+                          latency_ns=np.zeros(n, dtype=np.int64))  # type: ignore[arg-type]
+
+
+def simulate(scn: Scenario) -> SilResult:
+    """Run ``scn`` through the C core and the plant; no trace, no specs."""
+    lib = load_library()
+    core = SilCore(scn.firmware)
+    plant = Plant(scn.plant_params(), scn.period_s)
+    tl = make_timeline(scn)
+    n = scn.n_ticks
+    cols = np.zeros((NCOLS, n))
+    fcmd = np.zeros(n)
+    mass = np.zeros(n)
+    cp = SilPlant()
+    _load_plant(cp, plant)
+    out_ptr = cols.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    pending = ctypes.c_int32(0)
+    command = MessageCodec("COMMAND")
+    fc = command.signal("force_cmd_n")
+    seq = 0
+    commands: list[Command] = []
+    force_cmd = 0.0
+    blocks = py_steps = 0
+    k = 0
+    t0 = time.perf_counter()
+    cref = ctypes.byref(cp)
+    pref = ctypes.byref(pending)
+    while k < n:
+        if not tl.idle(k):
+            _from_c(cp, plant)
+            rebuilt = False
+            for a in tl.actions(k, plant):
+                if a.kind == "command":
+                    seq = (seq + 1) & 0xFF
+                    data = command.encode({"mode": a.mode, "clear_fault": int(a.clear_fault),
+                                           "seq": seq, "force_cmd_n": a.value})
+                    core.command(a.mode, a.clear_fault, round(a.value / fc.scale))
+                    commands.append(Command(k, a.mode, a.clear_fault, a.value, data,
+                                            core.state()))
+                elif a.kind == "mass":
+                    plant.set_mass(a.value)
+                    rebuilt = True
+                elif a.kind == "stiffness":
+                    plant.set_stiffness(a.value)
+                    rebuilt = True
+            if rebuilt:
+                _load_plant(cp, plant)
+            force_cmd = tl.force_cmd_n
+        end = _idle_until(tl, k, n)
+        want = end - k
+        done = lib.sil_run_block(core.h, cref, want, out_ptr, n, k, pref)
+        blocks += 1
+        fcmd[k:k + done] = force_cmd
+        mass[k:k + done] = plant.params.mass_kg
+        k += done
+        if done < want:  # a contact mode change inside tick k: the exact plant takes it
+            _from_c(cp, plant)
+            plant.step(pending.value * 1e-07)
+            s = plant.state
+            cols[POS, k], cols[VEL, k], cols[CUR, k] = s.pos_m, s.vel_m_per_s, s.current_a
+            cols[FTRUE, k], cols[CONTACT, k] = plant.contact_force_n(), float(s.in_contact)
+            fcmd[k], mass[k] = force_cmd, plant.params.mass_kg
+            _to_c(cp, plant)
+            py_steps += 1
+            k += 1
+        if not np.isfinite(cp.pos_m):
+            wall = time.perf_counter() - t0
+            return SilResult(k, cols[:, :k], fcmd[:k], mass[:k], commands, tl.fired,
+                             bool(cp.stroke_violation), wall, blocks, py_steps,
+                             f"plant state is not finite at tick {k}")
+    wall = time.perf_counter() - t0
+    return SilResult(n, cols, fcmd, mass, commands, tl.fired, bool(cp.stroke_violation), wall,
+                     blocks, py_steps)
+
+
+def _quantize(values: np.ndarray, scale: float) -> np.ndarray:
+    """What the wire carries: the firmware rounds value / scale in float."""
+    raw = np.rint(values.astype(np.float32) / np.float32(scale)).astype(np.int64)
+    return raw * scale
+
+
+TELEMETRY_SIGNALS = {"force_hat_n": (FHAT, "TELEMETRY_FORCE"),
+                     "dist_hat_n": (DHAT, "TELEMETRY_FORCE"),
+                     "acc_ref_m_per_s2": (AREF, "TELEMETRY_CTRL"),
+                     "exec_time_us": (EXEC_US, "TELEMETRY_CTRL")}
+
+
+def telemetry_ticks(scn: Scenario, n: int) -> np.ndarray:
+    dec = max(1, int(scn.firmware.get("telemetry_decimation", 1)))
+    return np.arange(0, n, dec)
+
+
+def signals(scn: Scenario, res: SilResult) -> Any:
+    """hil.recorder.run_signals on the SIL record, plus the telemetry as decoded."""
+    sig = run_signals(scn.period_s, res.record(), {})
+    ticks = telemetry_ticks(scn, res.n_ticks)
+    for name, (col, msg) in TELEMETRY_SIGNALS.items():
+        scale = MessageCodec(msg).signal(name).scale
+        sig.put(name, ticks, _quantize(res.cols[col][ticks], scale))
+    return sig
+
+
+def measure(scn: Scenario, res: SilResult, prediction: dict[str, Any] | None
+            ) -> list[Measurement]:
+    return evaluate_all(scn, signals(scn, res), EvalContext(prediction=prediction))
+
+
+# -- frames as the bus would have carried them ---------------------------------------
+def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> list[bytes]:
+    """Vectorized MessageCodec.encode for 8-byte little-endian integer messages."""
+    n = len(next(iter(values.values())))
+    word = np.zeros(n, dtype=np.uint64)
+    for s in codec.signals:
+        v = values.get(s.name)
+        if v is None:
+            continue
+        raw = np.rint((np.asarray(v, dtype=float) - s.offset) / s.scale).astype(np.int64)
+        word |= (raw.astype(np.uint64) & np.uint64(s.mask)) << np.uint64(s.start)
+    b = word.astype("<u8").tobytes()
+    return [b[i:i + 8] for i in range(0, 8 * n, 8)]
+
+
+def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
+    """SENSOR, ACTUATION, TELEMETRY_*, STATUS(_COUNTERS) and COMMAND frames, per tick in
+    the order a lockstep run sees them; wall time is virtual time from the run's start."""
+    node = scn.node_id
+    n = res.n_ticks
+    ids = {m: frame_id(m, node) for m in ("COMMAND", "SENSOR", "ACTUATION", "STATUS",
+                                         "STATUS_COUNTERS", "TELEMETRY_FORCE",
+                                         "TELEMETRY_CTRL")}
+    ticks = np.arange(n)
+    c = res.cols
+    pos_raw_m = np.rint(c[ENC] / 1e-11) * 1e-11
+    sensor = _pack(MessageCodec("SENSOR"), {"tick": ticks & 0xFFFFFF, "pos_m": pos_raw_m})
+    # the drive's state at each tick, from the commands
+    state = np.full(n, IDLE)
+    for cmd in res.commands:
+        state[cmd.tick:] = cmd.state_after
+    act = _pack(MessageCodec("ACTUATION"), {
+        "tick": ticks & 0xFFFFFF, "i_ref_a": c[IREF],
+        "saturated": (np.abs(c[IREF]) >= float(scn.firmware["i_max_a"]) - 1e-7)
+        & (state == ENABLED), "state": state})
+    tt = telemetry_ticks(scn, n)
+    tf = _pack(MessageCodec("TELEMETRY_FORCE"), {
+        "tick_lo": tt & 0xFFFF, "force_hat_n": c[FHAT][tt], "dist_hat_n": c[DHAT][tt]})
+    tc = _pack(MessageCodec("TELEMETRY_CTRL"), {
+        "tick_lo": tt & 0xFFFF, "acc_ref_m_per_s2": c[AREF][tt],
+        "exec_time_us": np.clip(c[EXEC_US][tt], 0, 655.35)})
+    status_codec, counters_codec = MessageCodec("STATUS"), MessageCodec("STATUS_COUNTERS")
+    version = _fw_version()
+    heartbeat = [0]
+
+    def status(st: int, tick: int) -> list[tuple[int, bytes]]:
+        d = status_codec.encode({"state": st, "fault_code": 0x20 if st == FAULT else 0,
+                                 "fw_major": version[0], "fw_minor": version[1],
+                                 "fw_patch": version[2], "heartbeat": heartbeat[0] & 0xFF,
+                                 "tick_lo": tick & 0xFFFF})
+        heartbeat[0] += 1
+        return [(ids["STATUS"], d), (ids["STATUS_COUNTERS"],
+                                     counters_codec.encode({"late": 0, "missing": 0,
+                                                            "malformed": 0}))]
+
+    sdec = max(1, int(scn.firmware.get("status_decimation", 100)))
+    tdec = max(1, int(scn.firmware.get("telemetry_decimation", 1)))
+    by_tick: dict[int, list[Command]] = {}
+    for cmd in res.commands:
+        by_tick.setdefault(cmd.tick, []).append(cmd)
+    period_ns = scn.period_s * 1e9
+    frames: list[Frame] = []
+    fa = frames.append
+    last_state = IDLE
+    s_id, a_id, f_id, c_id = ids["SENSOR"], ids["ACTUATION"], ids["TELEMETRY_FORCE"], \
+        ids["TELEMETRY_CTRL"]
+    for k in range(n):
+        w = wall0_ns + round(k * period_ns)
+        for cmd in by_tick.get(k, ()):
+            fa(Frame(k, w, ids["COMMAND"], cmd.data, TX))
+            if cmd.state_after != last_state:
+                for cid, d in status(cmd.state_after, k - 1):
+                    fa(Frame(k, w, cid, d, RX))
+            last_state = cmd.state_after
+        fa(Frame(k, w, s_id, sensor[k], TX))
+        fa(Frame(k, w, a_id, act[k], RX))
+        if k % tdec == 0:
+            j = k // tdec
+            fa(Frame(k, w, f_id, tf[j], RX))
+            fa(Frame(k, w, c_id, tc[j], RX))
+        if k % sdec == 0:
+            for cid, d in status(int(state[k]), k):
+                fa(Frame(k, w, cid, d, RX))
+    # the end of a run: the host disables, the drive reports IDLE
+    w = wall0_ns + round(n * period_ns)
+    fa(Frame(n, w, ids["COMMAND"], MessageCodec("COMMAND").encode(
+        {"mode": 0, "clear_fault": 0, "seq": (len(res.commands) + 1) & 0xFF,
+         "force_cmd_n": 0.0}), TX))
+    if last_state == ENABLED:
+        for cid, d in status(IDLE, n - 1):
+            fa(Frame(n, w, cid, d, RX))
+    return frames
+
+
+def _fw_version() -> tuple[int, int, int]:
+    """The firmware version the CMake build was configured with (default 1.0.0)."""
+    cache = BUILD_DIR / "CMakeCache.txt"
+    try:
+        for line in cache.read_text().splitlines():
+            if line.startswith("FORCEHIL_FW_VERSION:"):
+                a, b, c = line.split("=", 1)[1].split(".")
+                return int(a), int(b), int(c)
+    except (OSError, ValueError):
+        pass
+    return 1, 0, 0
+
+
+@dataclass
+class SilOutcome:
+    outcome: RunOutcome
+    result: SilResult | None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def run_scenario_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
+                     prediction: dict[str, Any] | None = None) -> RunOutcome:
+    return run_sil(scn, out_dir, trace=trace, prediction=prediction).outcome
+
+
+def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
+            prediction: dict[str, Any] | None = None) -> SilOutcome:
+    """One SIL run: summary.json (and trace.mcap) like hil.run.run_scenario writes."""
+    from hil import predictions
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t_wall0 = time.monotonic()
+    wall0_ns = time.monotonic_ns()
+    lib = library_path(build=False) if _LIB is not None else library_path()
+    version = ".".join(map(str, _fw_version()))
+    metadata = {
+        "scenario": scn.name, "scenario_file": str(scn.path), "plant_version":
+        plant_emulator.__version__, "firmware": str(lib), "firmware_version": version,
+        "channel": "sil", "node_id": str(scn.node_id), "period_s": repr(scn.period_s),
+        "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "host": platform.node(), "in_vm": "false", "mode": "sil",
+        "overrides": json.dumps(scn.overrides, sort_keys=True),
+    }
+    error: RigBrokenError | None = None
+    res: SilResult | None = None
+    measurements: list[Measurement] = []
+    timings: dict[str, float] = {}
+    try:
+        res = simulate(scn)
+        timings["loop_s"] = res.loop_wall_s
+        if res.error:
+            error = RigBrokenError("plant", res.error, res.n_ticks * scn.period_s)
+    except PlantError as e:
+        error = RigBrokenError("plant", str(e))
+    t1 = time.monotonic()
+    if error is None and res is not None:
+        pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)
+        measurements = measure(scn, res, pred)
+    timings["specs_s"] = time.monotonic() - t1
+    frames: list[Frame] = []
+    counts: dict[str, int] | None = None
+    if trace and res is not None:
+        t2 = time.monotonic()
+        frames = synth_frames(scn, res, wall0_ns)
+        rec = RunRecorder(out_dir / "trace.mcap", bus="sil", node_id=scn.node_id,
+                          period_s=scn.period_s, metadata=metadata,
+                          attachments={scn.path.name: scn.source})
+        rec.log(0.0, "info", f"sil run {scn.name}: {scn.n_ticks} ticks of "
+                f"{scn.period_s * 1e6:g} us, core {version}")
+        tr = res.record()
+        rec.write_frames(frames)
+        rec.write_ticks(TickRecord(**{k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                      for k, v in vars(tr).items()}))
+        for tick, kind, label in res.fired:
+            rec.event(tick * scn.period_s, kind, label)
+        if res.stroke_violation:
+            rec.log(scn.duration_s, "warning", "the motor left its stroke")
+        if error is None:
+            rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
+        else:
+            rec.log(res.n_ticks * scn.period_s, "error", str(error))
+        counts = rec.finish().counts
+        timings["trace_s"] = time.monotonic() - t2
+    if error is not None:
+        verdict = "ERROR"
+    elif any(m.outcome in (FAIL, UNSET) for m in measurements):
+        verdict = FAIL
+    else:
+        verdict = PASS
+    wall = time.monotonic() - t_wall0
+    n_done = 0 if res is None else res.n_ticks
+    summary: dict[str, Any] = {
+        "scenario": scn.name, "scenario_file": str(scn.path), "mode": "sil",
+        "verdict": verdict, "error": None if error is None else str(error),
+        "error_part": None if error is None else error.part, "interrupted": False,
+        "parameters": {"plant": vars(scn.plant), "firmware": scn.firmware,
+                       "duration_s": scn.duration_s, "node_id": scn.node_id},
+        "metadata": metadata,
+        "measurements": [m.to_dict() for m in measurements],
+        "metrics": {
+            "ticks": n_done, "ticks_planned": scn.n_ticks, "wall_s": wall,
+            "loop_wall_s": None if res is None else res.loop_wall_s,
+            "ticks_per_s": None if res is None or res.loop_wall_s <= 0
+            else n_done / res.loop_wall_s,
+            "realtime_factor": None if res is None or res.loop_wall_s <= 0
+            else n_done * scn.period_s / res.loop_wall_s,
+            "frames_tx": sum(1 for f in frames if f.direction == TX),
+            "frames_rx": sum(1 for f in frames if f.direction == RX),
+            "stale_actuations": 0,
+            "drive_counters": {"late": 0, "missing": 0, "malformed": 0},
+            "drive_last_state": "IDLE",
+            "ideal_force_n": scn.ideal_force_n(),
+            "sil_blocks": None if res is None else res.blocks,
+            "sil_python_steps": None if res is None else res.python_steps,
+            "timings_s": timings,
+        },
+        "trace": str(out_dir / "trace.mcap") if trace else None,
+        "trace_counts": counts,
+    }
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    outcome = RunOutcome(scn.name, out_dir, verdict, measurements,
+                         None if error is None else str(error), summary)
+    return SilOutcome(outcome, res, timings)

@@ -1,0 +1,71 @@
+"""Software-in-the-loop: the C core in process against the same plant, specs and trace."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil import predictions, sil
+from hil.cli import main as hil_main
+from hil.scenario import load_scenario
+from plant_emulator.physics import Plant
+
+ROOT = Path(__file__).resolve().parents[2]
+TABLE1 = ROOT / "scenarios" / "paper" / "table1"
+
+
+@pytest.mark.parametrize("name", ["ktn1.0_mn0.8", "ktn1.0_mn1.2", "ktn0.8_mn1.0"])
+def test_sil_matches_sampled_prediction(name: str, tmp_path: Path) -> None:
+    """Within 0.1 % of the sampled-data model on settling time and overshoot."""
+    scn = load_scenario(TABLE1 / f"{name}.toml")
+    pred = predictions.prepare(scn, tmp_path, force=True)
+    assert pred is not None
+    out = sil.run_sil(scn, tmp_path / "run", trace=False, prediction=pred).outcome
+    m = {x.name: x for x in out.measurements}
+    assert out.verdict == "PASS", [(x.name, x.outcome, x.detail) for x in out.measurements]
+    for key, pk in (("settling", "settling_time_s"), ("overshoot", "overshoot_pct")):
+        v = m[key].value
+        assert v is not None
+        assert abs(v - pred[pk]) <= 1e-3 * abs(pred[pk]), (key, v, pred[pk])
+
+
+def test_sil_trace_verifies(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scn_file = TABLE1 / "ktn1.0_mn1.0.toml"
+    code = hil_main(["run", str(scn_file), "--out", str(tmp_path), "--mode", "sil"])
+    assert code == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["mode"] == "sil" and summary["metrics"]["ticks"] == 20000
+    assert hil_main(["trace", "verify", str(tmp_path / "trace.mcap")]) == 0
+    assert "OK" in capsys.readouterr().out
+
+
+def test_sil_plant_in_c_equals_python_plant() -> None:
+    """The C block stepping gives the Python plant's numbers bit for bit (same sums)."""
+    scn = load_scenario(TABLE1 / "ktn1.0_mn0.8.toml")
+    res = sil.simulate(scn)
+    plant = Plant(scn.plant_params(), scn.period_s)
+    pos = []
+    for k in range(res.n_ticks):
+        plant.step(res.cols[sil.IREF, k])
+        pos.append(plant.state.pos_m)
+    assert np.array_equal(np.asarray(pos), res.cols[sil.POS])
+
+
+def test_sil_contact_mode_switch_goes_through_python_plant() -> None:
+    """Start off the object: the first contact is located by the exact Python plant."""
+    scn = load_scenario(TABLE1 / "ktn1.0_mn1.0.toml",
+                        {"plant.initial_pos_m": -1e-4})
+    res = sil.simulate(scn)
+    assert res.python_steps >= 1
+    assert res.error is None and np.all(np.isfinite(res.cols[sil.FTRUE]))
+    assert res.cols[sil.FTRUE][-1] > 0.05
+
+
+def test_sil_refuses_bad_parameters() -> None:
+    scn = load_scenario(TABLE1 / "ktn1.0_mn1.0.toml")
+    fw = dict(scn.firmware, g_dob_rad_per_s=1e6)
+    with pytest.raises(Exception, match="g_dob"):
+        sil.SilCore(fw)
