@@ -14,6 +14,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value, e.g. --set firmware.mass_rfob_kg=0.8")
+    p.add_argument("--mode", choices=("lockstep", "sil", "wallclock"), default="lockstep",
+                   help="lockstep HIL over CAN (default), sil: the C core in process (no "
+                   "CAN), wallclock: HIL paced by the clock")
     add_bus_args(p)
     p.set_defaults(func=run)
 
@@ -27,10 +30,19 @@ def run(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario, parse_sets(args.set))  # bad input: exit 2, nothing started
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
-    code = run_where_vcan(args, [args.out])
-    if code is not None:
-        return code
-    outcome = run_scenario(scn, args.out, channel=args.channel)
+    mode = getattr(args, "mode", "lockstep")
+    if mode == "sil":  # in process: no CAN, no VM
+        from hil.sil import run_scenario_sil
+        outcome = run_scenario_sil(scn, args.out)
+    else:
+        code = run_where_vcan(args, [args.out])
+        if code is not None:
+            return code
+        if mode == "wallclock":
+            from hil.wallclock_run import run_scenario_wallclock
+            outcome = run_scenario_wallclock(scn, args.out, channel=args.channel)
+        else:
+            outcome = run_scenario(scn, args.out, channel=args.channel)
     print(verdict_table([outcome]))
     print(f"\ntrace: {args.out / 'trace.mcap'}\nsummary: {args.out / 'summary.json'}")
     if outcome.error:
