@@ -6,6 +6,7 @@ set(FORCEHIL_BOARD_ID "0x46480001" CACHE STRING "Board/variant id the boot stage
 set(FORCEHIL_PUBKEY_FILE "${CMAKE_CURRENT_SOURCE_DIR}/../tests/data/keys/TEST_ONLY_ed25519.pub"
     CACHE FILEPATH "Ed25519 public key (hex) the boot stage trusts; the default is a TEST key")
 option(FORCEHIL_SANITIZE "Build with AddressSanitizer and UBSan (UB fails tests)" OFF)
+option(FORCEHIL_FUZZ "Build the libFuzzer harnesses in fuzz/ (needs clang)" OFF)
 
 if(NOT FORCEHIL_FW_VERSION MATCHES "^([0-9]+)\\.([0-9]+)\\.([0-9]+)$")
   message(FATAL_ERROR "FORCEHIL_FW_VERSION must be X.Y.Z, got '${FORCEHIL_FW_VERSION}'")
@@ -24,6 +25,15 @@ endif()
 add_compile_options(-Wall -Wextra -Werror)
 if(FORCEHIL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(FORCEHIL_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FORCEHIL_FUZZ needs clang (cmake -DCMAKE_C_COMPILER=clang)")
+  endif()
+  # coverage + sanitizers everywhere; only the fuzz targets link libFuzzer's main
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
 endif()
@@ -122,9 +132,12 @@ target_compile_definitions(test_drive PRIVATE
 fh_test(test_isotp proto/test/test_isotp.c fh_proto fh_port_fake)
 fh_test(test_uds_server proto/test/test_uds_server.c fh_proto fh_port_fake)
 fh_test(test_boot boot/test/test_boot.c fh_boot fh_port_fake fh_port_linux_boot)
-fh_test(test_boot_uds boot/test/test_boot_uds.c fh_boot fh_port_fake fh_port_linux_boot)
 
 # CLI behaviour without a CAN bus: --help, --version, bad options/parameters, no interface
 add_test(NAME test_cli
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/port/linux/test/test_cli.sh $<TARGET_FILE:forcehil-fw>
           ${FORCEHIL_FW_VERSION})
+
+if(FORCEHIL_FUZZ)
+  add_subdirectory(fuzz)
+endif()

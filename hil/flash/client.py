@@ -33,6 +33,7 @@ UDS = protocols.load_uds()
 DID = UDS["dids"]
 RID = UDS["routines"]
 VERDICTS = {v: k for k, v in UDS["verdicts"].items()}
+TRANSFER_RETRIES = 3
 
 _VERDICT_ERROR: dict[str, type[fe.FlashError]] = {
     "bad_magic": fe.CorruptImageError,
@@ -106,9 +107,10 @@ def _fail(step: str, e: Exception, block: int | None = None) -> NoReturn:
 
 def read_info(client: udsoncan.client.Client) -> DriveInfo:
     try:
-        r = client.read_data_by_identifier([DID["sw_version"], DID["board_id"],
-                                            DID["slot_capacity"], DID["rollback_min"],
-                                            DID["running_slot"]])
+        # The version is variable length: it can only be the last DID of a request.
+        r = client.read_data_by_identifier([DID["board_id"], DID["slot_capacity"],
+                                            DID["rollback_min"], DID["running_slot"],
+                                            DID["sw_version"]])
     except Exception as e:
         _fail("identify (ReadDataByIdentifier)", e)
     v = r.service_data.values
@@ -219,10 +221,17 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
         ts = time.monotonic()
         for i in range(blocks):
             chunk = data[i * block_len:(i + 1) * block_len]
-            try:
-                c.transfer_data((i + 1) & 0xFF, chunk)
-            except Exception as e:
-                _fail("TransferData", e, block=i + 1)
+            for attempt in range(TRANSFER_RETRIES + 1):
+                try:
+                    # A lost frame or response: send the same block (same counter) again;
+                    # the drive acknowledges a repeated block without rewriting it.
+                    c.transfer_data((i + 1) & 0xFF, chunk)
+                    break
+                except uexc.TimeoutException as e:
+                    if attempt == TRANSFER_RETRIES:
+                        _fail("TransferData", e, block=i + 1)
+                except Exception as e:
+                    _fail("TransferData", e, block=i + 1)
             if progress is not None:
                 progress(i + 1, blocks, min((i + 1) * block_len, len(data)), len(data))
         transfer_s = time.monotonic() - ts
@@ -253,6 +262,7 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
         except Exception as e:
             _fail("ECUReset", e)
     ts = time.monotonic()
+    time.sleep(0.5)   # let the boot stage verify and exec before the first request
     new = wait_for_version(opts, image.header.version, boot_timeout_s, request_timeout_s)
     steps["reboot_s"] = time.monotonic() - ts
     return FlashReport(old, new, len(data), blocks, block_len, transfer_s,

@@ -65,21 +65,37 @@ class _Ascii(udsoncan.DidCodec):
         raise udsoncan.DidCodec.ReadAllRemainingData
 
 
+class _Scalar(udsoncan.DidCodec):
+    """One struct value (udsoncan's pack strings decode to tuples)."""
+
+    def __init__(self, fmt: str) -> None:
+        self.fmt = fmt
+
+    def encode(self, value: float) -> bytes:
+        return struct.pack(self.fmt, value)
+
+    def decode(self, payload: bytes) -> float:
+        return struct.unpack(self.fmt, payload)[0]
+
+    def __len__(self) -> int:
+        return struct.calcsize(self.fmt)
+
+
 def did_codecs() -> dict[int, object]:
     """Codecs for every data identifier of protocols/ (params: float32 big-endian)."""
     d = protocols.load_uds()["dids"]
     codecs: dict[int, object] = {
         d["sw_version"]: _Ascii(),
-        d["active_session"]: ">B",
-        d["board_id"]: ">I",
-        d["running_slot"]: ">B",
-        d["slot_capacity"]: ">I",
-        d["rollback_min"]: ">I",
-        d["last_verdict"]: ">B",
-        d["drive_state"]: ">B",
+        d["active_session"]: _Scalar(">B"),
+        d["board_id"]: _Scalar(">I"),
+        d["running_slot"]: _Scalar(">B"),
+        d["slot_capacity"]: _Scalar(">I"),
+        d["rollback_min"]: _Scalar(">I"),
+        d["last_verdict"]: _Scalar(">B"),
+        d["drive_state"]: _Scalar(">B"),
     }
     for p in protocols.load_params().values():
-        codecs[p.did] = ">f"
+        codecs[p.did] = _Scalar(">f")
     return codecs
 
 

@@ -1,1 +1,338 @@
-int main(void){return 0;}
+/* UDS server: every wrong order, length, range, counter and key gets its ISO 14229 NRC.
+ * A mock application (ops), a mock transport (port/fake CAN, our ISO-TP as the tester)
+ * and simulated time. */
+#include <string.h>
+
+#include "can_fake.h"
+#include "fh_test.h"
+#include "uds_server.h"
+
+#define REQ_ID 0x701u
+#define RESP_ID 0x781u
+#define MS 1000000ull
+
+static struct can_fake srv_fake, cli_fake;
+static struct hal_can srv_can, cli_can;
+static struct uds_server srv;
+static struct isotp_link cli;
+static uint8_t cli_rx[4095], cli_tx[4095];
+static uint64_t now_ns = 1000 * MS;
+
+/* mock application */
+static uint8_t stored_attempts;
+static uint32_t writes, written_bytes;
+static int pending_polls, resets;
+static uint8_t session_refuse;
+
+static uint8_t m_session_check(void *c, uint8_t s) { (void)c; return s == session_refuse ? UDS_NRC_CONDITIONS_NOT_CORRECT : 0; }
+static uint8_t m_read(void *c, uint16_t did, uint8_t *o, uint16_t cap, uint16_t *len)
+{
+    (void)c;
+    if (did != 0x1234u) return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    if (cap < 2u) return UDS_NRC_RESPONSE_TOO_LONG;
+    o[0] = 0xAB; o[1] = 0xCD; *len = 2;
+    return 0;
+}
+static uint8_t m_write(void *c, uint16_t did, const uint8_t *d, uint16_t len)
+{
+    (void)c; (void)d;
+    if (did != 0x1234u) return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    return len == 2u ? 0 : UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
+}
+static void m_seed(void *c, uint8_t *s) { (void)c; for (unsigned i = 0; i < UDS_SEED_LEN; i++) s[i] = (uint8_t)(i + 1); }
+static void m_key(void *c, const uint8_t *s, uint8_t *k) { (void)c; for (unsigned i = 0; i < UDS_KEY_LEN; i++) k[i] = (uint8_t)(s[i] ^ 0xA5u); }
+static uint8_t m_load(void *c) { (void)c; return stored_attempts; }
+static void m_store(void *c, uint8_t n) { (void)c; stored_attempts = n; }
+static uint8_t m_rstart(void *c, uint16_t rid, const uint8_t *o, uint16_t ol, uint8_t *out, uint16_t cap, uint16_t *len)
+{
+    (void)c; (void)o; (void)ol; (void)out; (void)cap; (void)len;
+    if (rid != 0xFF00u) return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    pending_polls = 0;
+    return UDS_NRC_RESPONSE_PENDING;
+}
+static uint8_t m_poll(void *c, uint8_t *out, uint16_t cap, uint16_t *len)
+{
+    (void)c; (void)cap;
+    if (++pending_polls < 5) return UDS_NRC_RESPONSE_PENDING;
+    out[0] = 0; *len = 1;
+    return 0;
+}
+static uint8_t m_dstart(void *c, uint32_t a, uint32_t size) { (void)c; return (a == 0u && size <= 100000u) ? 0 : UDS_NRC_REQUEST_OUT_OF_RANGE; }
+static uint8_t m_dwrite(void *c, uint32_t off, const uint8_t *d, uint16_t len) { (void)c; (void)off; (void)d; writes++; written_bytes += len; return 0; }
+static uint8_t m_dexit(void *c) { (void)c; return 0; }
+static void m_reset(void *c, uint8_t t) { (void)c; (void)t; resets++; }
+
+static const struct uds_server_ops ops = {
+    .session_check = m_session_check, .read_did = m_read, .write_did = m_write,
+    .make_seed = m_seed, .compute_key = m_key, .load_attempts = m_load, .store_attempts = m_store,
+    .routine_start = m_rstart, .pending_poll = m_poll, .download_start = m_dstart,
+    .download_write = m_dwrite, .download_exit = m_dexit, .reset = m_reset,
+};
+
+static void server_boot(void)
+{
+    const struct isotp_config lc = { .rx_id = REQ_ID, .tx_id = RESP_ID, .padding = 0xCC,
+                                     .block_size = 8, .st_min = 0 };
+    CHECK_EQ_INT(uds_server_init(&srv, &lc, &srv_can, &ops, NULL, now_ns), 0);
+}
+
+static void setup(void)
+{
+    can_fake_init(&srv_fake, &srv_can);
+    can_fake_init(&cli_fake, &cli_can);
+    const struct isotp_config cc = { .rx_id = RESP_ID, .tx_id = REQ_ID, .padding = 0xCC,
+                                     .block_size = 0, .st_min = 0 };
+    CHECK_EQ_INT(isotp_init(&cli, &cc, &cli_can, cli_rx, sizeof cli_rx, cli_tx, sizeof cli_tx), 0);
+    stored_attempts = 0;
+    server_boot();
+}
+
+/* Move frames both ways until quiet. */
+static void pump(void)
+{
+    for (int round = 0; round < 10000; round++) {
+        struct fh_can_frame f;
+        int moved = 0;
+        while (can_fake_take(&cli_fake, &f) == 0) {
+            CHECK_EQ_INT(f.dlc, 8);
+            (void)uds_server_on_frame(&srv, &f, now_ns);
+            moved = 1;
+        }
+        while (can_fake_take(&srv_fake, &f) == 0) {
+            CHECK_EQ_INT(f.dlc, 8);   /* classic frames, padded */
+            (void)isotp_on_frame(&cli, &f, now_ns);
+            moved = 1;
+        }
+        (void)uds_server_poll(&srv, now_ns);
+        (void)isotp_poll(&cli, now_ns);
+        if (!moved && !srv.pending && can_fake_pending(&srv_fake) == 0 &&
+            can_fake_pending(&cli_fake) == 0) {
+            return;
+        }
+    }
+}
+
+/* Send a request, return the response length (0: none); resp gets it. */
+static uint16_t req(const uint8_t *r, uint16_t n, uint8_t *resp)
+{
+    CHECK_EQ_INT(isotp_send(&cli, r, n, now_ns), 0);
+    pump();
+    uint16_t len = 0;
+    const uint8_t *m = isotp_rx_message(&cli, &len);
+    if (m == NULL) {
+        return 0;
+    }
+    memcpy(resp, m, len);
+    isotp_rx_release(&cli);
+    return len;
+}
+
+/* Expect a negative response with this NRC. */
+#define NRC(nrc, ...)                                                                 \
+    do {                                                                              \
+        const uint8_t r_[] = { __VA_ARGS__ };                                         \
+        uint8_t o_[4095];                                                             \
+        const uint16_t n_ = req(r_, sizeof r_, o_);                                   \
+        CHECK_EQ_INT(n_, 3);                                                          \
+        CHECK_EQ_INT(o_[0], 0x7F);                                                    \
+        CHECK_EQ_INT(o_[1], r_[0]);                                                   \
+        CHECK_EQ_INT(o_[2], nrc);                                                     \
+    } while (0)
+
+#define POS(...)                                                                      \
+    do {                                                                              \
+        const uint8_t r_[] = { __VA_ARGS__ };                                         \
+        uint8_t o_[4095];                                                             \
+        const uint16_t n_ = req(r_, sizeof r_, o_);                                   \
+        CHECK(n_ >= 1);                                                               \
+        CHECK_EQ_INT(o_[0], r_[0] + 0x40);                                            \
+    } while (0)
+
+static void unlock(void)
+{
+    uint8_t o[64];
+    const uint8_t s[] = { 0x27, 0x01 };
+    CHECK_EQ_INT(req(s, sizeof s, o), 2 + UDS_SEED_LEN);
+    uint8_t k[2 + UDS_KEY_LEN] = { 0x27, 0x02 };
+    m_key(NULL, &o[2], &k[2]);
+    CHECK_EQ_INT(req(k, sizeof k, o), 2);
+    CHECK_EQ_INT(o[0], 0x67);
+}
+
+static void test_sessions_and_lengths(void)
+{
+    setup();
+    NRC(0x11, 0x85, 0x01);                  /* unknown service */
+    NRC(0x13, 0x10);                        /* DSC without sub-function */
+    NRC(0x13, 0x10, 0x03, 0x00);
+    NRC(0x12, 0x10, 0x05);
+    NRC(0x7F, 0x2E, 0x12, 0x34, 0x00, 0x01); /* WDBI in the default session */
+    NRC(0x7F, 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0, 16);
+    NRC(0x7F, 0x36, 0x01, 0xAA);
+    NRC(0x7F, 0x31, 0x01, 0xFF, 0x00);
+    NRC(0x7F, 0x27, 0x01);                  /* SecurityAccess in default */
+    NRC(0x13, 0x22, 0x12);                  /* odd DID bytes */
+    NRC(0x31, 0x22, 0x99, 0x99);            /* unknown DID */
+    uint8_t o[64];
+    const uint8_t rd[] = { 0x22, 0xF1, 0x86, 0x12, 0x34 };
+    CHECK_EQ_INT(req(rd, sizeof rd, o), 1 + 3 + 4);
+    CHECK_EQ_INT(o[3], UDS_SESSION_DEFAULT);
+    CHECK_EQ_INT(o[6], 0xAB);
+    session_refuse = UDS_SESSION_PROGRAMMING;
+    NRC(0x22, 0x10, 0x02);                  /* the application refuses (e.g. ENABLED) */
+    session_refuse = 0;
+    POS(0x10, 0x03);
+    NRC(0x13, 0x2E, 0x12, 0x34, 0x01);       /* WDBI: the app's length check */
+    NRC(0x31, 0x2E, 0x55, 0x55, 0x00, 0x01); /* unknown DID */
+    POS(0x2E, 0x12, 0x34, 0x00, 0x01);
+    NRC(0x12, 0x3E, 0x01);
+    NRC(0x13, 0x3E);
+    /* suppressPosRspMsgIndicationBit: no response */
+    const uint8_t tp[] = { 0x3E, 0x80 };
+    CHECK_EQ_INT(req(tp, sizeof tp, o), 0);
+    /* S3: 4.9 s with TesterPresent stays; 5 s of silence ends the session */
+    now_ns += 4900 * MS;
+    POS(0x3E, 0x00);
+    now_ns += 4900 * MS;
+    pump();
+    POS(0x2E, 0x12, 0x34, 0x00, 0x01);
+    now_ns += 5000 * MS;
+    pump();
+    NRC(0x7F, 0x2E, 0x12, 0x34, 0x00, 0x01);
+}
+
+static void test_security(void)
+{
+    setup();
+    POS(0x10, 0x02);
+    NRC(0x33, 0x31, 0x01, 0xFF, 0x00);      /* locked */
+    NRC(0x33, 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0, 16);
+    NRC(0x24, 0x27, 0x02, 1, 2, 3, 4, 5, 6, 7, 8);   /* key before seed */
+    NRC(0x12, 0x27, 0x03);
+    NRC(0x13, 0x27, 0x01, 0x00);
+    POS(0x27, 0x01);
+    NRC(0x13, 0x27, 0x02, 1, 2);
+    POS(0x27, 0x01);
+    NRC(0x35, 0x27, 0x02, 0, 0, 0, 0, 0, 0, 0, 0);   /* wrong key 1 */
+    NRC(0x24, 0x27, 0x02, 0, 0, 0, 0, 0, 0, 0, 0);   /* one key per seed */
+    POS(0x27, 0x01);
+    NRC(0x35, 0x27, 0x02, 0, 0, 0, 0, 0, 0, 0, 0);   /* 2 */
+    POS(0x27, 0x01);
+    NRC(0x36, 0x27, 0x02, 0, 0, 0, 0, 0, 0, 0, 0);   /* 3: limit */
+    CHECK_EQ_INT(stored_attempts, 3);
+    NRC(0x37, 0x27, 0x01);                           /* delay running */
+    /* a reset does not clear it: the attempts were persisted, the delay restarts */
+    now_ns += 9000 * MS;
+    server_boot();
+    POS(0x10, 0x02);
+    now_ns += 9000 * MS;
+    POS(0x3E, 0x00);
+    NRC(0x37, 0x27, 0x01);
+    now_ns += 1001 * MS;
+    POS(0x3E, 0x00);
+    unlock();
+    CHECK_EQ_INT(stored_attempts, 0);
+    uint8_t o[64];
+    const uint8_t s[] = { 0x27, 0x01 };
+    CHECK_EQ_INT(req(s, sizeof s, o), 2 + UDS_SEED_LEN);   /* unlocked: zero seed */
+    CHECK_EQ_INT(o[2] | o[3] | o[9], 0);
+    /* a session change relocks */
+    POS(0x10, 0x03);
+    POS(0x10, 0x02);
+    NRC(0x33, 0x31, 0x01, 0xFF, 0x00);
+}
+
+static void test_download(void)
+{
+    setup();
+    POS(0x10, 0x02);
+    unlock();
+    NRC(0x24, 0x36, 0x01, 0xAA);            /* TransferData without RequestDownload */
+    NRC(0x24, 0x37);                        /* exit without download */
+    NRC(0x13, 0x34, 0x00, 0x44, 0, 0, 0);   /* ALFID says 8 bytes, 3 given */
+    NRC(0x31, 0x34, 0x11, 0x44, 0, 0, 0, 0, 0, 0, 0, 16);   /* compressed */
+    NRC(0x31, 0x34, 0x00, 0x44, 0, 0, 0, 0, 0x00, 0x10, 0x00, 0x00);   /* too large */
+    NRC(0x31, 0x34, 0x00, 0x44, 0, 0, 0, 4, 0, 0, 0, 16);   /* address */
+    uint8_t o[64];
+    /* 300 one-byte blocks + 1: the counter wraps 0xFF -> 0x00 */
+    const uint8_t rd[] = { 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0x01, 0x2D };   /* 301 bytes */
+    CHECK_EQ_INT(req(rd, sizeof rd, o), 4);
+    CHECK_EQ_INT(o[1], 0x20);
+    CHECK_EQ_INT((o[2] << 8) | o[3], UDS_MAX_BLOCK_LEN);
+    NRC(0x22, 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0, 16);   /* already active */
+    NRC(0x73, 0x36, 0x02, 0xAA);            /* first block must be 1 */
+    NRC(0x13, 0x36);
+    writes = 0;
+    for (int i = 1; i <= 300; i++) {
+        uint8_t t[3] = { 0x36, (uint8_t)i, (uint8_t)i };
+        CHECK_EQ_INT(req(t, sizeof t, o), 2);
+        CHECK_EQ_INT(o[0], 0x76);
+        CHECK_EQ_INT(o[1], (uint8_t)i);
+        if (i == 10) {
+            CHECK_EQ_INT(req(t, sizeof t, o), 2);   /* repeated: accepted, not rewritten */
+            CHECK_EQ_INT(o[0], 0x76);
+        }
+    }
+    CHECK_EQ_INT(writes, 300);
+    NRC(0x73, 0x36, 0x2E, 0xAA);            /* skips 0x2D */
+    NRC(0x24, 0x37);                        /* exit with 1 byte missing */
+    NRC(0x31, 0x36, 0x2D, 0xAA, 0xBB);      /* more than announced */
+    POS(0x36, 0x2D, 0xAA);
+    NRC(0x13, 0x37, 0x00);
+    POS(0x37);
+    NRC(0x24, 0x36, 0x2E, 0xAA);            /* download over */
+    /* a block above maxNumberOfBlockLength */
+    static uint8_t big[UDS_MAX_BLOCK_LEN + 1];
+    big[0] = 0x36;
+    big[1] = 0x01;
+    const uint8_t rd2[] = { 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0x10, 0x00 };
+    CHECK_EQ_INT(req(rd2, sizeof rd2, o), 4);
+    /* one byte above: ISO-TP refuses it with a FC overflow, so UDS never sees it */
+    CHECK_EQ_INT(req(big, sizeof big, o), 0);
+    CHECK_EQ_INT(srv.link.counters.rx_aborted, 1);
+    CHECK_EQ_INT(req(big, UDS_MAX_BLOCK_LEN, o), 2);   /* a full block, multi-frame */
+    CHECK_EQ_INT(o[0], 0x76);
+}
+
+static void test_pending_and_reset(void)
+{
+    setup();
+    POS(0x10, 0x02);
+    unlock();
+    NRC(0x31, 0x31, 0x01, 0x12, 0x34);      /* unknown routine */
+    NRC(0x12, 0x31, 0x02, 0xFF, 0x00);
+    NRC(0x13, 0x31, 0x01, 0xFF);
+    /* a long routine: 0x78 first, the result after the polls */
+    const uint8_t rs[] = { 0x31, 0x01, 0xFF, 0x00 };
+    CHECK_EQ_INT(isotp_send(&cli, rs, sizeof rs, now_ns), 0);
+    struct fh_can_frame f;
+    while (can_fake_take(&cli_fake, &f) == 0) {
+        (void)uds_server_on_frame(&srv, &f, now_ns);
+    }
+    CHECK_EQ_INT(can_fake_take(&srv_fake, &f), 0);
+    CHECK_EQ_INT(f.data[0], 3);
+    CHECK_EQ_INT(f.data[1], 0x7F);
+    CHECK_EQ_INT(f.data[3], 0x78);
+    pump();
+    uint16_t n = 0;
+    const uint8_t *m = isotp_rx_message(&cli, &n);
+    CHECK(m != NULL && n == 5 && m[0] == 0x71 && m[2] == 0xFF && m[4] == 0);
+    isotp_rx_release(&cli);
+    /* ECUReset: the positive response goes out, then the reset */
+    resets = 0;
+    uint8_t o[8];
+    const uint8_t er[] = { 0x11, 0x01 };
+    CHECK_EQ_INT(req(er, sizeof er, o), 2);
+    CHECK_EQ_INT(o[0], 0x51);
+    CHECK_EQ_INT(resets, 1);
+    NRC(0x12, 0x11, 0x02);
+}
+
+int main(void)
+{
+    test_sessions_and_lengths();
+    test_security();
+    test_download();
+    test_pending_and_reset();
+    return fh_test_done("test_uds_server");
+}
