@@ -4,8 +4,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FW_BUILD := build/fw
 FW_SAN_BUILD := build/fw-san
+FW_CLANG_BUILD := build/fw-clang
+FUZZ_BUILD := build/fuzz
+FUZZ_SECONDS ?= 600
 
-.PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean
+.PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
+	static fuzz-build fuzz-smoke fuzz
 
 setup: system-deps venv firmware
 
@@ -28,7 +32,7 @@ firmware: system-deps
 paper: setup
 	$(PY) -m hil.cli suite paper --out runs/paper
 
-test: setup lint test-c test-py test-hil
+test: setup lint static test-c fuzz-smoke test-py test-hil
 
 lint:
 	$(PY) -m ruff check .
@@ -41,6 +45,32 @@ test-c: system-deps
 	cmake -S firmware_c -B $(FW_SAN_BUILD) -DCMAKE_BUILD_TYPE=Debug -DFORCEHIL_SANITIZE=ON >/dev/null
 	cmake --build $(FW_SAN_BUILD) -j2 >/dev/null
 	ctest --test-dir $(FW_SAN_BUILD) --output-on-failure
+	cmake -S firmware_c -B $(FW_CLANG_BUILD) -DCMAKE_C_COMPILER=clang -DCMAKE_BUILD_TYPE=Debug >/dev/null
+	cmake --build $(FW_CLANG_BUILD) -j2 >/dev/null
+	ctest --test-dir $(FW_CLANG_BUILD) --output-on-failure
+
+# cppcheck on the hand-written firmware sources (generated code and tests excluded)
+static: system-deps
+	cppcheck --quiet --error-exitcode=1 --std=c99 --enable=warning,portability,performance \
+	  --inline-suppr --suppress=missingIncludeSystem \
+	  -I firmware_c/common -I firmware_c/core -I firmware_c/proto -I firmware_c/proto/gen \
+	  -I firmware_c/port -I firmware_c/app -I firmware_c/boot \
+	  -i firmware_c/proto/gen -i firmware_c/fuzz \
+	  firmware_c/common firmware_c/core firmware_c/proto firmware_c/app firmware_c/boot \
+	  firmware_c/port
+
+# libFuzzer harnesses (firmware_c/fuzz/): fuzz-smoke ~20 s each (CI), fuzz FUZZ_SECONDS each
+fuzz-build: system-deps
+	cmake -S firmware_c -B $(FUZZ_BUILD) -DCMAKE_C_COMPILER=clang -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DFORCEHIL_FUZZ=ON >/dev/null
+	cmake --build $(FUZZ_BUILD) -j2 --target fuzz_drive_frames fuzz_isotp fuzz_uds \
+	  fuzz_image_header >/dev/null
+
+fuzz-smoke: fuzz-build
+	firmware_c/fuzz/run.sh $(FUZZ_BUILD) 20 2
+
+fuzz: fuzz-build
+	firmware_c/fuzz/run.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) 2
 
 test-py: venv
 	$(PY) -m pytest -q -m "not hil" tests

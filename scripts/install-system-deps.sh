@@ -8,7 +8,7 @@
 # The VM's kernel package is fetched into a cache by `python -m hil.vcan prepare`.
 set -euo pipefail
 need=()
-for pkg in cmake gcc make qemu-system-x86 busybox-static iproute2 procps libsodium-dev; do
+for pkg in cmake gcc make qemu-system-x86 busybox-static iproute2 procps libsodium-dev clang libclang-rt-14-dev cppcheck; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 [ ${#need[@]} -eq 0 ] && exit 0

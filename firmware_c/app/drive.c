@@ -9,6 +9,7 @@
 
 #define TICK_MASK 0xffffffu
 #define TICK_HALF 0x800000u
+#define POS_COUNT_M 1e-11   /* SENSOR.pos_m scale in the DBC */
 
 void drive_core_config(const struct param_set *ps, struct core_config *out)
 {
@@ -27,6 +28,11 @@ void drive_core_config(const struct param_set *ps, struct core_config *out)
         .lead_corner_rad_per_s = v[PARAM_LEAD_CORNER_RAD_PER_S],
         .i_max_a = v[PARAM_I_MAX_A],
     };
+}
+
+static int64_t pos_step_max_raw(float period_s)
+{
+    return (int64_t)(DRIVE_VEL_PLAUSIBLE_M_PER_S * (double)period_s / POS_COUNT_M);
 }
 
 int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal_can *can,
@@ -65,6 +71,7 @@ int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal
         d->watchdog_timeout_ns =
             (uint64_t)((double)d->watchdog_ticks * (double)v[PARAM_PERIOD_S] * 1e9 + 0.5);
     }
+    d->pos_step_max_raw = pos_step_max_raw(v[PARAM_PERIOD_S]);
     d->state = FRAMES_STATE_BOOT;
     d->fault = FRAMES_FAULT_NONE;
     return FH_OK;
@@ -182,6 +189,7 @@ static void on_command(struct drive *d, const struct fh_can_frame *f, uint64_t n
         core_reset(&d->core);
         d->latch_pending = true;
         d->last_sensor_ns = now_ns;   /* the timeout runs from the enable */
+        d->frames_since_sensor = 0;   /* and so does the flood count */
         set_state(d, FRAMES_STATE_ENABLED);
     }
 }
@@ -207,21 +215,56 @@ static float control(struct drive *d, int64_t pos_raw, float *exec_time_us)
     return i;
 }
 
+/* An untrusted SENSOR: counted and ignored; a run of them while ENABLED faults. */
+static void untrusted_sensor(struct drive *d, enum frames_fault code)
+{
+    count(&d->counters.malformed);
+    d->bad_run++;
+    if (d->state == FRAMES_STATE_ENABLED && d->bad_run >= DRIVE_SENSOR_BAD_RUN) {
+        enter_fault(d, code);
+    }
+}
+
+static uint64_t abs_diff_u64(int64_t a, int64_t b)
+{
+    return a > b ? (uint64_t)a - (uint64_t)b : (uint64_t)b - (uint64_t)a;
+}
+
 static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t now_ns, int *err)
 {
     struct frames_sensor s;
     if (frames_unpack_sensor(f, d->node_id, &s) != FH_OK) {
-        count(&d->counters.malformed);
+        untrusted_sensor(d, FRAMES_FAULT_SENSOR_CORRUPT);
         return;
     }
     uint32_t gap = 0;
+    bool resync = false;
     if (d->have_tick) {
         const uint32_t diff = (s.tick - d->last_tick) & TICK_MASK;
         if (diff == 0u || diff >= TICK_HALF) {
             count(&d->counters.late);
-            return;
+            /* A corrupted tick far ahead would make every later frame look late and
+             * lock the drive out; a long run of "late" frames means the sequence moved. */
+            if (++d->late_run < DRIVE_LATE_RESYNC_RUN) {
+                return;
+            }
+            resync = true;
+        } else {
+            gap = diff - 1u;
         }
-        gap = diff - 1u;
+    }
+    if (!resync && gap < d->watchdog_ticks && d->state == FRAMES_STATE_ENABLED &&
+        !d->latch_pending &&
+        abs_diff_u64(s.pos_raw, d->pos_raw_last) > (uint64_t)d->pos_step_max_raw * (gap + 1u)) {
+        untrusted_sensor(d, FRAMES_FAULT_SENSOR_IMPLAUSIBLE);
+        return;
+    }
+    d->bad_run = 0;
+    d->late_run = 0;
+    d->frames_since_sensor = 0;
+    d->pos_raw_last = s.pos_raw;
+    if (resync && d->state == FRAMES_STATE_ENABLED) {
+        enter_fault(d, FRAMES_FAULT_SENSOR_SEQUENCE);
     }
     d->have_tick = true;
     d->last_tick = s.tick;
@@ -295,6 +338,14 @@ int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dl
     if (frames_classify(id, d->node_id, &msg) != FH_OK ||
         (msg != FRAMES_MSG_COMMAND && msg != FRAMES_MSG_SENSOR)) {
         return FH_OK;
+    }
+    /* Only own-id frames pass the acceptance filter: this many of them without a usable
+     * SENSOR is a node babbling on our identifiers. */
+    if (d->frames_since_sensor < UINT32_MAX) {
+        d->frames_since_sensor++;
+    }
+    if (d->state == FRAMES_STATE_ENABLED && d->frames_since_sensor > DRIVE_FLOOD_FRAMES) {
+        enter_fault(d, FRAMES_FAULT_BUS_FLOOD);
     }
     struct fh_can_frame f = { .id = id, .dlc = dlc };
     if (dlc > FH_CAN_MAX_DLC) {

@@ -17,6 +17,12 @@
 #include "uds_server.h"
 
 #define DRIVE_STATUS_PERIOD_NS 100000000ull   /* wall heartbeat while no SENSOR arrives */
+/* Frames the drive cannot trust are counted (malformed/late) and get no answer; a run of
+ * them while ENABLED is a fault, so one glitch never stops the loop but a broken link does. */
+#define DRIVE_SENSOR_BAD_RUN 3u        /* untrusted SENSORs in a row -> CORRUPT/IMPLAUSIBLE */
+#define DRIVE_LATE_RESYNC_RUN 16u      /* late SENSORs in a row -> take the new sequence */
+#define DRIVE_FLOOD_FRAMES 64u         /* own-id frames without an accepted SENSOR -> BUS_FLOOD */
+#define DRIVE_VEL_PLAUSIBLE_M_PER_S 10.0 /* no drive of this class moves faster */
 
 struct drive_config {
     uint8_t node_id;               /* 1..15 */
@@ -46,6 +52,9 @@ struct drive {
     float force_cmd_n;
     bool latch_pending;       /* next accepted SENSOR sets the reference position */
     int64_t pos_raw_ref;
+    int64_t pos_raw_last;     /* last accepted position, for the plausibility check */
+    int64_t pos_step_max_raw; /* DRIVE_VEL_PLAUSIBLE_M_PER_S x period_s, in counts */
+    uint32_t bad_run, late_run, frames_since_sensor;
 
     bool have_tick;
     uint32_t last_tick;

@@ -31,8 +31,10 @@ enum frames_mode { FRAMES_MODE_DISABLE = 0, FRAMES_MODE_FORCE = 1 };
 enum frames_state { FRAMES_STATE_BOOT = 0, FRAMES_STATE_IDLE = 1, FRAMES_STATE_ENABLED = 2,
                     FRAMES_STATE_FAULT = 3 };
 enum frames_fault { FRAMES_FAULT_NONE = 0x00, FRAMES_FAULT_SENSOR_TIMEOUT = 0x10,
-                    FRAMES_FAULT_SENSOR_GAP = 0x11, FRAMES_FAULT_NUMERIC = 0x20,
-                    FRAMES_FAULT_COMMAND_INVALID = 0x30 };
+                    FRAMES_FAULT_SENSOR_GAP = 0x11, FRAMES_FAULT_SENSOR_CORRUPT = 0x12,
+                    FRAMES_FAULT_SENSOR_IMPLAUSIBLE = 0x13, FRAMES_FAULT_SENSOR_SEQUENCE = 0x14,
+                    FRAMES_FAULT_NUMERIC = 0x20, FRAMES_FAULT_COMMAND_INVALID = 0x30,
+                    FRAMES_FAULT_BUS_FLOOD = 0x40 };
 
 struct frames_command {
     uint8_t mode;          /* raw: values other than enum frames_mode are possible */

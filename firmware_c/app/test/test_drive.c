@@ -314,6 +314,117 @@ static void test_send_failure_counted(void)
     expect_act(1, FRAMES_STATE_IDLE);
 }
 
+/* Last STATUS sent since the previous drain (there is one per state change). */
+static struct frames_status last_status(void)
+{
+    struct frames_status st;
+    memset(&st, 0, sizeof st);
+    struct fh_can_frame f;
+    while (can_fake_take(&fake, &f) == FH_OK) {
+        if (f.id == id_of(FRAMES_MSG_STATUS)) {
+            CHECK_EQ_INT(frames_unpack_status(&f, NODE, &st), FH_OK);
+        }
+    }
+    return st;
+}
+
+static void clear_and_enable(void)
+{
+    CHECK_EQ_INT(command(FRAMES_MODE_DISABLE, true, 0.0f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    drain();
+}
+
+static void test_untrusted_sensor_faults(void)
+{
+    uint8_t data[8] = { 0 };
+    /* wrong length: one or two are counted and ignored, the third in a row faults */
+    setup(0);
+    enable_and_run(1, 5);
+    CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_SENSOR), data, 7, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_SENSOR), data, 3, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(sensor(6, 5000000000LL, clk.now_ns), FH_OK);   /* a good one resets the run */
+    expect_act(6, FRAMES_STATE_ENABLED);
+    drain();
+    for (int i = 0; i < (int)DRIVE_SENSOR_BAD_RUN; i++) {
+        CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_SENSOR), data, 0, clk.now_ns), FH_OK);
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(drv.i_ref_a == 0.0f, 1);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_SENSOR_CORRUPT);
+    CHECK_EQ_INT(drv.counters.malformed, 5);
+    /* recovery: clear, enable, control again */
+    clear_and_enable();
+    CHECK_EQ_INT(sensor(7, 5000000000LL, clk.now_ns), FH_OK);
+    expect_act(7, FRAMES_STATE_ENABLED);
+    drain();
+
+    /* a position jump beyond DRIVE_VEL_PLAUSIBLE_M_PER_S: ignored; a run of them faults */
+    const int64_t jump = 100000000LL;   /* 1 mm in one 100 us tick: 10 m/s */
+    CHECK_EQ_INT(sensor(8, 5000000000LL + 2 * jump, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(sensor(9, 5000000000LL + jump / 2, clk.now_ns), FH_OK);   /* plausible */
+    expect_act(9, FRAMES_STATE_ENABLED);
+    drain();
+    for (uint32_t k = 10; k < 10 + DRIVE_SENSOR_BAD_RUN; k++) {
+        CHECK_EQ_INT(sensor(k, -5000000000LL, clk.now_ns), FH_OK);
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_SENSOR_IMPLAUSIBLE);
+    /* in FAULT the new position is taken as it is (no loop to protect) */
+    CHECK_EQ_INT(sensor(20, -5000000000LL, clk.now_ns), FH_OK);
+    expect_act(20, FRAMES_STATE_FAULT);
+    clear_and_enable();
+    CHECK_EQ_INT(sensor(21, -5000000000LL, clk.now_ns), FH_OK);
+    expect_act(21, FRAMES_STATE_ENABLED);
+    drain();
+
+    /* a corrupted tick far ahead: later frames look late; the run resyncs and faults */
+    CHECK_EQ_INT(sensor(21 + 0x400000u, -5000000000LL, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_SENSOR_GAP);
+    clear_and_enable();
+    uint32_t k = 22;
+    for (; k < 22 + DRIVE_LATE_RESYNC_RUN - 1u; k++) {
+        CHECK_EQ_INT(sensor(k, -5000000000LL, clk.now_ns), FH_OK);
+    }
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    CHECK_EQ_INT(sensor(k, -5000000000LL, clk.now_ns), FH_OK);
+    expect_act(k, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_SENSOR_SEQUENCE);
+    CHECK_EQ_INT(sensor(k + 1, -5000000000LL, clk.now_ns), FH_OK);
+    expect_act(k + 1, FRAMES_STATE_FAULT);
+    drain();
+}
+
+static void test_flood_fault(void)
+{
+    setup(0);
+    enable_and_run(1, 3);
+    uint8_t junk[8];
+    memset(junk, 0xff, sizeof junk);   /* mode 15: a malformed COMMAND */
+    for (unsigned i = 0; i < DRIVE_FLOOD_FRAMES; i++) {
+        CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_COMMAND), junk, 8, clk.now_ns), FH_OK);
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_COMMAND), junk, 8, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_BUS_FLOOD);
+    /* a SENSOR resets the count: the same number with SENSORs between is fine */
+    clear_and_enable();
+    for (unsigned i = 0; i < 2u * DRIVE_FLOOD_FRAMES; i++) {
+        CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_COMMAND), junk, 8, clk.now_ns), FH_OK);
+        if (i % 32u == 0u) {
+            CHECK_EQ_INT(sensor(4 + i / 32u, 5000000000LL, clk.now_ns), FH_OK);
+        }
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    drain();
+}
+
 int main(void)
 {
     test_boot_idle_status();
@@ -322,5 +433,7 @@ int main(void)
     test_gap_watchdog_and_clear();
     test_time_watchdog();
     test_send_failure_counted();
+    test_untrusted_sensor_faults();
+    test_flood_fault();
     return fh_test_done("test_drive");
 }
