@@ -14,6 +14,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--parallel", type=int, default=None,
                    help="buses (workers) in parallel, 1-4 (default: the file's, else 2)")
+    p.add_argument("--mode", choices=("lockstep", "sil"), default="lockstep",
+                   help="lockstep HIL over vcan (default) or sil: the C core in process, "
+                   "one worker per core (--parallel sets the number)")
     add_bus_args(p)
     p.set_defaults(func=run)
 
@@ -24,6 +27,16 @@ def run(args: argparse.Namespace) -> int:
     from hil.sweep import load_sweep, matrix_table, run_sweep
 
     sd = load_sweep(args.scenario)  # every case checked before anything starts
+    if getattr(args, "mode", "lockstep") == "sil":
+        from hil.sil_sweep import run_sweep_sil
+        bar = Progress(len(sd.cases), f"sil sweep {args.scenario.stem}")
+        summary = run_sweep_sil(sd, args.out, args.parallel, case_dirs=True,
+                                progress=bar.update)
+        bar.close()
+        print(matrix_table(summary).replace(" buses ", " workers "))
+        print(f"\nsummary: {args.out / 'sweep.json'}")
+        return 0 if summary["failed"] == 0 and summary["errors"] == 0 else (
+            1 if summary["errors"] == 0 else 2)
     parallel = args.parallel or sd.parallel
     if not 1 <= parallel <= 4:
         raise ScenarioError("--parallel", "", f"must be 1 to 4, got {parallel}")

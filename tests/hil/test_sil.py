@@ -69,3 +69,14 @@ def test_sil_refuses_bad_parameters() -> None:
     fw = dict(scn.firmware, g_dob_rad_per_s=1e6)
     with pytest.raises(Exception, match="g_dob"):
         sil.SilCore(fw)
+
+
+def test_sil_sweep_on_two_workers(tmp_path: Path) -> None:
+    from hil.sil_sweep import run_sweep_sil
+    from hil.sweep import load_sweep
+
+    sd = load_sweep(ROOT / "scenarios" / "sweeps" / "table1_mass_mc.toml")
+    sd.cases = sd.cases[:6]
+    summary = run_sweep_sil(sd, tmp_path, 2)
+    assert summary["cases"] == 6 and summary["passed"] == 6, summary["matrix"]
+    assert json.loads((tmp_path / "sweep.json").read_text())["mode"] == "sil"

@@ -1,0 +1,111 @@
+"""Sweeps in software-in-the-loop: the cases of a [sweep] on every core, no CAN, no VM.
+
+Same cases (hil.sweep.parse_sweep), same specs and the same sweep.json and pass matrix as
+`hil sweep`; each worker process owns its C core instances. Per case the run is one C
+call per block of ticks (hil.sil), so the cost is the plant's set-up (two matrix
+exponentials) and the specs, not the tick loop.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from hil.sweep import SweepDef, case_scenario, load_sweep
+
+
+def _run_case(sd: SweepDef, index: int, out: Path | None) -> dict[str, Any]:
+    from hil import predictions, sil
+
+    c = sd.cases[index]
+    scn = case_scenario(sd, c)
+    try:
+        pred = None
+        if predictions.needs_prediction(scn):
+            pred = predictions.prepare(scn, (out or Path("build") / "sil_sweep") / c.name)
+        res = sil.simulate(scn)
+        if res.error:
+            return {"verdict": "ERROR", "measurements": [], "error": res.error,
+                    "ticks_per_s": None}
+        ms = sil.measure(scn, res, pred)
+    except Exception as e:  # a case that cannot run is an ERROR row, not a dead sweep
+        return {"verdict": "ERROR", "measurements": [], "error": f"{type(e).__name__}: {e}",
+                "ticks_per_s": None}
+    verdict = "FAIL" if any(m.outcome in ("FAIL", "UNSET") for m in ms) else "PASS"
+    row = {"verdict": verdict, "measurements": [m.to_dict() for m in ms], "error": None,
+           "ticks_per_s": res.n_ticks / res.loop_wall_s if res.loop_wall_s > 0 else None}
+    if out is not None:
+        d = out / c.name
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "summary.json").write_text(json.dumps({"scenario": scn.name, "mode": "sil",
+                                                    "values": c.values, **row}, indent=1))
+    return row
+
+
+_SD: SweepDef | None = None
+
+
+def _work(args: tuple[str, list[int], str | None]) -> list[tuple[int, dict[str, Any]]]:
+    global _SD
+    path, indexes, out = args
+    if _SD is None or str(_SD.path) != path:
+        _SD = load_sweep(Path(path))
+    return [(i, _run_case(_SD, i, None if out is None else Path(out))) for i in indexes]
+
+
+def run_sweep_sil(sd: SweepDef, out: Path, workers: int | None = None, *,
+                  case_dirs: bool = False,
+                  progress: Callable[[int, str], None] | None = None) -> dict[str, Any]:
+    """Cases over ``workers`` processes (default: one per core); sweep.json in ``out``."""
+    global _SD
+    out.mkdir(parents=True, exist_ok=True)
+    workers = workers or os.cpu_count() or 1
+    _SD = sd  # forked workers inherit the parsed cases
+    t0 = time.monotonic()
+    # small chunks keep both cores busy to the end; big enough that the pipe is no cost
+    chunk = max(1, min(25, len(sd.cases) // (workers * 8) or 1))
+    jobs = [(str(sd.path), list(range(i, min(i + chunk, len(sd.cases)))),
+             str(out) if case_dirs else None) for i in range(0, len(sd.cases), chunk)]
+    results: dict[int, dict[str, Any]] = {}
+    if workers == 1:
+        it = map(_work, jobs)
+        for rows in it:
+            for i, r in rows:
+                results[i] = r
+                if progress:
+                    progress(len(results), f"{sd.cases[i].name}: {r['verdict']}")
+    else:
+        with mp.get_context("fork").Pool(workers) as pool:
+            for rows in pool.imap_unordered(_work, jobs):
+                for i, r in rows:
+                    results[i] = r
+                    if progress:
+                        progress(len(results), f"{sd.cases[i].name}: {r['verdict']}")
+    wall = time.monotonic() - t0
+    specs = sorted({m["name"] for r in results.values() for m in r["measurements"]})
+    matrix = []
+    for c in sd.cases:
+        r = results.get(c.index)
+        row: dict[str, Any] = {"case": c.name, "values": c.values,
+                               "verdict": "MISSING" if r is None else r["verdict"]}
+        if r is not None:
+            row.update({m["name"]: m["outcome"] for m in r["measurements"]})
+            row["error"] = r["error"]
+        matrix.append(row)
+    summary = {
+        "scenario": str(sd.path), "kind": sd.kind, "seed": sd.seed, "cases": len(sd.cases),
+        "mode": "sil", "parallel_buses": workers, "workers": workers, "wall_s": wall,
+        "passed": sum(1 for r in matrix if r["verdict"] == "PASS"),
+        "failed": sum(1 for r in matrix if r["verdict"] == "FAIL"),
+        "errors": sum(1 for r in matrix if r["verdict"] not in ("PASS", "FAIL")),
+        "specs": specs, "matrix": matrix,
+        "measurements": {c.name: results[c.index]["measurements"] for c in sd.cases
+                         if c.index in results},
+    }
+    (out / "sweep.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
