@@ -8,7 +8,7 @@ import os
 import platform
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,17 +18,19 @@ from hil import predictions
 from hil.errors import RigBrokenError
 from hil.firmware import FirmwareProcess, firmware_path
 from hil.recorder import RecorderProcess, RecorderResult, run_signals
-from hil.scenario import Scenario
+from hil.scenario import FAULT_KEYS, Event, Scenario
 from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError, RigError
 from plant_emulator.lockstep import (
     STATE_NAMES,
     Bus,
     Frame,
+    LockstepResult,
     TickRecord,
     drain,
     run_lockstep,
 )
+from plant_emulator.faults import FaultSpec
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline, TimelineEvent
 
@@ -80,8 +82,31 @@ def make_timeline(scn: Scenario) -> Timeline:
             delay_ticks=ticks(e.delay_s), duration_ticks=ticks(x.get("duration_s", 0.0)),
             amplitude=x.get("amplitude_n", 0.0),
             f0_hz=x.get("frequency_hz", x.get("f0_hz", 0.0)), f1_hz=x.get("f1_hz", 0.0),
-            label=e.label))
+            label=e.label, fault=_fault_spec(e) if e.kind in FAULT_KEYS else None))
     return Timeline(evs, scn.period_s)
+
+
+def _fault_spec(e: Event) -> FaultSpec:
+    """The settings of a bus fault event (its window's ticks are set when it fires)."""
+    x = e.extra
+    return FaultSpec(kind=e.kind, start_tick=0, end_tick=0,
+                     delay_ticks=int(x.get("delay_ticks", 0)), per_tick=int(x.get("per_tick", 1)),
+                     **e.fault)
+
+
+def _plant_warnings(plant: Plant | None) -> list[str]:
+    """Physical limits a scenario ran into (the run still counts; the verdict says so)."""
+    if plant is None:
+        return []
+    out = []
+    if plant.stroke_hits:
+        p = plant.params
+        out.append(f"the motor hit a stroke end ({p.stroke_min_m:g} / {p.stroke_max_m:g} m) "
+                   f"{plant.stroke_hits} time(s): a hard stop, position clamped")
+    if plant.saturated_ticks:
+        out.append(f"the amplifier saturated at {plant.params.amp_current_limit_a:g} A for "
+                   f"{plant.saturated_ticks} tick(s)")
+    return out
 
 
 def _write_params(path: Path, firmware: dict[str, float]) -> None:
@@ -91,8 +116,10 @@ def _write_params(path: Path, firmware: dict[str, float]) -> None:
 
 
 def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
-                 ack_timeout_s: float | None = None, quiet: bool = False) -> RunOutcome:
-    """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR)."""
+                 ack_timeout_s: float | None = None, quiet: bool = False,
+                 loop: Callable[..., LockstepResult] | None = None) -> RunOutcome:
+    """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
+    ``loop`` replaces run_lockstep (same signature), e.g. the wall-clock loop."""
     out_dir.mkdir(parents=True, exist_ok=True)
     in_vm = os.environ.get("FORCEHIL_IN_VM") == "1"
     if ack_timeout_s is None:
@@ -120,6 +147,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "overrides": json.dumps(scn.overrides, sort_keys=True),
     }
     stop: list[str] = []
+    plant: Plant | None = None
     try:
         with _stop_on_signals(stop):
             try:
@@ -148,13 +176,14 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                     r.feed(frames, record)
                     r.events(timeline.fired, scn.period_s)
 
-                result = run_lockstep(bus, plant, scn.n_ticks, timeline, record, frames,
+                result = (loop or run_lockstep)(bus, plant, scn.n_ticks, timeline, record,
+                                                frames,
                                       ack_timeout_s=ack_timeout_s, on_block=flush,
                                       alive=fw.why_dead, stop=stop)
                 if result.error is not None:
                     raise result.error
-                if plant.stroke_violation:
-                    rec.log(scn.duration_s, "warning", "the motor left its stroke")
+                for w in _plant_warnings(plant):
+                    rec.log(scn.duration_s, "warning", w)
                 bus.send_command(0, 0.0)
                 drain(bus, frames, scn.n_ticks)
             except PlantError as e:
@@ -185,7 +214,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             if error is None:
                 partial = rec.snapshot()
                 ctx = EvalContext(prediction=predictions.prepare(scn, out_dir),
-                                  counters=partial.counters,
+                                  counters=partial.counters, status=partial.status,
                                   stale_actuations=0 if result is None
                                   else result.stale_actuations)
                 measurements = evaluate_all(scn, run_signals(scn.period_s, record,
@@ -231,7 +260,12 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             "drive_last_state": None if last_status is None else
             STATE_NAMES.get(int(last_status["state"]), "?"),
             "ideal_force_n": scn.ideal_force_n(),
+            "stroke_hits": None if plant is None else plant.stroke_hits,
+            "saturated_ticks": None if plant is None else plant.saturated_ticks,
+            "bus_faults": None if result is None or result.faults is None
+            else result.faults.to_dict(),
         },
+        "warnings": _plant_warnings(plant),
         "trace": str(out_dir / "trace.mcap") if rec is not None else None,
         "trace_counts": None if rec_result is None else rec_result.counts,
     }

@@ -191,6 +191,21 @@ def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) ->
     if s is None or len(s.values) == 0:
         raise _UnsetError(f"no samples of {spec.signal} in this run")
 
+    if k in ("latency_p99", "missed_per_s"):  # NaN = no ACTUATION within the tick
+        ok_v = s.values[np.isfinite(s.values)]
+        if k == "missed_per_s":
+            span = len(s.values) * sig.period_s
+            rate = float(np.sum(~np.isfinite(s.values))) / span
+            return (rate, "1/s", f"x <= {_fmt(float(spec.params['max']))}",
+                    rate <= float(spec.params["max"]),
+                    f"{int(np.sum(~np.isfinite(s.values)))} of {len(s.values)} ticks", None)
+        if not len(ok_v):
+            raise _UnsetError("no tick got its ACTUATION")
+        p99 = float(np.percentile(ok_v, 99))
+        return (p99, "us", f"x <= {_fmt(float(spec.params['max_us']))}",
+                p99 <= float(spec.params["max_us"]),
+                f"p50 {np.percentile(ok_v, 50):.3g} us, max {np.max(ok_v):.3g} us", None)
+
     if k == "steady_state":
         a, b = _window(spec, scn, (0, 0))
         w = s.window(a, b)

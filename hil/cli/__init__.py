@@ -22,6 +22,7 @@ SUBCOMMANDS = [
     "trace",
     "analyze",
     "report",
+    "compare",
 ]
 
 EXIT_BAD_INPUT = 2
