@@ -106,6 +106,15 @@ def load_library() -> ctypes.CDLL:
     return lib
 
 
+_NAMES: list[str] = []
+
+
+def _param_names() -> list[str]:
+    if not _NAMES:  # parsing params.toml costs more than a whole SIL run
+        _NAMES.extend(load_params())
+    return _NAMES
+
+
 class SilCore:
     """One instance of the drive's control core (create/init/command/step/reset)."""
 
@@ -114,7 +123,7 @@ class SilCore:
         self.h = self.lib.sil_create()
         if not self.h:
             raise MemoryError("sil_create")
-        names = list(load_params())  # protocols/params.toml order, as the C table
+        names = _param_names()  # protocols/params.toml order, as the C table
         arr = (ctypes.c_double * len(names))(*[float(firmware[n]) for n in names])
         if self.lib.sil_init(self.h, arr, len(names)) != 0:
             why = self.lib.sil_problem(self.h)
