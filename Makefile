@@ -79,6 +79,7 @@ test-py: venv
 test-hil: venv firmware
 	$(PY) -m hil.vcan prepare
 	$(PY) -m hil.predictions scenarios
+	$(PY) -m hil.flash.fwbuild 1.0.0 2.0.0 3.0.0 >/dev/null  # flash test images, built here, not under TCG
 	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -m hil -p no:cacheprovider tests
 
 clean:
