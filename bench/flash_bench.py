@@ -10,8 +10,10 @@ the frame counts and the bus figures do not depend on it).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -70,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         with can.Bus(interface="socketcan", channel=args.channel,
                      can_filters=[{"can_id": req, "can_mask": 0x7FF},
                                   {"can_id": resp, "can_mask": 0x7FF}]) as bus:
+            with contextlib.suppress(OSError, AttributeError):   # count every frame, even slow
+                bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUFFORCE, 16 << 20)
             while not stop.is_set():
                 m = bus.recv(0.1)
                 if m is not None:
