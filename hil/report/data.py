@@ -185,5 +185,6 @@ def load_suite_dir(suite_dir: Path) -> SuiteData:
                             prediction=_read_json(out / PREDICTION_FILE)))
     return SuiteData(path=suite_dir, name=str(data.get("suite", suite_dir.name)),
                      verdict=str(data.get("verdict", "?")), runs=runs,
-                     checks=list(data.get("checks") or []), search=data.get("searches") or data.get("search"),
+                     checks=list(data.get("checks") or []),
+                     search=data.get("searches") or data.get("search"),
                      description=str(data.get("description", "")))
