@@ -264,8 +264,10 @@ def run_signals(period_s: float, record: TickRecord,
     sig = RunSignals(period_s)
     ticks = np.asarray(record.tick)
     for name, (source, _, _) in SIGNALS.items():
-        if source in ("plant", "host") or name == "i_ref_a":
-            sig.put(name, ticks, np.asarray(getattr(record, name), dtype=float))
+        if source in ("plant", "host") or name in ("i_ref_a", "drive_state"):
+            col = getattr(record, name)
+            if len(col) == len(ticks):  # a loop that does not fill it leaves it out
+                sig.put(name, ticks, np.asarray(col, dtype=float))
     if len(record.latency_ns) == len(ticks):  # the rig's own timing; < 0 marks a miss
         lat = np.asarray(record.latency_ns, dtype=float) / 1e3
         sig.put("latency_us", ticks, np.where(lat < 0, np.nan, lat))

@@ -18,9 +18,10 @@ from hil import predictions
 from hil.errors import RigBrokenError
 from hil.firmware import FirmwareProcess, firmware_path
 from hil.recorder import RecorderProcess, RecorderResult, run_signals
-from hil.scenario import Scenario
+from hil.scenario import FAULT_KEYS, Event, Scenario
 from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError, RigError
+from plant_emulator.faults import FaultSpec
 from plant_emulator.lockstep import (
     STATE_NAMES,
     Bus,
@@ -81,8 +82,41 @@ def make_timeline(scn: Scenario) -> Timeline:
             delay_ticks=ticks(e.delay_s), duration_ticks=ticks(x.get("duration_s", 0.0)),
             amplitude=x.get("amplitude_n", 0.0),
             f0_hz=x.get("frequency_hz", x.get("f0_hz", 0.0)), f1_hz=x.get("f1_hz", 0.0),
-            label=e.label))
+            label=e.label, fault=_fault_spec(e) if e.kind in FAULT_KEYS else None))
     return Timeline(evs, scn.period_s)
+
+
+def _fault_spec(e: Event) -> FaultSpec:
+    """The settings of a bus fault event (its window's ticks are set when it fires)."""
+    x = e.extra
+    return FaultSpec(kind=e.kind, start_tick=0, end_tick=0,
+                     delay_ticks=int(x.get("delay_ticks", 0)), per_tick=int(x.get("per_tick", 1)),
+                     **e.fault)
+
+
+def _proc_state(pid: int) -> str:
+    """What the kernel says of a process that is alive but silent (stopped, sleeping)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return "state unknown"
+    return {"T": "stopped", "t": "stopped (traced)", "S": "sleeping", "R": "running",
+            "D": "in uninterruptible wait", "Z": "zombie"}.get(state, f"state {state}")
+
+
+def _plant_warnings(plant: Plant | None) -> list[str]:
+    """Physical limits a scenario ran into (the run still counts; the verdict says so)."""
+    if plant is None:
+        return []
+    out = []
+    if plant.stroke_hits:
+        p = plant.params
+        out.append(f"the motor hit a stroke end ({p.stroke_min_m:g} / {p.stroke_max_m:g} m) "
+                   f"{plant.stroke_hits} time(s): a hard stop, position clamped")
+    if plant.saturated_ticks:
+        out.append(f"the amplifier saturated at {plant.params.amp_current_limit_a:g} A for "
+                   f"{plant.saturated_ticks} tick(s)")
+    return out
 
 
 def _write_params(path: Path, firmware: dict[str, float]) -> None:
@@ -123,6 +157,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "overrides": json.dumps(scn.overrides, sort_keys=True),
     }
     stop: list[str] = []
+    plant: Plant | None = None
     try:
         with _stop_on_signals(stop):
             try:
@@ -157,8 +192,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                                       alive=fw.why_dead, stop=stop)
                 if result.error is not None:
                     raise result.error
-                if plant.stroke_violation:
-                    rec.log(scn.duration_s, "warning", "the motor left its stroke")
+                for w in _plant_warnings(plant):
+                    rec.log(scn.duration_s, "warning", w)
                 bus.send_command(0, 0.0)
                 drain(bus, frames, scn.n_ticks)
             except PlantError as e:
@@ -171,6 +206,9 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 why = fw.why_dead() if fw is not None else None
                 part = "firmware" if why else e.part
                 t = None if e.tick is None else e.tick * scn.period_s
+                if why is None and e.part == "firmware" and fw is not None:
+                    why = f"firmware not answering (pid {fw.proc.pid} " \
+                          f"{_proc_state(fw.proc.pid)}): {e}"
                 raise RigBrokenError(part, why or str(e), t) from e
     except RigBrokenError as e:
         error = e
@@ -189,7 +227,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             if error is None:
                 partial = rec.snapshot()
                 ctx = EvalContext(prediction=predictions.prepare(scn, out_dir),
-                                  counters=partial.counters,
+                                  counters=partial.counters, status=partial.status,
                                   stale_actuations=0 if result is None
                                   else result.stale_actuations)
                 measurements = evaluate_all(scn, run_signals(scn.period_s, record,
@@ -235,7 +273,12 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             "drive_last_state": None if last_status is None else
             STATE_NAMES.get(int(last_status["state"]), "?"),
             "ideal_force_n": scn.ideal_force_n(),
+            "stroke_hits": None if plant is None else plant.stroke_hits,
+            "saturated_ticks": None if plant is None else plant.saturated_ticks,
+            "bus_faults": None if result is None or result.faults is None
+            else result.faults.to_dict(),
         },
+        "warnings": _plant_warnings(plant),
         "trace": str(out_dir / "trace.mcap") if rec is not None else None,
         "trace_counts": None if rec_result is None else rec_result.counts,
     }

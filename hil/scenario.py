@@ -30,6 +30,25 @@ EVENT_KINDS: dict[str, tuple[str | None, tuple[str, ...]]] = {
     "mass": ("mass_kg", ()),
     "mass_ramp": ("mass_kg", ("duration_s",)),
     "stiffness": ("stiffness_n_per_m", ()),
+    # bus faults (plant_emulator.faults): a window of duration_s; keys of FAULT_KEYS too
+    "drop": (None, ("duration_s",)),
+    "delay": (None, ("duration_s", "delay_ticks")),
+    "duplicate": (None, ("duration_s",)),
+    "reorder": (None, ("duration_s",)),
+    "corrupt": (None, ("duration_s",)),
+    "bus_silence": (None, ("duration_s",)),
+    "babble": (None, ("duration_s", "per_tick")),
+}
+_PICK = {"rate", "seed"}  # a seeded fraction of the message's frames
+# fault kind -> (required keys that are not plain numbers, optional keys)
+FAULT_KEYS: dict[str, tuple[set[str], set[str]]] = {
+    "drop": ({"message"}, _PICK),
+    "delay": ({"message"}, _PICK),
+    "duplicate": ({"message"}, _PICK),
+    "reorder": ({"message"}, _PICK),
+    "corrupt": ({"message", "corruption"}, _PICK | {"n_bits"}),
+    "bus_silence": (set(), set()),
+    "babble": (set(), {"can_id", "starve"}),
 }
 
 # spec kind -> (required keys, optional keys); hil/specs.py says what each measures
@@ -52,6 +71,9 @@ SPEC_KEYS: dict[str, tuple[set[str], set[str]]] = {
     "resonance_peak": ({"signal"}, {"input", "window_s", "relative_to", "tolerance_pct",
                                     "min", "max"}),
     "timing": (set(), {"max_late", "max_missing", "max_malformed", "max_stale"}),
+    # faults: ticks from a fault event to STATUS FAULT (i_ref 0), and the way back
+    "fault_reaction": ({"max_ticks"}, {"fault_code", "event", "reference", "from_s"}),
+    "recovered": ({"max_s"}, {"from_s", "window_s", "tolerance_pct"}),
     # wall-clock timing of the rig (signal latency_us): 99th percentile, misses per second
     "latency_p99": ({"max_us"}, set()),
     "missed_per_s": ({"max"}, set()),
@@ -67,12 +89,16 @@ class Event:
     when: str | None = None  # "contact" or "<signal> <op> <number>", see plant_emulator.timeline
     delay_s: float = 0.0
     extra: dict[str, float] = field(default_factory=dict)  # duration_s, amplitude_n, ...
+    fault: dict[str, Any] = field(default_factory=dict)  # message, corruption, rate, ...
 
     @property
     def label(self) -> str:
         key = EVENT_KINDS[self.kind][0]
         text = self.kind if key is None else f"{self.kind} {key}={self.value:g}"
+        if "message" in self.fault:
+            text += f" {self.fault['message']}"
         text += "".join(f" {k}={v:g}" for k, v in self.extra.items())
+        text += "".join(f" {k}={v}" for k, v in self.fault.items() if k != "message")
         if self.when is not None:
             text += f" when {self.when}" + (f" + {self.delay_s:g} s" if self.delay_s else "")
         return text
@@ -316,6 +342,13 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
                                 "missing value (relative_to needs a tolerance)")
         params = {k: v for k, v in s.items() if k not in SPEC_COMMON | {"signal"}}
         _check_spec_params(path, key, params, duration)
+        if "event" in params:
+            ev = params["event"]
+            if (isinstance(ev, bool) or not isinstance(ev, int) or not 0 <= ev < len(events)
+                    or events[ev].kind not in FAULT_KEYS):
+                faults = [i for i, e in enumerate(events) if e.kind in FAULT_KEYS]
+                raise ScenarioError(path, f"{key}.event", f"must be the index of a fault "
+                                    f"event (here: {faults or 'none'}), got {ev!r}")
         specs.append(SpecDef(sname, kind, sig, params, str(s.get("doc", ""))))
 
     return Scenario(path=path, name=name, description=str(sc.get("description", "")),
@@ -333,7 +366,8 @@ def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:
                             f"must be one of {', '.join(EVENT_KINDS)}, got {kind!r}")
     vkey, others = EVENT_KINDS[kind]
     needed = ([vkey] if vkey else []) + list(others)
-    _unknown(path, f"{key}.", e, {"at_s", "when", "delay_s", "kind", *needed})
+    f_req, f_opt = FAULT_KEYS.get(kind, (set(), set()))
+    _unknown(path, f"{key}.", e, {"at_s", "when", "delay_s", "kind", *needed, *f_req, *f_opt})
     if ("at_s" in e) == ("when" in e):
         raise ScenarioError(path, f"{key}.at_s", "give exactly one of at_s and when")
     at = when = None
@@ -357,7 +391,59 @@ def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:
                        positive=k in ("mass_kg", "duration_s", "frequency_hz", "f0_hz", "f1_hz"),
                        nonneg=k in ("stiffness_n_per_m", "amplitude_n"))
     value = vals.pop(vkey) if vkey else 0.0
-    return Event(kind, value, at, when, delay, vals)
+    fault = _parse_fault(path, key, kind, e, vals, f_req) if kind in FAULT_KEYS else {}
+    if at is not None and "duration_s" in vals and kind in FAULT_KEYS and (
+            at + vals["duration_s"] > duration + 1e-9):
+        raise ScenarioError(path, f"{key}.duration_s", f"the fault window [{at:g}, "
+                            f"{at + vals['duration_s']:g}] s runs past the end ({duration:g} s)")
+    return Event(kind, value, at, when, delay, vals, fault)
+
+
+def _int(path: Path, key: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ScenarioError(path, key, f"must be an integer in [{lo}, {hi}], got {v!r}")
+    return v
+
+
+def _parse_fault(path: Path, key: str, kind: str, e: dict[str, Any], vals: dict[str, float],
+                 required: set[str]) -> dict[str, Any]:
+    """The non-numeric and optional keys of a bus fault event (checked; ints kept ints)."""
+    from plant_emulator.faults import CORRUPTIONS, FAULT_MESSAGES
+
+    for r in sorted(required):
+        if r not in e:
+            raise ScenarioError(path, f"{key}.{r}", "missing value")
+    out: dict[str, Any] = {}
+    if "message" in e:
+        if e["message"] not in FAULT_MESSAGES:
+            raise ScenarioError(path, f"{key}.message", f"must be one of "
+                                f"{', '.join(FAULT_MESSAGES)}, got {e['message']!r}")
+        out["message"] = e["message"]
+    if "corruption" in e:
+        if e["corruption"] not in CORRUPTIONS:
+            raise ScenarioError(path, f"{key}.corruption", f"must be one of "
+                                f"{', '.join(CORRUPTIONS)}, got {e['corruption']!r}")
+        out["corruption"] = e["corruption"]
+    if "rate" in e:
+        r = _num(path, f"{key}.rate", e["rate"], positive=True)
+        if r > 1:
+            raise ScenarioError(path, f"{key}.rate", f"must lie in (0, 1], got {r:g}")
+        out["rate"] = r
+    if "seed" in e:
+        out["seed"] = _int(path, f"{key}.seed", e["seed"], 0, 2**63 - 1)
+    if "n_bits" in e:
+        out["n_bits"] = _int(path, f"{key}.n_bits", e["n_bits"], 1, 64)
+    if "can_id" in e:
+        out["can_id"] = _int(path, f"{key}.can_id", e["can_id"], 0, 0x7FF)
+    if "starve" in e:
+        if not isinstance(e["starve"], bool):
+            raise ScenarioError(path, f"{key}.starve", f"must be true or false, got "
+                                f"{e['starve']!r}")
+        out["starve"] = e["starve"]
+    for k, lo, hi in (("delay_ticks", 1, 10000), ("per_tick", 1, 1000)):
+        if k in vals:
+            vals[k] = float(_int(path, f"{key}.{k}", e[k], lo, hi))
+    return out
 
 
 def _check_spec_params(path: Path, key: str, p: dict[str, Any], duration: float) -> None:
@@ -388,3 +474,22 @@ def _check_spec_params(path: Path, key: str, p: dict[str, Any], duration: float)
             _num(path, kk, v, nonneg=True)
         elif k in ("max", "min"):
             _num(path, kk, v)
+        elif k == "max_ticks":
+            _int(path, kk, v, 0, 10**9)
+        elif k == "reference":
+            if v not in ("start", "end"):
+                raise ScenarioError(path, kk, f"must be 'start' or 'end' (of the fault "
+                                    f"window), got {v!r}")
+        elif k == "fault_code":
+            codes = fault_codes()
+            if v not in codes.values():
+                raise ScenarioError(path, kk, f"must be a fault code of the DBC "
+                                    f"({', '.join(codes.values())}), got {v!r}")
+
+
+def fault_codes() -> dict[int, str]:
+    """STATUS.fault_code's value table in the DBC: code -> name."""
+    from protocols import load_db
+
+    sig = load_db().get_message_by_name("STATUS").get_signal_by_name("fault_code")
+    return {int(k): str(v) for k, v in (sig.choices or {}).items()}

@@ -19,6 +19,7 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "force_true_n": ("plant", "N", "true reaction force of the elastic object"),
     "mass_kg": ("plant", "kg", "true motor mass"),
     "i_ref_a": ("drive", "A", "current reference from ACTUATION"),
+    "drive_state": ("drive", "", "drive state from ACTUATION (0 BOOT 1 IDLE 2 ENABLED 3 FAULT)"),
     "force_cmd_n": ("host", "N", "force command sent in COMMAND"),
     "force_hat_n": ("drive", "N", "RFOB estimated reaction force (TELEMETRY_FORCE)"),
     "dist_hat_n": ("drive", "N", "DOB estimated disturbance (TELEMETRY_FORCE)"),

@@ -44,6 +44,7 @@ class EvalContext:
     prediction: dict[str, Any] | None = None
     counters: dict[str, float] = field(default_factory=dict)
     stale_actuations: int = 0
+    status: list[tuple[int, dict[str, float]]] | None = None  # STATUS frames (tick, values)
 
 
 class _UnsetError(Exception):
@@ -187,6 +188,10 @@ def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) ->
         lim = ", ".join(f"{n} <= {spec.params.get(f'max_{n}', 0):g}" for n in vals)
         return float(sum(vals.values())), "frames", lim, ok, ", ".join(
             f"{n} {v:g}" for n, v in vals.items()), None
+    if k == "fault_reaction":
+        return _fault_reaction(spec, scn, sig, ctx)
+    if k == "recovered":
+        return _recovered(spec, scn, sig)
     s = sig.get(spec.signal)
     if s is None or len(s.values) == 0:
         raise _UnsetError(f"no samples of {spec.signal} in this run")
@@ -374,6 +379,108 @@ def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) ->
         return v, u, lim, ok, detail, None
 
     raise AssertionError(k)
+
+
+FAULT_STATE, ENABLED_STATE = 3, 2
+
+
+def _fault_start_s(spec: SpecDef, scn: Scenario) -> float:
+    """When the fault the spec speaks of began (or ended: ``reference = "end"``)."""
+    if "from_s" in spec.params:
+        return float(spec.params["from_s"])
+    from hil.scenario import FAULT_KEYS
+
+    faults = [e for e in scn.events if e.kind in FAULT_KEYS]
+    if "event" in spec.params:
+        e = scn.events[int(spec.params["event"])]
+    elif faults:
+        e = faults[0]
+    else:
+        raise _UnsetError("no fault event in this scenario (give from_s)")
+    if e.at_s is None:
+        raise _UnsetError("the fault event fires on a condition: give from_s")
+    end = spec.params.get("reference", "start") == "end"
+    return e.at_s + (e.extra.get("duration_s", 0.0) if end else 0.0)
+
+
+def _fault_reaction(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> (
+        tuple[float, str, str, bool, str, float | None]):
+    """Ticks from the fault to the drive's first STATUS FAULT; every ACTUATION from then on
+    (while FAULT) must carry i_ref 0, and the code must be the expected one."""
+    from hil.scenario import fault_codes
+
+    k0 = scn.tick_of(_fault_start_s(spec, scn))
+    max_ticks = int(spec.params["max_ticks"])
+    lim = f"x <= {max_ticks} ticks"
+    hit: tuple[int, dict[str, float]] | None = None
+    for tick, v in ctx.status or []:
+        if tick >= k0 and int(v["state"]) == FAULT_STATE:
+            hit = (tick, v)
+            break
+    st, i_ref = sig.get("drive_state"), sig.get("i_ref_a")
+    if hit is None and st is not None:  # no STATUS at hand (e.g. a trace): ACTUATION.state
+        ticks = np.rint(st.t_s / sig.period_s).astype(int)
+        idx = np.nonzero((ticks >= k0) & (st.values == FAULT_STATE))[0]
+        if len(idx):
+            hit = (int(ticks[idx[0]]), {"state": FAULT_STATE})
+    if hit is None:
+        raise _UnsetError(f"the drive never reported FAULT after tick {k0}")
+    n = hit[0] - k0
+    ok = n <= max_ticks
+    detail = f"FAULT at tick {hit[0]} (fault at tick {k0})"
+    if "fault_code" in hit[1]:
+        name = fault_codes().get(int(hit[1]["fault_code"]), f"0x{int(hit[1]['fault_code']):02x}")
+        detail += f", code {name}"
+        if "fault_code" in spec.params and name != spec.params["fault_code"]:
+            ok = False
+            detail += f" (expected {spec.params['fault_code']})"
+    if st is not None and i_ref is not None and len(st.values) == len(i_ref.values):
+        bad = np.nonzero((st.values == FAULT_STATE) & (i_ref.values != 0.0))[0]
+        if len(bad):
+            ok = False
+            detail += (f"; i_ref_a {i_ref.values[bad[0]]:.4g} A while FAULT at "
+                       f"{st.t_s[bad[0]]:.4g} s")
+    return float(n), "ticks", lim, ok, detail, None
+
+
+def _recovered(spec: SpecDef, scn: Scenario, sig: RunSignals) -> (
+        tuple[float, str, str, bool, str, float | None]):
+    """Time from the clear (default: the last clear_fault event) back to ENABLED; with
+    tolerance_pct, the true force must track the ideal again in window_s (default: the
+    last quarter of the run)."""
+    if "from_s" in spec.params:
+        t0 = float(spec.params["from_s"])
+    else:
+        clears = [e.at_s for e in scn.events if e.kind == "clear_fault" and e.at_s is not None]
+        if not clears:
+            raise _UnsetError("no timed clear_fault event in this scenario (give from_s)")
+        t0 = max(clears)
+    st = sig.get("drive_state")
+    if st is None:
+        raise _UnsetError("no drive_state samples in this run")
+    idx = np.nonzero((st.t_s >= t0 - 1e-12) & (st.values == ENABLED_STATE))[0]
+    if not len(idx):
+        raise _UnsetError(f"the drive was not ENABLED again after {t0:g} s")
+    dt = float(st.t_s[idx[0]] - t0)
+    max_s = float(spec.params["max_s"])
+    ok = dt <= max_s
+    detail = f"ENABLED at {st.t_s[idx[0]]:.4g} s"
+    if st.values[-1] != ENABLED_STATE:
+        ok = False
+        detail += f", but state {int(st.values[-1])} at the end"
+    if "tolerance_pct" in spec.params:
+        a, b = _window(spec, scn, (scn.duration_s * 0.75, scn.duration_s))
+        f = sig.get("force_true_n")
+        w = f.window(a, b) if f is not None else np.array([])
+        if not len(w):
+            raise _UnsetError(f"no force_true_n samples in [{a:g}, {b:g}] s")
+        ideal, tol = scn.ideal_force_n(), float(spec.params["tolerance_pct"])
+        mean = float(np.mean(w))
+        track = abs(mean - ideal) <= tol / 100 * abs(ideal)
+        ok = ok and track
+        detail += (f"; force_true_n {mean:.5g} N in [{a:g}, {b:g}] s vs ideal {ideal:.5g} N "
+                   f"(±{tol:g} %){'' if track else ': not tracking'}")
+    return dt, "s", f"x <= {_fmt(max_s)} s", ok, detail, None
 
 
 def evaluate(spec: SpecDef, scn: Scenario, sig: RunSignals,

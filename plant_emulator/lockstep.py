@@ -20,6 +20,7 @@ from typing import NamedTuple
 import can
 
 from plant_emulator.errors import RigError
+from plant_emulator.faults import FaultInjector, FaultStats
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import frame_id
@@ -58,6 +59,7 @@ class TickRecord:
     mass_kg: list[float] = field(default_factory=list)
     in_contact: list[bool] = field(default_factory=list)
     latency_ns: list[int] = field(default_factory=list)
+    drive_state: list[int] = field(default_factory=list)  # ACTUATION.state (held if none)
 
     def __len__(self) -> int:
         return len(self.tick)
@@ -71,6 +73,7 @@ class LockstepResult:
     stale_actuations: int
     wall_s: float
     error: RigError | None = None
+    faults: FaultStats | None = None  # None: the scenario injected no bus faults
 
 
 class Bus:
@@ -98,10 +101,13 @@ class Bus:
     def close(self) -> None:
         self._bus.shutdown()
 
-    def send_command(self, mode: int, force_cmd_n: float, clear_fault: bool = False) -> bytes:
+    def encode_command(self, mode: int, force_cmd_n: float, clear_fault: bool = False) -> bytes:
         self.cmd_seq = (self.cmd_seq + 1) & 0xFF
-        data = self.command.encode({"mode": mode, "clear_fault": int(clear_fault),
+        return self.command.encode({"mode": mode, "clear_fault": int(clear_fault),
                                     "seq": self.cmd_seq, "force_cmd_n": force_cmd_n})
+
+    def send_command(self, mode: int, force_cmd_n: float, clear_fault: bool = False) -> bytes:
+        data = self.encode_command(mode, force_cmd_n, clear_fault)
         self.sock.send(CAN_FRAME.pack(self.ids["COMMAND"], len(data), data))
         return data
 
@@ -162,6 +168,7 @@ def run_lockstep(
     a_tick_mask, i_shift, i_mask, i_len, i_scale = (
         a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
     i_sign = 1 << (i_len - 1)
+    state_shift = act.signal("state").start
     perf = time.perf_counter_ns
     now_wall = time.monotonic_ns
 
@@ -174,14 +181,111 @@ def run_lockstep(
     fappend = frames.append
     t_start = time.monotonic()
     error: RigError | None = None
+    drive_state = 0
+    # Faults (plant_emulator.faults): None when the scenario has none, so the tick costs
+    # one comparison more; the faulty tick runs only while a window is open or pending.
+    fx = FaultInjector(timeline.fired) if timeline.has_faults else None
+    cmd_id = bus.ids["COMMAND"]
+    maybe_timeout_s = ack_timeout_s / 5  # for an answer to a frame we corrupted ourselves
+    drain_s = ack_timeout_s / 100  # the drive's reaction to a frame it does not answer
+
+    def decode_act(d: bytes) -> tuple[int, float]:
+        w = int.from_bytes(d, "little")
+        raw = (w >> i_shift) & i_mask
+        if raw & i_sign:
+            raw -= 1 << i_len
+        return w & a_tick_mask, raw * i_scale
+
+    def faulty_tick(k: int, sdata: bytes, cmds: list[bytes]) -> tuple[float, int] | None:
+        """One tick through the fault windows; None: no usable ACTUATION (hold)."""
+        nonlocal frames_tx, frames_rx, stale
+        assert fx is not None
+        fx.begin_tick(k)
+        before, after = fx.due(k)
+        out: list[tuple[int, bytes, bool]] = [(cid, d, True) for cid, d in fx.babble()]
+        out += [(bus.ids[m], d, True) for m, d in before]
+        for c in cmds:
+            out += [(cmd_id, d, clean) for d, clean in fx.outgoing(k, "COMMAND", c)]
+        out += [(sensor_id, d, clean) for d, clean in fx.outgoing(k, "SENSOR", sdata)]
+        out += [(bus.ids[m], d, True) for m, d in after]
+        targets: list[tuple[int, bool]] = []
+        for cid, d, clean in out:
+            send(pack(cid, len(d), d))
+            fappend(Frame(k, now_wall(), cid, d, TX))
+            frames_tx += 1
+            if cid == sensor_id:
+                how, t = fx.classify_sensor(d, clean)
+                if how != "none":
+                    targets.append((t, how == "expect"))
+        got: tuple[bytes, int] | None = None
+        if not targets:  # nothing will answer: still take in what the drive sends (STATUS)
+            sock.settimeout(drain_s)
+            try:
+                while True:
+                    try:
+                        buf = recv(16)
+                    except TimeoutError:
+                        break
+                    cid, dlc, d = unpack(buf)
+                    frames_rx += 1
+                    fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
+                    if cid == act_id:
+                        stale += 1
+            finally:
+                sock.settimeout(ack_timeout_s)
+        else:
+            want_t, sure = targets[-1]
+            wanted = {t for t, _ in targets}
+            if not sure:
+                sock.settimeout(maybe_timeout_s)
+            try:
+                while True:
+                    try:
+                        buf = recv(16)
+                    except TimeoutError:
+                        if sure:
+                            why = alive() if alive is not None else None
+                            raise RigError("firmware", why or f"no ACTUATION for tick "
+                                           f"{want_t} within {ack_timeout_s:g} s",
+                                           tick=k) from None
+                        break
+                    cid, dlc, d = unpack(buf)
+                    frames_rx += 1
+                    fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
+                    if cid == act_id and dlc == 8:
+                        t = int.from_bytes(d, "little") & a_tick_mask
+                        if t in wanted:
+                            got = (d, t)
+                            if t == want_t:
+                                fx.acc = t  # the drive's sequence is known again
+                                break
+                        else:
+                            stale += 1
+            finally:
+                if not sure:
+                    sock.settimeout(ack_timeout_s)
+        d_got = None if got is None else got[0]
+        i = fx.actuation(k, None if d_got is None else decode_act(d_got)[1], d_got, decode_act)
+        if i is None:
+            fx.stats.missed_actuations += 1
+            return None
+        if d_got is None:
+            return i, drive_state
+        st = (int.from_bytes(d_got, "little") >> state_shift) & 0xF
+        return i, st
     try:
         stop = stop if stop is not None else []
         for k in range(n_ticks):
             if stop:
                 raise RigError("hil", f"stopped by {stop[0]}", tick=k)
+            cmds: list[bytes] = []
             if not timeline.idle(k):
                 for a in timeline.actions(k, plant):
-                    if a.kind == "command":
+                    if a.kind == "fault" and fx is not None and a.fault is not None:
+                        fx.start(a.fault, k)
+                    elif a.kind == "command" and fx is not None and fx.busy:
+                        cmds.append(bus.encode_command(a.mode, a.value, a.clear_fault))
+                    elif a.kind == "command":
                         data = bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
                         fappend(Frame(k, now_wall(), bus.ids["COMMAND"], data, TX))
                         frames_tx += 1
@@ -194,33 +298,42 @@ def run_lockstep(
             raw_pos = round(enc / pos_scale)
             data = ((k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)).to_bytes(8, "little")
             t0 = perf()
-            send(pack(sensor_id, 8, data))
-            fappend(Frame(k, now_wall(), sensor_id, data, TX))
-            frames_tx += 1
-            want = k & a_tick_mask
-            while True:
-                try:
-                    buf = recv(16)
-                except TimeoutError:
-                    why = alive() if alive is not None else None
-                    raise RigError(
-                        "firmware",
-                        why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s",
-                        tick=k) from None
-                cid, dlc, d = unpack(buf)
-                frames_rx += 1
-                fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
-                if cid == act_id and dlc == 8:
-                    w = int.from_bytes(d, "little")
-                    if (w & a_tick_mask) == want:
-                        raw = (w >> i_shift) & i_mask
-                        if raw & i_sign:
-                            raw -= 1 << i_len
-                        i_ref = raw * i_scale
-                        break
-                    stale += 1
+            if fx is not None and fx.busy:
+                held = faulty_tick(k, data, cmds)
+                if held is not None:
+                    i_ref, drive_state = held
+            else:
+                send(pack(sensor_id, 8, data))
+                fappend(Frame(k, now_wall(), sensor_id, data, TX))
+                frames_tx += 1
+                want = k & a_tick_mask
+                while True:
+                    try:
+                        buf = recv(16)
+                    except TimeoutError:
+                        why = alive() if alive is not None else None
+                        raise RigError(
+                            "firmware",
+                            why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s",
+                            tick=k) from None
+                    cid, dlc, d = unpack(buf)
+                    frames_rx += 1
+                    fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
+                    if cid == act_id and dlc == 8:
+                        w = int.from_bytes(d, "little")
+                        if (w & a_tick_mask) == want:
+                            raw = (w >> i_shift) & i_mask
+                            if raw & i_sign:
+                                raw -= 1 << i_len
+                            i_ref = raw * i_scale
+                            drive_state = (w >> state_shift) & 0xF
+                            break
+                        stale += 1
             lat = perf() - t0
             plant.step(i_ref)
+            if plant.stroke_hit:
+                timeline.fired.append((k, "stroke_end", f"hard stop at {plant.stroke_hit}"))
+                plant.stroke_hit = ""
             rec.tick.append(k)
             rec.pos_m.append(state.pos_m)
             rec.enc_pos_m.append(enc)
@@ -232,6 +345,7 @@ def run_lockstep(
             rec.mass_kg.append(plant.params.mass_kg)
             rec.in_contact.append(state.in_contact)
             rec.latency_ns.append(lat)
+            rec.drive_state.append(drive_state)
             if not math.isfinite(state.pos_m):
                 raise RigError("plant", f"plant state is not finite at tick {k}", tick=k)
             if on_block is not None and (k + 1) % block_ticks == 0:
@@ -240,7 +354,8 @@ def run_lockstep(
         error = e
     wall = time.monotonic() - t_start
     return LockstepResult(ticks_done=len(rec), frames_tx=frames_tx, frames_rx=frames_rx,
-                          stale_actuations=stale, wall_s=wall, error=error)
+                          stale_actuations=stale, wall_s=wall, error=error,
+                          faults=None if fx is None else fx.stats)
 
 
 def drain(bus: Bus, frames: list[Frame], tick: int, quiet_s: float = 0.05,

@@ -91,6 +91,10 @@ class Plant:
     state: PlantState = field(default_factory=PlantState)
     mode_switches: int = 0
     stroke_violation: bool = False
+    stroke_hit: str = ""  # "stroke_min_m"/"stroke_max_m" on the tick it hit; the loop clears it
+    stroke_hits: int = 0
+    saturated_ticks: int = 0  # ticks the amplifier clamped the command to its limit
+    _at_stop: bool = False
 
     def __post_init__(self) -> None:
         bad = self.params.validate()
@@ -164,6 +168,8 @@ class Plant:
     def step(self, i_cmd_a: float) -> None:
         """Advance one tick with the amplifier command ``i_cmd_a`` held."""
         u = self.clamp_command(i_cmd_a)
+        if u != i_cmd_a:
+            self.saturated_ticks += 1
         s = self.state
         z = (s.pos_m, s.vel_m_per_s, s.current_a, s.deflection_m, u, 1.0)
         nxt = _apply(self._modes[s.in_contact].phi, z)
@@ -172,7 +178,23 @@ class Plant:
         else:
             self._step_with_events(z, self.period_s)
         if not self.params.stroke_min_m <= s.pos_m <= self.params.stroke_max_m:
-            self.stroke_violation = True
+            self._hard_stop()
+        elif self._at_stop:
+            self._at_stop = False
+
+    def _hard_stop(self) -> None:
+        """A stroke end is a rigid stop: the motor stays at it and its velocity is lost (a
+        fully inelastic impact: the model has no stop stiffness)."""
+        s, p = self.state, self.params
+        self.stroke_violation = True
+        if not self._at_stop:  # one event per impact, not per tick pressed against it
+            self._at_stop = True
+            self.stroke_hits += 1
+            self.stroke_hit = "stroke_max_m" if s.pos_m > p.stroke_max_m else "stroke_min_m"
+        s.pos_m = min(max(s.pos_m, p.stroke_min_m), p.stroke_max_m)
+        s.vel_m_per_s = 0.0
+        if s.in_contact:
+            s.deflection_m = s.pos_m - p.contact_pos_m
 
     def _store(self, z: tuple[float, ...] | list[float], contact: bool) -> None:
         s = self.state

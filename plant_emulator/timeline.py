@@ -7,12 +7,17 @@ loop asks ``actions(k)`` once per tick; with nothing due that is one comparison.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from plant_emulator.faults import FaultSpec
 from plant_emulator.physics import Plant
+
+# bus faults (plant_emulator.faults): a window of duration_ticks from when they fire
+FAULT_KINDS = ("drop", "delay", "duplicate", "reorder", "corrupt", "bus_silence", "babble")
 
 # condition operators of `when = "force_true_n > 0.05"`
 OPS: dict[str, Callable[[float, float], bool]] = {
@@ -40,6 +45,7 @@ class TimelineEvent:
     f0_hz: float = 0.0
     f1_hz: float = 0.0
     label: str = ""
+    fault: FaultSpec | None = None  # bus faults: the window's settings (ticks set on firing)
 
 
 @dataclass
@@ -55,6 +61,7 @@ class Action:
     value: float
     mode: int = 0
     clear_fault: bool = False
+    fault: FaultSpec | None = None
 
 
 @dataclass
@@ -94,6 +101,10 @@ class Timeline:
         if sig == "contact":
             return plant.state.in_contact
         return OPS[op](CONDITION_SIGNALS[sig](plant), num)
+
+    @property
+    def has_faults(self) -> bool:
+        return any(e.fault is not None for e in self.events)
 
     def idle(self, k: int) -> bool:
         return not self._active and not self._waiting and not self._armed and (
@@ -138,6 +149,10 @@ class Timeline:
             out.append(Action("mass", e.value))
         elif e.kind == "stiffness":
             out.append(Action("stiffness", e.value))
+        elif e.fault is not None:
+            f = dataclasses.replace(e.fault, start_tick=k, end_tick=k + e.duration_ticks,
+                                    label=e.label)
+            out.append(Action("fault", 0.0, fault=f))
         else:  # a profile: ramps start from the value in force now
             start = self.force_cmd_n if e.kind.startswith("force") else plant.params.mass_kg
             self._active.append(_Active(e, k, start))

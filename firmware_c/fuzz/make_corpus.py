@@ -20,8 +20,8 @@ def sensor(tick: int, pos_raw: int) -> bytes:
     return w.to_bytes(8, "little")
 
 
-def command(mode: int, clear: int, force_uN: int) -> bytes:
-    return bytes([mode | (clear << 4), 1]) + struct.pack("<i", force_uN) + b"\0\0"
+def command(mode: int, clear: int, force_micro_n: int) -> bytes:
+    return bytes([mode | (clear << 4), 1]) + struct.pack("<i", force_micro_n) + b"\0\0"
 
 
 def isotp_rec(flags: int, dlc: int, dt_ms: int, data: bytes) -> bytes:

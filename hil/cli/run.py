@@ -44,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             outcome = run_scenario(scn, args.out, channel=args.channel)
     print(verdict_table([outcome]))
+    for w in outcome.summary.get("warnings", []):
+        print(f"warning: {w}")
     print(f"\ntrace: {args.out / 'trace.mcap'}\nsummary: {args.out / 'summary.json'}")
     if outcome.error:
         print(f"hil run: error: {outcome.error}", flush=True)

@@ -29,6 +29,10 @@ EXPECTED = {
     "cutoff_too_high_for_period.toml": ("firmware.g_dob_rad_per_s", "too high for period_s"),
     "wrong_type.toml": ("scenario.duration_s", "must be a number, got str"),
     "event_bad_condition.toml": ("events[0].when", "must be 'contact' or"),
+    "fault_bad_message.toml": ("events[0].message", "must be one of SENSOR, ACTUATION, COMMAND"),
+    "fault_rate_above_one.toml": ("events[0].rate", "must lie in (0, 1]"),
+    "fault_window_past_end.toml": ("events[0].duration_s", "runs past the end"),
+    "spec_fault_code_unknown.toml": ("specs[0].fault_code", "must be a fault code of the DBC"),
 }
 
 
@@ -105,5 +109,5 @@ duration_s = 0.5
 
 
 def test_unknown_suite_lists_known():
-    with pytest.raises(ScenarioError, match="known suites: paper"):
+    with pytest.raises(ScenarioError, match=r"known suites: .*paper"):
         find_suites("nonesuch")
