@@ -90,6 +90,11 @@ def prepare(scn: Scenario, out_dir: Path, force: bool = False) -> dict[str, Any]
     if cache.exists():
         text = cache.read_text()
         pred = json.loads(text)
+    elif os.environ.get("FORCEHIL_IN_VM") == "1":
+        # minutes under emulation: the host computes predictions before it enters the VM
+        # (`hil run`/`hil suite` do, `python -m hil.predictions` fills the cache); without
+        # one, the specs that compare with it are UNSET and say so
+        return None
     else:
         pred = _clean(compute(scn))
         text = json.dumps(pred)
