@@ -202,8 +202,14 @@ def run_lockstep(
         assert fx is not None
         fx.begin_tick(k)
         before, after = fx.due(k)
-        out: list[tuple[int, bytes, bool]] = [(cid, d, True) for cid, d in fx.babble()]
-        out += [(bus.ids[m], d, True) for m, d in before]
+        for cid, d in fx.babble():  # the babbler is another node: not in frames_tx
+            try:
+                send(pack(cid, len(d), d))
+            except OSError:  # a full transmit queue drops the babbler's frame, not the run
+                fx.stats.count("babble dropped by a full queue")
+                continue
+            fappend(Frame(k, now_wall(), cid, d, TX))
+        out: list[tuple[int, bytes, bool]] = [(bus.ids[m], d, True) for m, d in before]
         for c in cmds:
             out += [(cmd_id, d, clean) for d, clean in fx.outgoing(k, "COMMAND", c)]
         out += [(sensor_id, d, clean) for d, clean in fx.outgoing(k, "SENSOR", sdata)]
@@ -218,10 +224,16 @@ def run_lockstep(
                 if how != "none":
                     targets.append((t, how == "expect"))
         got: tuple[bytes, int] | None = None
+        # Waits have a deadline, not a per-frame timeout: a drive that rejected our frame
+        # sends its 100 ms heartbeat, which would restart a per-frame timeout forever.
         if not targets:  # nothing will answer: still take in what the drive sends (STATUS)
-            sock.settimeout(drain_s)
+            deadline = time.monotonic() + drain_s
             try:
                 while True:
+                    rem = deadline - time.monotonic()
+                    if rem <= 0:
+                        break
+                    sock.settimeout(rem)
                     try:
                         buf = recv(16)
                     except TimeoutError:
@@ -236,11 +248,14 @@ def run_lockstep(
         else:
             want_t, sure = targets[-1]
             wanted = {t for t, _ in targets}
-            if not sure:
-                sock.settimeout(maybe_timeout_s)
+            deadline = time.monotonic() + (ack_timeout_s if sure else maybe_timeout_s)
             try:
                 while True:
+                    rem = deadline - time.monotonic()
                     try:
+                        if rem <= 0:
+                            raise TimeoutError
+                        sock.settimeout(rem)
                         buf = recv(16)
                     except TimeoutError:
                         if sure:
@@ -262,8 +277,7 @@ def run_lockstep(
                         else:
                             stale += 1
             finally:
-                if not sure:
-                    sock.settimeout(ack_timeout_s)
+                sock.settimeout(ack_timeout_s)
         d_got = None if got is None else got[0]
         i = fx.actuation(k, None if d_got is None else decode_act(d_got)[1], d_got, decode_act)
         if i is None:
