@@ -24,9 +24,10 @@ TICK_MASK = (1 << 24) - 1
 TICK_HALF = 1 << 23
 FAULT_MESSAGES = ("SENSOR", "ACTUATION", "COMMAND")
 CORRUPTIONS = ("length", "bits", "value")
-# a flipped position bit at or above this one moves the encoder by >= 1.34 mm in one tick:
-# beyond any plausible speed (the drive's DRIVE_VEL_PLAUSIBLE_M_PER_S), so always detectable
-VALUE_BIT_MIN = 24 + 27
+# a flipped position bit at or above this one moves the encoder by >= 10.7 mm: beyond the
+# drive's plausible step (DRIVE_VEL_PLAUSIBLE_M_PER_S x period_s x ticks since the last good
+# frame) for every frame of a run the drive rejects, so always detectable
+VALUE_BIT_MIN = 24 + 30
 BABBLE_DATA = b"\xff" * 8  # as a COMMAND: mode 15, invalid
 
 

@@ -61,7 +61,7 @@ def test_corruption_modes():
     fx.start(FaultSpec("corrupt", 0, 9, message="SENSOR", corruption="value", seed=1), 0)
     ((d, _),) = fx.outgoing(0, "SENSOR", _sensor(0))
     diff = int.from_bytes(d, "little") ^ int.from_bytes(_sensor(0), "little")
-    assert diff.bit_count() == 1 and diff >= 1 << 51  # a position bit, a big jump
+    assert diff.bit_count() == 1 and diff >= 1 << 54  # a position bit, a big jump
     # a corrupted frame makes the drive's sequence unknown until an answer comes
     assert fx.classify_sensor(d, False)[0] == "maybe"
     assert fx.classify_sensor(_sensor(1), True)[0] == "maybe"
