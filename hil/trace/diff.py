@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.errors import HilError
+from hil.textfmt import table
 from hil.trace.errors import TraceError
 from hil.trace.fields import SIGNAL_TOPICS, series
-from hil.trace.info import table
 from hil.trace.model import Trace
 
 DEFAULT_TOLERANCES: dict[str, float] = {

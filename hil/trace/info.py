@@ -4,21 +4,8 @@ from __future__ import annotations
 
 from collections import Counter
 
+from hil.textfmt import table, value_text
 from hil.trace.model import VERDICTS_TOPIC, Trace
-
-
-def table(rows: list[list[str]]) -> str:
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    out = []
-    for j, r in enumerate(rows):
-        out.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-        if j == 0:
-            out.append("  ".join("-" * w for w in widths))
-    return "\n".join(out)
-
-
-def value_text(v: float | None, unit: str) -> str:
-    return "-" if v is None else f"{v:.6g} {unit}".rstrip()
 
 
 def info_text(trace: Trace) -> str:
