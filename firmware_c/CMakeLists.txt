@@ -52,6 +52,7 @@ endif()
 # proto: generated codec + typed wrappers + parameters
 add_library(fh_proto STATIC
   proto/gen/forcehil_can.c proto/gen/params_table.c proto/frames.c proto/params.c
+  proto/core_params.c
   proto/isotp.c proto/uds_server.c)
 target_include_directories(fh_proto PUBLIC proto proto/gen port)
 target_link_libraries(fh_proto PUBLIC fh_core)
@@ -85,10 +86,10 @@ target_link_libraries(fh_app PUBLIC fh_proto fh_core)
 
 # software-in-the-loop: the core (+ the SIL plant/drive mirror) as a shared library for
 # ctypes (hil/sil.py); compiled from source so that it is position independent
-add_library(forcehil_core_shared SHARED sil/sil.c
+add_library(forcehil_core_shared SHARED sil/sil.c proto/core_params.c
   common/fh_err.c
   core/qfilter.c core/lead_filter.c core/dob.c core/rfob.c core/force_ctrl.c core/core_step.c)
-target_include_directories(forcehil_core_shared PRIVATE common core proto/gen sil)
+target_include_directories(forcehil_core_shared PRIVATE common core proto proto/gen sil)
 set_target_properties(forcehil_core_shared PROPERTIES OUTPUT_NAME forcehil_sil)
 if(M_LIB)
   target_link_libraries(forcehil_core_shared PRIVATE ${M_LIB})
