@@ -195,7 +195,11 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 for w in _plant_warnings(plant):
                     rec.log(scn.duration_s, "warning", w)
                 bus.send_command(0, 0.0)
-                drain(bus, frames, scn.n_ticks)
+                if timeline.ended:
+                    rec.log(len(record) * scn.period_s, "info",
+                            f"an end event ended the run after {len(record)} of "
+                            f"{scn.n_ticks} ticks")
+                drain(bus, frames, len(record))
             except PlantError as e:
                 raise RigBrokenError("plant", str(e)) from e
             except RigError as e:

@@ -30,6 +30,7 @@ EVENT_KINDS: dict[str, tuple[str | None, tuple[str, ...]]] = {
     "mass": ("mass_kg", ()),
     "mass_ramp": ("mass_kg", ("duration_s",)),
     "stiffness": ("stiffness_n_per_m", ()),
+    "end": (None, ()),  # ends the run early, e.g. `when = "pos_m < 0"` for a runaway probe
     # bus faults (plant_emulator.faults): a window of duration_s; keys of FAULT_KEYS too
     "drop": (None, ("duration_s",)),
     "delay": (None, ("duration_s", "delay_ticks")),

@@ -307,6 +307,8 @@ def run_lockstep(
                         plant.set_mass(a.value)
                     elif a.kind == "stiffness":
                         plant.set_stiffness(a.value)
+                if timeline.ended:  # e.g. a probe that ran away: nothing more to learn
+                    break
                 force_cmd = timeline.force_cmd_n
             enc = plant.encoder_pos_m()
             raw_pos = round(enc / pos_scale)

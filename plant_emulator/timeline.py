@@ -79,6 +79,7 @@ class Timeline:
         self._ti = 0
         self.mode = 0
         self.force_cmd_n = 0.0
+        self.ended = False  # an `end` event fired: the loop stops before this tick
         self._next = self._timed[0].at_tick if self._timed else None
 
     @staticmethod
@@ -149,6 +150,8 @@ class Timeline:
             out.append(Action("mass", e.value))
         elif e.kind == "stiffness":
             out.append(Action("stiffness", e.value))
+        elif e.kind == "end":
+            self.ended = True
         elif e.fault is not None:
             f = dataclasses.replace(e.fault, start_tick=k, end_tick=k + e.duration_ticks,
                                     label=e.label)

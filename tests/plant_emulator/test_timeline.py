@@ -76,3 +76,24 @@ def test_mass_ramp():
             p.set_mass(a.value)
         masses.append(p.params.mass_kg)
     assert masses[5] == pytest.approx(1.5) and masses[-1] == pytest.approx(2.0)
+
+
+def test_end_event_stops_the_lockstep_loop():
+    import socket
+
+    from plant_emulator.lockstep import TickRecord, run_lockstep
+    from tests.plant_emulator.mock_drive import MockDrive
+    from tests.plant_emulator.test_lockstep import _PairBus
+
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    MockDrive(b, kt_n=15.0, m_n=1.0, kt_rfob=15.0, m_rfob=1.0, g_dob=1500.0, g_rfob=1000.0,
+              cf=1.5, ts=TS).start()
+    # push, then pull away: the end event fires once the motor has left the object
+    tl = Timeline([TimelineEvent("enable", at_tick=0), TimelineEvent("force", 0.1, at_tick=0),
+                   TimelineEvent("disable", at_tick=500),
+                   TimelineEvent("end", when="pos_m < -0.0001")], TS)
+    rec = TickRecord()
+    res = run_lockstep(_PairBus(a), Plant(PlantParams(), TS), 5000, tl, rec, [])  # type: ignore[arg-type]
+    assert res.error is None and tl.ended
+    assert 500 < res.ticks_done < 5000
+    assert tl.fired[-1][1] == "end" and tl.fired[-1][0] == res.ticks_done
