@@ -79,8 +79,11 @@ def _clean(x: Any) -> Any:
     return x
 
 
-def prepare(scn: Scenario, out_dir: Path, force: bool = False) -> dict[str, Any] | None:
-    """Compute (or reuse) the prediction the scenario's specs need; None if none need one."""
+def prepare(scn: Scenario, out_dir: Path, force: bool = False,
+            in_vm_too: bool = False) -> dict[str, Any] | None:
+    """Compute (or reuse) the prediction the scenario's specs need; None if none need one.
+    ``force``: even if no spec needs it; ``in_vm_too``: compute it inside the VM as well
+    (slow there; for a user who asks for the prediction itself)."""
     if not (force or needs_prediction(scn)):
         return None
     cached = load(scn, out_dir)
@@ -90,7 +93,7 @@ def prepare(scn: Scenario, out_dir: Path, force: bool = False) -> dict[str, Any]
     if cache.exists():
         text = cache.read_text()
         pred = json.loads(text)
-    elif os.environ.get("FORCEHIL_IN_VM") == "1":
+    elif os.environ.get("FORCEHIL_IN_VM") == "1" and not in_vm_too:
         # minutes under emulation: the host computes predictions before it enters the VM
         # (`hil run`/`hil suite` do, `python -m hil.predictions` fills the cache); without
         # one, the specs that compare with it are UNSET and say so

@@ -190,7 +190,7 @@ class HilResult:
         """The sampled-data model's prediction (prediction.json), computed if not there."""
         from hil import predictions
 
-        p = predictions.prepare(self.scenario, self.out_dir, force=True)
+        p = predictions.prepare(self.scenario, self.out_dir, force=True, in_vm_too=True)
         assert p is not None
         return p
 

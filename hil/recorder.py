@@ -161,45 +161,52 @@ class RunRecorder:
         return round(tick * self.period_ns)
 
     def write_frames(self, new: Sequence[Frame]) -> None:
+        self.write_block(new, TickRecord())
+
+    def write_ticks(self, r: TickRecord) -> None:
+        self.write_block([], r)
+
+    def write_block(self, frames: Sequence[Frame], r: TickRecord) -> None:
+        """Frames and plant truth merged in tick order, so that every chunk, and so every
+        prefix a crash leaves behind, holds all topics up to its time."""
         # The per-tick messages are formatted from templates: json.dumps of nested dicts
         # costs three times as much, and the recorder is the slowest part of a VM run.
         add = self._w.add_message
-        ch_frames = self._ch["frames"]
-        seq = self._seq.get(ch_frames, 0)
+        tick_ns = self.tick_ns
+        ch_f, ch_t = self._ch["frames"], self._ch["truth"]
+        seq_f, seq_t = self._seq.get(ch_f, 0), self._seq.get(ch_t, 0)
         by_id = self.frames_by_id
-        tmpl = self._frame_tmpl
-        tick_ns = self.tick_ns
+        frame_tmpl, truth_tmpl = self._frame_tmpl, self._truth_tmpl
         decoded = self._decoded_ids
-        for fr in new:
-            t = tick_ns(fr.tick)
-            cid = fr.can_id
-            add(ch_frames, t, (tmpl % (t // 1_000_000_000, t % 1_000_000_000, cid,
-                                       len(fr.data), ",".join(map(str, fr.data)))).encode(),
-                fr.wall_ns, seq)
-            seq += 1
-            by_id[cid] = by_id.get(cid, 0) + 1
-            if cid in decoded:
-                self._decoded(fr, t)
-        self._seq[ch_frames] = seq
-        self.counts[self._topics["frames"]] += len(new)
-
-    def write_ticks(self, r: TickRecord) -> None:
-        add = self._w.add_message
-        tick_ns = self.tick_ns
-        ch = self._ch["truth"]
-        seq = self._seq.get(ch, 0)
         period = self.period_s
-        truth_tmpl = self._truth_tmpl
         cols = [getattr(r, f) for f in TRUTH_FIELDS]
-        for j in range(len(r)):
-            k = r.tick[j]
+        ticks, contact = r.tick, r.in_contact
+        n, i = len(frames), 0
+        for j in range(len(r) + 1):
+            k = ticks[j] if j < len(r) else None
+            while i < n and (k is None or frames[i].tick <= k):
+                fr = frames[i]
+                i += 1
+                t = tick_ns(fr.tick)
+                cid = fr.can_id
+                add(ch_f, t, (frame_tmpl % (t // 1_000_000_000, t % 1_000_000_000, cid,
+                                            len(fr.data), ",".join(map(str, fr.data)))
+                              ).encode(), fr.wall_ns, seq_f)
+                seq_f += 1
+                by_id[cid] = by_id.get(cid, 0) + 1
+                if cid in decoded:
+                    self._decoded(fr, t)
+            if k is None:
+                break
+            t = tick_ns(k)
             msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
-                                "true" if r.in_contact[j] else "false")
-            add(ch, tick_ns(k), msg.encode(), tick_ns(k), seq)
-            seq += 1
+                                "true" if contact[j] else "false")
+            add(ch_t, t, msg.encode(), t, seq_t)
+            seq_t += 1
         if len(r):
-            self.last_s = r.tick[-1] * period
-        self._seq[ch] = seq
+            self.last_s = ticks[-1] * period
+        self._seq[ch_f], self._seq[ch_t] = seq_f, seq_t
+        self.counts[self._topics["frames"]] += n
         self.counts[self._topics["truth"]] += len(r)
 
     def _decoded(self, fr: Frame, t: int) -> None:
@@ -247,6 +254,10 @@ class RunRecorder:
     def result(self) -> RecorderResult:
         return RecorderResult(dict(self.counts), dict(self.frames_by_id), self._tel,
                               self.status, self.counters)
+
+
+def _rows(r: TickRecord, a: int, b: int) -> TickRecord:
+    return TickRecord(**{f.name: getattr(r, f.name)[a:b] for f in dataclasses.fields(TickRecord)})
 
 
 @dataclass
@@ -315,8 +326,7 @@ class RecorderProcess:
     def feed(self, frames: list[Frame], record: TickRecord) -> None:
         """Send what arrived since the last call."""
         n = len(record)
-        block = TickRecord(**{f.name: getattr(record, f.name)[self._ticks_done:n]
-                              for f in dataclasses.fields(TickRecord)})
+        block = _rows(record, self._ticks_done, n)
         self._send(("block", frames[self._frames_done:], block))
         self._frames_done, self._ticks_done = len(frames), n
 
@@ -379,8 +389,7 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, kwargs: dict[st
                 return
             kind = msg[0]
             if kind == "block":
-                rec.write_frames(msg[1])
-                rec.write_ticks(msg[2])
+                rec.write_block(msg[1], msg[2])
             elif kind == "event":
                 rec.event(*msg[1:])
             elif kind == "log":

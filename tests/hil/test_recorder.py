@@ -99,3 +99,22 @@ def test_trace_is_finished_when_the_harness_is_killed(tmp_path: Path) -> None:
     assert counts["/plant/truth"] == 500
     logs = messages(path, "/hil/log")
     assert any("harness stopped" in m["message"] for m in logs)
+
+
+def test_messages_are_written_in_tick_order_across_topics(tmp_path: Path) -> None:
+    # so that a prefix cut by a crash holds every topic up to its time, not frames only
+    from mcap.reader import make_reader
+
+    path = tmp_path / "t.mcap"
+    rp = RecorderProcess(path, **KW)
+    frames: list[Frame] = []
+    rec = TickRecord()
+    _fill(frames, rec, 0, 400)
+    rp.feed(frames, rec)
+    rp.finish()
+    with path.open("rb") as f:
+        times = [(m.log_time, c.topic) for _s, c, m in
+                 make_reader(f).iter_messages(log_time_order=False)
+                 if c.topic in ("/can/vcan0/frames", "/plant/truth")]
+    assert [t for t, _ in times] == sorted(t for t, _ in times)
+    assert {c for _, c in times[:10]} == {"/can/vcan0/frames", "/plant/truth"}
