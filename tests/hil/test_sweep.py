@@ -19,8 +19,9 @@ BASE = ROOT / "scenarios" / "paper" / "table1" / "base.toml"
 def _write(tmp_path: Path, sweep: str, duration: float = 0.3) -> Path:
     f = tmp_path / "s.toml"
     f.write_text(f'[scenario]\nbase = "{BASE}"\nname = "small"\nduration_s = {duration}\n'
-                 '[[specs]]\nname = "stable"\nkind = "stable"\nsignal = "force_true_n"\n'
-                 'max_ripple_pct = 200.0\n'  # 0.3 s has not settled: the sweep is the point
+                 # 0.3 s has not settled: loose limits, the sweep is what is under test
+                 '[[specs]]\nname = "overshoot"\nkind = "overshoot"\nsignal = "force_true_n"\n'
+                 'expected = "ideal"\nmax_pct = 100.0\n'
                  '[[specs]]\nname = "ss"\nkind = "steady_state"\nsignal = "force_true_n"\n'
                  f'window_s = [0.0, {duration}]\nexpected = "ideal"\ntolerance_pct = 100.0\n'
                  + sweep)
