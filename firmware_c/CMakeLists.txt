@@ -107,6 +107,15 @@ target_compile_definitions(forcehil-fw PRIVATE
   FW_VERSION_PATCH=${FW_VERSION_PATCH})
 target_link_libraries(forcehil-fw PRIVATE fh_app fh_port_linux_boot)
 
+# benchmark peer (bench/vm_lockstep.py): the plant's side of the lockstep in C, or a C
+# echo drive; a host tool, not firmware
+add_executable(lockstep_peer tools/lockstep_peer.c)
+target_link_libraries(lockstep_peer PRIVATE fh_proto)
+
+# the recorder's bus listener (hil/recorder.py) and its benchmark's paced sender; a host tool
+add_executable(can_spool tools/can_spool.c)
+target_link_libraries(can_spool PRIVATE fh_proto)
+
 # tests
 enable_testing()
 function(fh_test name src)

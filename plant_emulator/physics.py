@@ -69,7 +69,7 @@ class PlantParams:
         return bad
 
 
-@dataclass
+@dataclass(slots=True)  # slots: the tick loop reads and writes these every tick
 class PlantState:
     pos_m: float = 0.0
     vel_m_per_s: float = 0.0
@@ -134,6 +134,13 @@ class Plant:
             a = self._a_matrix(contact)
             phi = expm(a * self.period_s)
             self._modes[contact] = _Mode(phi=[list(map(float, r)) for r in phi[:4]], a=a)
+        p = self.params
+        self._lim = p.amp_current_limit_a
+        self._k, self._d, self._c = (p.env_stiffness_n_per_m, p.env_damping_n_s_per_m,
+                                     p.contact_pos_m)
+        self._stroke = (p.stroke_min_m, p.stroke_max_m)
+        self._enc_r = p.encoder_resolution_m
+        self._fast = _fast_coefficients(self._modes[False].phi, self._modes[True].phi)
 
     def set_mass(self, mass_kg: float) -> None:
         if not (math.isfinite(mass_kg) and mass_kg > 0):
@@ -150,14 +157,14 @@ class Plant:
     # -- observables ---------------------------------------------------------------
     def contact_force_n(self) -> float:
         """True reaction force of the object on the motor (>= 0)."""
-        s, p = self.state, self.params
+        s = self.state
         if not s.in_contact:
             return 0.0
-        return max(0.0, p.env_stiffness_n_per_m * s.deflection_m
-                   + p.env_damping_n_s_per_m * s.vel_m_per_s)
+        f = self._k * s.deflection_m + self._d * s.vel_m_per_s
+        return f if f > 0.0 else 0.0
 
     def encoder_pos_m(self) -> float:
-        r = self.params.encoder_resolution_m
+        r = self._enc_r
         return round(self.state.pos_m / r) * r
 
     def clamp_command(self, i_cmd_a: float) -> float:
@@ -167,9 +174,50 @@ class Plant:
     # -- stepping --------------------------------------------------------------------
     def step(self, i_cmd_a: float) -> None:
         """Advance one tick with the amplifier command ``i_cmd_a`` held."""
-        u = self.clamp_command(i_cmd_a)
-        if u != i_cmd_a:
+        # Runs once per lockstep tick, so in plain floats with the mode's nonzero
+        # coefficients only (the same products and sums as _apply, minus exact zeros);
+        # the mode-change search runs only when the guard trips.
+        lim = self._lim
+        if i_cmd_a > lim:
+            u = lim
             self.saturated_ticks += 1
+        elif i_cmd_a < -lim:
+            u = -lim
+            self.saturated_ticks += 1
+        else:
+            u = i_cmd_a
+        s = self.state
+        fast = self._fast
+        if fast is None:
+            self._step_general(u)
+        else:
+            x, v, i = s.pos_m, s.vel_m_per_s, s.current_a
+            c = self._c
+            if s.in_contact:
+                (x0, x1, x2, x4, x5, v0, v1, v2, v4, v5, i2, i4) = fast[1]
+                xn = x0 * x + x1 * v + x2 * i + x4 * u + x5
+                vn = v0 * x + v1 * v + v2 * i + v4 * u + v5
+                if self._k * (xn - c) + self._d * vn + 1e-15 >= 0.0:
+                    s.pos_m, s.vel_m_per_s, s.current_a = xn, vn, i2 * i + i4 * u
+                    s.deflection_m = xn - c
+                else:
+                    self._step_with_events((x, v, i, s.deflection_m, u, 1.0), self.period_s)
+            else:
+                (x0, x1, x2, x4, v1, v2, v4, i2, i4, y3) = fast[0]
+                xn = x0 * x + x1 * v + x2 * i + x4 * u
+                yn = y3 * s.deflection_m
+                if yn - (xn - c) + 1e-15 >= 0.0:
+                    s.pos_m, s.vel_m_per_s = xn, v1 * v + v2 * i + v4 * u
+                    s.current_a, s.deflection_m = i2 * i + i4 * u, yn
+                else:
+                    self._step_with_events((x, v, i, s.deflection_m, u, 1.0), self.period_s)
+        lo, hi = self._stroke
+        if not lo <= s.pos_m <= hi:
+            self._hard_stop()
+        elif self._at_stop:
+            self._at_stop = False
+
+    def _step_general(self, u: float) -> None:
         s = self.state
         z = (s.pos_m, s.vel_m_per_s, s.current_a, s.deflection_m, u, 1.0)
         nxt = _apply(self._modes[s.in_contact].phi, z)
@@ -177,10 +225,6 @@ class Plant:
             self._store(nxt, s.in_contact)
         else:
             self._step_with_events(z, self.period_s)
-        if not self.params.stroke_min_m <= s.pos_m <= self.params.stroke_max_m:
-            self._hard_stop()
-        elif self._at_stop:
-            self._at_stop = False
 
     def _hard_stop(self) -> None:
         """A stroke end is a rigid stop: the motor stays at it and its velocity is lost (a
@@ -248,3 +292,25 @@ class Plant:
 def _apply(phi: list[list[float]], z: tuple[float, ...]) -> list[float]:
     return [r[0] * z[0] + r[1] * z[1] + r[2] * z[2] + r[3] * z[3] + r[4] * z[4] + r[5] * z[5]
             for r in phi]
+
+
+# Coefficients of phi that the model makes zero, per mode (row, column): in free motion
+# the surface relaxes on its own and nothing is affine; in contact the deflection is
+# x - contact_pos (row Y unused). The current row never depends on x, v, y or 1.
+_FREE_ZEROS = [(_X, _Y), (_X, _ONE), (_V, _X), (_V, _Y), (_V, _ONE), (_I, _X), (_I, _V),
+               (_I, _Y), (_I, _ONE), (_Y, _X), (_Y, _V), (_Y, _I), (_Y, _U), (_Y, _ONE)]
+_CONTACT_ZEROS = [(_X, _Y), (_V, _Y), (_I, _X), (_I, _V), (_I, _Y), (_I, _ONE)]
+
+
+def _fast_coefficients(free: list[list[float]], contact: list[list[float]]
+                       ) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+    """The nonzero coefficients the fast step uses; None (the general step) unless the
+    model's zeros are exactly 0.0 in phi, so that leaving them out changes no result."""
+    if any(free[r][c] != 0.0 for r, c in _FREE_ZEROS) or any(
+            contact[r][c] != 0.0 for r, c in _CONTACT_ZEROS):
+        return None
+    f, k = free, contact
+    return ((f[_X][_X], f[_X][_V], f[_X][_I], f[_X][_U], f[_V][_V], f[_V][_I], f[_V][_U],
+             f[_I][_I], f[_I][_U], f[_Y][_Y]),
+            (k[_X][_X], k[_X][_V], k[_X][_I], k[_X][_U], k[_X][_ONE],
+             k[_V][_X], k[_V][_V], k[_V][_I], k[_V][_U], k[_V][_ONE], k[_I][_I], k[_I][_U]))
