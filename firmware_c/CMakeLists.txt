@@ -112,10 +112,6 @@ target_link_libraries(forcehil-fw PRIVATE fh_app fh_port_linux_boot)
 add_executable(lockstep_peer tools/lockstep_peer.c)
 target_link_libraries(lockstep_peer PRIVATE fh_proto)
 
-# the recorder's bus listener (hil/recorder.py) and its benchmark's paced sender; a host tool
-add_executable(can_spool tools/can_spool.c)
-target_link_libraries(can_spool PRIVATE fh_proto)
-
 # tests
 enable_testing()
 function(fh_test name src)
