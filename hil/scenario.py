@@ -6,6 +6,7 @@ ScenarioError naming the file, the key (dotted, with list indexes) and what is w
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -233,11 +234,23 @@ def scenario_table_from_source(path: Path | str, source: bytes,
     return raw
 
 
+_TOML_CACHE: dict[bytes, dict[str, Any]] = {}
+
+
 def _read_toml(path: Path, source: bytes) -> dict[str, Any]:
+    # a sweep loads the same file once per case: parsing cost more than a SIL run's
+    # specs; keyed by content, so an edited file is parsed again; a copy, as callers merge
+    hit = _TOML_CACHE.get(source)
+    if hit is not None:
+        return copy.deepcopy(hit)
     try:
-        return tomllib.loads(source.decode("utf-8"))
+        raw = tomllib.loads(source.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ScenarioError(path, "", f"not valid TOML: {e}") from e
+    if len(_TOML_CACHE) >= 64:
+        _TOML_CACHE.clear()
+    _TOML_CACHE[source] = copy.deepcopy(raw)
+    return raw
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

@@ -60,6 +60,37 @@ class SilPlant(ctypes.Structure):
 
 
 _LIB: ctypes.CDLL | None = None
+_BLAS_SET = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+             "openblas_set_num_threads64_", "openblas_set_num_threads")
+
+
+def single_thread_blas() -> list[str]:
+    """One BLAS thread in this process. A SIL run's only linear algebra is the plant's
+    two 6x6 matrix exponentials, which OpenBLAS hands to its worker threads: on a loaded
+    2-core machine each expm then costs 10-16 ms instead of 50 us (the whole rest of a
+    Table 1 run is ~2 ms). The thread count is read when OpenBLAS loads, so the
+    environment variable is too late here; the libraries numpy and scipy loaded are
+    found in /proc/self/maps and told directly. Returns the libraries it set."""
+    done: list[str] = []
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:
+        return done
+    libs = sorted({ln.split()[-1] for ln in maps.splitlines()
+                   if "openblas" in ln and ln.split()[-1].endswith(".so")})
+    for path in libs:
+        try:
+            blas = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for sym in _BLAS_SET:
+            fn = getattr(blas, sym, None)
+            if fn is not None:
+                fn.argtypes = [ctypes.c_int]
+                fn(1)
+                done.append(Path(path).name)
+                break
+    return done
 
 
 def library_path(build: bool = True) -> Path:
@@ -102,6 +133,7 @@ def load_library() -> ctypes.CDLL:
                                   ctypes.c_int, i32p]
     if lib.sil_abi_version() != ABI_VERSION or lib.sil_plant_size() != ctypes.sizeof(SilPlant):
         raise EnvironmentProblemError(f"{LIB_NAME}: ABI mismatch (rebuild: `make firmware`)")
+    single_thread_blas()
     _LIB = lib
     return lib
 

@@ -3,7 +3,11 @@
 Same cases (hil.sweep.parse_sweep), same specs and the same sweep.json and pass matrix as
 `hil sweep`; each worker process owns its C core instances. Per case the run is one C
 call per block of ticks (hil.sil), so the cost is the plant's set-up (two matrix
-exponentials) and the specs, not the tick loop.
+exponentials) and the specs, not the tick loop. A case writes no trace unless asked:
+``traces="failed"`` writes trace.mcap (hil.sil.run_sil) for the cases that did not pass,
+``"all"`` for every case. Each row carries the worker's CPU time and the time it waited
+for a CPU (the run queue, /proc/self/schedstat), so that a slow sweep on a shared
+machine says whether it computed or queued.
 """
 
 from __future__ import annotations
@@ -18,29 +22,53 @@ from typing import Any
 
 from hil.sweep import SweepDef, case_scenario, load_sweep
 
+TRACES = ("none", "failed", "all")
 
-def _run_case(sd: SweepDef, index: int, out: Path | None) -> dict[str, Any]:
+
+def _run_delay_ns() -> int:
+    """Nanoseconds this process has waited on a run queue (0 where not available)."""
+    try:
+        return int(Path("/proc/self/schedstat").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return 0
+
+
+def _run_case(sd: SweepDef, index: int, out: Path | None, traces: str = "none"
+              ) -> dict[str, Any]:
+    cpu0, wait0 = time.process_time(), _run_delay_ns()
+    row = _case_row(sd, index, out, traces)
+    row["cpu_s"] = time.process_time() - cpu0
+    row["runqueue_wait_s"] = (_run_delay_ns() - wait0) / 1e9
+    return row
+
+
+def _case_row(sd: SweepDef, index: int, out: Path | None, traces: str) -> dict[str, Any]:
     from hil import predictions, sil
 
     c = sd.cases[index]
     scn = case_scenario(sd, c)
+    d = (out or Path("build") / "sil_sweep") / c.name
     try:
         pred = None
         if predictions.needs_prediction(scn):
-            pred = predictions.prepare(scn, (out or Path("build") / "sil_sweep") / c.name)
+            pred = predictions.prepare(scn, d)
         res = sil.simulate(scn)
         if res.error:
-            return {"verdict": "ERROR", "measurements": [], "error": res.error,
-                    "ticks_per_s": None}
-        ms = sil.measure(scn, res, pred)
+            ms = []
+            verdict, error = "ERROR", res.error
+        else:
+            ms = sil.measure(scn, res, pred)
+            verdict = "FAIL" if any(m.outcome in ("FAIL", "UNSET") for m in ms) else "PASS"
+            error = None
+        traced = traces == "all" or (traces == "failed" and verdict != "PASS")
+        if traced:  # deterministic: the run again, with its trace and full summary.json
+            sil.run_sil(scn, d, trace=True, prediction=pred)
     except Exception as e:  # a case that cannot run is an ERROR row, not a dead sweep
         return {"verdict": "ERROR", "measurements": [], "error": f"{type(e).__name__}: {e}",
                 "ticks_per_s": None}
-    verdict = "FAIL" if any(m.outcome in ("FAIL", "UNSET") for m in ms) else "PASS"
-    row = {"verdict": verdict, "measurements": [m.to_dict() for m in ms], "error": None,
+    row = {"verdict": verdict, "measurements": [m.to_dict() for m in ms], "error": error,
            "ticks_per_s": res.n_ticks / res.loop_wall_s if res.loop_wall_s > 0 else None}
-    if out is not None:
-        d = out / c.name
+    if out is not None and not traced:
         d.mkdir(parents=True, exist_ok=True)
         (d / "summary.json").write_text(json.dumps({"scenario": scn.name, "mode": "sil",
                                                     "values": c.values, **row}, indent=1))
@@ -50,27 +78,34 @@ def _run_case(sd: SweepDef, index: int, out: Path | None) -> dict[str, Any]:
 _SD: SweepDef | None = None
 
 
-def _work(args: tuple[str, list[int], str | None]) -> list[tuple[int, dict[str, Any]]]:
+def _work(args: tuple[str, list[int], str | None, str]
+          ) -> list[tuple[int, dict[str, Any]]]:
     global _SD
-    path, indexes, out = args
+    path, indexes, out, traces = args
     if _SD is None or str(_SD.path) != path:
         _SD = load_sweep(Path(path))
-    return [(i, _run_case(_SD, i, None if out is None else Path(out))) for i in indexes]
+    return [(i, _run_case(_SD, i, None if out is None else Path(out), traces))
+            for i in indexes]
 
 
 def run_sweep_sil(sd: SweepDef, out: Path, workers: int | None = None, *,
-                  case_dirs: bool = False,
+                  case_dirs: bool = False, traces: str = "none",
                   progress: Callable[[int, str], None] | None = None) -> dict[str, Any]:
-    """Cases over ``workers`` processes (default: one per core); sweep.json in ``out``."""
+    """Cases over ``workers`` processes (default: one per core); sweep.json in ``out``.
+    ``case_dirs``: a summary.json per case; ``traces``: none, failed or all (a case
+    folder with trace.mcap for those cases, whatever ``case_dirs`` says)."""
     global _SD
+    if traces not in TRACES:
+        raise ValueError(f"traces must be one of {', '.join(TRACES)}, got {traces!r}")
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or os.cpu_count() or 1
     _SD = sd  # forked workers inherit the parsed cases
     t0 = time.monotonic()
     # small chunks keep both cores busy to the end; big enough that the pipe is no cost
     chunk = max(1, min(25, len(sd.cases) // (workers * 8) or 1))
-    jobs = [(str(sd.path), list(range(i, min(i + chunk, len(sd.cases)))),
-             str(out) if case_dirs else None) for i in range(0, len(sd.cases), chunk)]
+    case_out = str(out) if case_dirs or traces != "none" else None
+    jobs = [(str(sd.path), list(range(i, min(i + chunk, len(sd.cases)))), case_out, traces)
+            for i in range(0, len(sd.cases), chunk)]
     results: dict[int, dict[str, Any]] = {}
     if workers == 1:
         it = map(_work, jobs)
@@ -103,7 +138,10 @@ def run_sweep_sil(sd: SweepDef, out: Path, workers: int | None = None, *,
         "passed": sum(1 for r in matrix if r["verdict"] == "PASS"),
         "failed": sum(1 for r in matrix if r["verdict"] == "FAIL"),
         "errors": sum(1 for r in matrix if r["verdict"] not in ("PASS", "FAIL")),
-        "specs": specs, "matrix": matrix,
+        "specs": specs, "matrix": matrix, "traces": traces,
+        # summed over the workers: computing, and waiting for a CPU held by others
+        "worker_cpu_s": sum(r.get("cpu_s", 0.0) for r in results.values()),
+        "worker_runqueue_wait_s": sum(r.get("runqueue_wait_s", 0.0) for r in results.values()),
         "measurements": {c.name: results[c.index]["measurements"] for c in sd.cases
                          if c.index in results},
     }

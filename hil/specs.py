@@ -94,6 +94,32 @@ def _window(spec: SpecDef, scn: Scenario, default: tuple[float, float]) -> tuple
     return float(w[0]), float(w[1])
 
 
+def fit_residuals(x: np.ndarray, y: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Per lag j, the mean squared residual of the least-squares fit
+    y[j:] = a x[:n-j] + b, from running sums (one lstsq per lag cost a SIL run 60 ms).
+    Both series are centred first, which changes no residual but keeps the sums from
+    cancelling; a fit whose x does not vary (rank 1) counts 0, as lstsq reports it."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n_all = len(x)
+    xs, ys = x - x.mean(), y - y.mean()
+    cx, cxx = np.cumsum(xs), np.cumsum(xs * xs)
+    ry, ryy = np.cumsum(ys[::-1])[::-1], np.cumsum((ys * ys)[::-1])[::-1]
+    scale = max(float(np.max(np.abs(x))) if n_all else 0.0, 1e-300)
+    out = np.zeros(len(lags))
+    for i, j in enumerate(lags):
+        n = n_all - int(j)
+        sx, sxx = cx[n - 1], cxx[n - 1]
+        sy, syy = ry[j], ryy[j]
+        sxy = float(np.dot(xs[:n], ys[j:]))
+        vxx = sxx - sx * sx / n
+        if vxx <= n * (1e-12 * scale) ** 2:
+            continue
+        sse = (syy - sy * sy / n) - (sxy - sx * sy / n) ** 2 / vxx
+        out[i] = max(sse, 0.0) / n
+    return out
+
+
 def step_time(kind: str, t: np.ndarray, y: np.ndarray, ref: float, t0: float,
               band_pct: float) -> float:
     """Settling (last exit from the band), rise (10 % to 90 %) or peak time, from t0."""
@@ -356,12 +382,7 @@ def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) ->
         # does not pull the alignment
         dt = sig.period_s
         lags = np.arange(0, min(len(te) // 4, round(0.05 / dt)) + 1)
-        errs = []
-        for j in lags:
-            x, y = yt[:len(yt) - j], ye[j:]
-            design = np.column_stack([x, np.ones_like(x)])
-            res = np.linalg.lstsq(design, y, rcond=None)[1]
-            errs.append(float(res[0]) / len(x) if len(res) else 0.0)
+        errs = fit_residuals(yt, ye, lags)
         lag = float(lags[int(np.argmin(errs))] * dt)
         lim, ok = _limits(spec, lag, "min_s", "max_s")
         return lag, "s", lim, ok, f"least-squares alignment over [{a:g}, {b:g}] s", None

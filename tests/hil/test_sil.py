@@ -80,3 +80,34 @@ def test_sil_sweep_on_two_workers(tmp_path: Path) -> None:
     summary = run_sweep_sil(sd, tmp_path, 2)
     assert summary["cases"] == 6 and summary["passed"] == 6, summary["matrix"]
     assert json.loads((tmp_path / "sweep.json").read_text())["mode"] == "sil"
+
+
+def test_sil_sweep_writes_traces_only_for_failing_cases(tmp_path: Path) -> None:
+    """traces="failed": a trace.mcap for each case that did not pass, none for the rest;
+    the rows say how long the workers computed and waited for a CPU."""
+    from hil.sil_sweep import run_sweep_sil
+    from hil.sweep import load_sweep
+
+    base = (TABLE1 / "base.toml").as_posix()
+    f = tmp_path / "mc.toml"
+    f.write_text(f'[scenario]\nbase = "{base}"\nname = "mc"\nduration_s = 0.3\n'
+                 '[[specs]]\nname = "overshoot"\nkind = "overshoot"\nsignal = "force_true_n"\n'
+                 'expected = "ideal"\nmax_pct = 1.0\n'  # Table 1 overshoots ~47 %: fails
+                 '[sweep]\nkind = "grid"\n[[sweep.params]]\nkey = "firmware.mass_rfob_kg"\n'
+                 'values = [0.8, 1.0]\n')
+    sd = load_sweep(f)
+    out = tmp_path / "out"
+    summary = run_sweep_sil(sd, out, 2, traces="failed")
+    assert summary["failed"] == 2, summary["matrix"]
+    for c in sd.cases:
+        assert (out / c.name / "trace.mcap").stat().st_size > 0
+        assert json.loads((out / c.name / "summary.json").read_text())["mode"] == "sil"
+    assert summary["worker_cpu_s"] > 0 and summary["worker_runqueue_wait_s"] >= 0
+
+    ok = tmp_path / "ok.toml"
+    ok.write_text(f.read_text().replace("max_pct = 1.0", "max_pct = 90.0"))
+    out2 = tmp_path / "out2"
+    s2 = run_sweep_sil(load_sweep(ok), out2, 1, traces="failed")
+    assert s2["passed"] == 2 and not list(out2.glob("*/trace.mcap"))
+    with pytest.raises(ValueError, match="traces"):
+        run_sweep_sil(load_sweep(ok), out2, 1, traces="some")
