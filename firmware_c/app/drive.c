@@ -10,7 +10,6 @@
 
 #define TICK_MASK 0xffffffu
 #define TICK_HALF 0x800000u
-#define POS_COUNT_M 1e-11   /* SENSOR.pos_m scale in the DBC */
 
 void drive_core_config(const struct param_set *ps, struct core_config *out)
 {
@@ -19,7 +18,9 @@ void drive_core_config(const struct param_set *ps, struct core_config *out)
 
 static int64_t pos_step_max_raw(float period_s)
 {
-    return (int64_t)(DRIVE_VEL_PLAUSIBLE_M_PER_S * (double)period_s / POS_COUNT_M);
+    /* one count of SENSOR.pos_m, from the DBC's scale via the generated codec */
+    const double count_m = (double)forcehil_can_sensor_pos_m_decode(1);
+    return (int64_t)(DRIVE_VEL_PLAUSIBLE_M_PER_S * (double)period_s / count_m);
 }
 
 int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal_can *can,

@@ -23,7 +23,7 @@ from hil import image as img_mod
 from hil.flash import errors as fe
 from hil.flash.client import flash_image
 from hil.flash.fwbuild import build_version
-from hil.flash.params import read_params, write_params
+from hil.flash.params import apply_params, read_params, write_params
 from hil.flash.uds import BusOptions, uds_client
 
 pytestmark = pytest.mark.hil
@@ -193,6 +193,27 @@ def test_params_over_uds(drive: Drive) -> None:
                                                  "force_cmd_n": 0.0})
             bus.send(can.Message(arbitration_id=protocols.frame_id("COMMAND", NODE), data=data,
                                  is_extended_id=False))
+
+
+
+def test_apply_params_takes_a_table_in_any_order(drive: Drive) -> None:
+    # g_dob x period_s must stay below 1: 15000 rad/s is refused at the default 100 us and
+    # fits once period_s is 50 us, whichever comes first in the table.
+    defaults = {n: p.default for n, p in protocols.load_params().items()}
+    want = {**defaults, "g_dob_rad_per_s": 15000.0, "period_s": 5e-5, "mass_rfob_kg": 0.7}
+    want = {"g_dob_rad_per_s": want.pop("g_dob_rad_per_s"), **want}
+    apply_params(CHANNEL, NODE, defaults, request_timeout_s=TIMEOUT_S)  # earlier tests' values
+    held, written = apply_params(CHANNEL, NODE, want, request_timeout_s=TIMEOUT_S)
+    assert set(written) == {"g_dob_rad_per_s", "period_s", "mass_rfob_kg"}
+    assert held["g_dob_rad_per_s"] == 15000.0 and held["mass_rfob_kg"] == pytest.approx(0.7)
+    # a value the drive refuses with the others (1.5 at 50 us) names the parameter; the
+    # drive keeps what it held
+    with pytest.raises(fe.NegativeResponseError, match=r"g_dob_rad_per_s=30000.* other param"):
+        apply_params(CHANNEL, NODE, {"g_dob_rad_per_s": 30000.0}, request_timeout_s=TIMEOUT_S)
+    assert read_params(CHANNEL, NODE, ["g_dob_rad_per_s"])["g_dob_rad_per_s"] == 15000.0
+    # back to the defaults: period_s first is refused until g_dob has come down
+    _, written = apply_params(CHANNEL, NODE, defaults, request_timeout_s=TIMEOUT_S)
+    assert set(written) == {"g_dob_rad_per_s", "period_s", "mass_rfob_kg"}
 
 
 SOL_CAN_ISOTP = 106
