@@ -172,8 +172,9 @@ class Plant:
         return min(max(i_cmd_a, -lim), lim)
 
     # -- stepping --------------------------------------------------------------------
-    def step(self, i_cmd_a: float) -> None:
-        """Advance one tick with the amplifier command ``i_cmd_a`` held."""
+    def step(self, i_cmd_a: float) -> float:
+        """Advance one tick with the amplifier command ``i_cmd_a`` held; return the
+        contact force after it (what contact_force_n() says, at no extra cost)."""
         # Runs once per lockstep tick, so in plain floats with the mode's nonzero
         # coefficients only (the same products and sums as _apply, minus exact zeros);
         # the mode-change search runs only when the guard trips.
@@ -188,8 +189,10 @@ class Plant:
             u = i_cmd_a
         s = self.state
         fast = self._fast
+        f = 0.0
         if fast is None:
             self._step_general(u)
+            f = self.contact_force_n()
         else:
             x, v, i = s.pos_m, s.vel_m_per_s, s.current_a
             c = self._c
@@ -197,11 +200,14 @@ class Plant:
                 (x0, x1, x2, x4, x5, v0, v1, v2, v4, v5, i2, i4) = fast[1]
                 xn = x0 * x + x1 * v + x2 * i + x4 * u + x5
                 vn = v0 * x + v1 * v + v2 * i + v4 * u + v5
-                if self._k * (xn - c) + self._d * vn + 1e-15 >= 0.0:
+                g = self._k * (xn - c) + self._d * vn  # the contact force, if it holds
+                if g + 1e-15 >= 0.0:
                     s.pos_m, s.vel_m_per_s, s.current_a = xn, vn, i2 * i + i4 * u
                     s.deflection_m = xn - c
+                    f = g if g > 0.0 else 0.0
                 else:
                     self._step_with_events((x, v, i, s.deflection_m, u, 1.0), self.period_s)
+                    f = self.contact_force_n()
             else:
                 (x0, x1, x2, x4, v1, v2, v4, i2, i4, y3) = fast[0]
                 xn = x0 * x + x1 * v + x2 * i + x4 * u
@@ -211,11 +217,14 @@ class Plant:
                     s.current_a, s.deflection_m = i2 * i + i4 * u, yn
                 else:
                     self._step_with_events((x, v, i, s.deflection_m, u, 1.0), self.period_s)
+                    f = self.contact_force_n()
         lo, hi = self._stroke
         if not lo <= s.pos_m <= hi:
             self._hard_stop()
-        elif self._at_stop:
+            return self.contact_force_n()
+        if self._at_stop:
             self._at_stop = False
+        return f
 
     def _step_general(self, u: float) -> None:
         s = self.state

@@ -21,6 +21,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/time.h>
 #include <time.h>
@@ -152,6 +153,9 @@ static int run_pong(const struct opts *o)
         return 1;
     }
     set_timeout_ms(fd, o->idle_exit_ms);
+    /* the plant may start once this line is out: its first SENSOR is not lost */
+    printf("{\"mode\": \"pong\", \"ready\": true}\n");
+    fflush(stdout);
     long answered = 0;
     for (;;) {
         struct fh_can_frame in, out;
@@ -252,9 +256,14 @@ static int run_plant(const struct opts *o)
     }
     const double wall = now_s() - t0;
     close(fd);
+    struct rusage ru;
+    (void)getrusage(RUSAGE_SELF, &ru); /* warm-up included: CPU per tick is an upper bound */
+    const double cpu_us = ((double)ru.ru_utime.tv_sec + (double)ru.ru_stime.tv_sec) * 1e6 +
+                          (double)ru.ru_utime.tv_usec + (double)ru.ru_stime.tv_usec;
     printf("{\"mode\": \"plant\", \"ticks\": %ld, \"wall_s\": %.6f, \"ticks_per_s\": %.1f, "
-           "\"other_frames\": %ld}\n",
-           o->ticks, wall, wall > 0.0 ? (double)o->ticks / wall : 0.0, other);
+           "\"cpu_us_per_tick\": %.2f, \"other_frames\": %ld}\n",
+           o->ticks, wall, wall > 0.0 ? (double)o->ticks / wall : 0.0, cpu_us / (double)total,
+           other);
     return 0;
 }
 

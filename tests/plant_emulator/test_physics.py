@@ -126,3 +126,28 @@ def test_truth_is_finite_over_long_run():
     for _ in range(20000):
         plant.step(0.0066667)
     assert np.isfinite([plant.state.pos_m, plant.state.vel_m_per_s]).all()
+
+
+@pytest.mark.parametrize("params", [{}, {"env_damping_n_s_per_m": 0.0, "contact_pos_m": 5e-5},
+                                    {"contact_pos_m": 1.0, "amp_current_limit_a": 0.05},
+                                    {"stroke_max_m": 1e-3, "contact_pos_m": 1.0}])
+def test_fast_step_equals_the_full_matrix_step_and_returns_the_force(params):
+    # the per-tick fast path leaves out phi's exact zeros only: bit-identical results
+    fast, full = Plant(PlantParams(**params), TS), Plant(PlantParams(**params), TS)
+    full._fast = None
+    assert fast._fast is not None
+    for k in range(6000):
+        u = 0.3 * math.sin(k / 300.0) + (0.02 if k % 7 else -0.05)
+        if k == 2000:
+            fast.set_mass(0.7)
+            full.set_mass(0.7)
+            full._fast = None
+        f = fast.step(u)
+        full.step(u)
+        assert f == fast.contact_force_n()
+        assert (fast.state.pos_m, fast.state.vel_m_per_s, fast.state.current_a,
+                fast.state.deflection_m, fast.state.in_contact) == (
+            full.state.pos_m, full.state.vel_m_per_s, full.state.current_a,
+            full.state.deflection_m, full.state.in_contact), k
+    assert (fast.mode_switches, fast.saturated_ticks, fast.stroke_hits) == (
+        full.mode_switches, full.saturated_ticks, full.stroke_hits)
