@@ -96,28 +96,28 @@ def _window(spec: SpecDef, scn: Scenario, default: tuple[float, float]) -> tuple
 
 def fit_residuals(x: np.ndarray, y: np.ndarray, lags: np.ndarray) -> np.ndarray:
     """Per lag j, the mean squared residual of the least-squares fit
-    y[j:] = a x[:n-j] + b, from running sums (one lstsq per lag cost a SIL run 60 ms).
-    Both series are centred first, which changes no residual but keeps the sums from
-    cancelling; a fit whose x does not vary (rank 1) counts 0, as lstsq reports it."""
+    y[j:] = a x[:n-j] + b, from running sums and one FFT cross-correlation (one lstsq
+    per lag cost a SIL run 60 ms). Both series are centred first, which changes no
+    residual but keeps the sums from cancelling (against lstsq: 1e-12 relative at the
+    minimum); a fit whose x does not vary (rank 1) counts 0, as lstsq reports it."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     n_all = len(x)
+    j = np.asarray(lags, dtype=np.int64)
+    if n_all == 0 or len(j) == 0:
+        return np.zeros(len(j))
     xs, ys = x - x.mean(), y - y.mean()
     cx, cxx = np.cumsum(xs), np.cumsum(xs * xs)
     ry, ryy = np.cumsum(ys[::-1])[::-1], np.cumsum((ys * ys)[::-1])[::-1]
-    scale = max(float(np.max(np.abs(x))) if n_all else 0.0, 1e-300)
-    out = np.zeros(len(lags))
-    for i, j in enumerate(lags):
-        n = n_all - int(j)
-        sx, sxx = cx[n - 1], cxx[n - 1]
-        sy, syy = ry[j], ryy[j]
-        sxy = float(np.dot(xs[:n], ys[j:]))
-        vxx = sxx - sx * sx / n
-        if vxx <= n * (1e-12 * scale) ** 2:
-            continue
-        sse = (syy - sy * sy / n) - (sxy - sx * sy / n) ** 2 / vxx
-        out[i] = max(sse, 0.0) / n
-    return out
+    m = 1 << (2 * n_all - 1).bit_length()  # zero padding: no wrap-around
+    sxy = np.fft.irfft(np.conj(np.fft.rfft(xs, m)) * np.fft.rfft(ys, m), m)[j]
+    n = n_all - j
+    sx, sxx, sy, syy = cx[n - 1], cxx[n - 1], ry[j], ryy[j]
+    vxx = sxx - sx * sx / n
+    scale = max(float(np.max(np.abs(x))), 1e-300)
+    ok = vxx > n * (1e-12 * scale) ** 2
+    sse = (syy - sy * sy / n) - (sxy - sx * sy / n) ** 2 / np.where(ok, vxx, 1.0)
+    return np.where(ok, np.maximum(sse, 0.0) / n, 0.0)
 
 
 def step_time(kind: str, t: np.ndarray, y: np.ndarray, ref: float, t0: float,

@@ -8,15 +8,24 @@ current over [t_k, t_k+1), as on a real drive, the tick is counted as missed and
 frame, when it comes, is discarded (counted as stale). The plant then integrates the
 interval with the current it held. Lateness (how long after t_k SENSOR(k) went out) and
 overruns (a tick whose work ran past t_k+1) say how well the loop kept time.
+
+Under SCHED_FIFO the wait is hybrid (hybrid_spin_ns): sleep, then spin the last part of
+the tick. Spinning all the time gets the task stopped for ~50 ms each second (the kernel's
+real-time throttling, sched_rt_runtime_us 950000 of 1000000: the normal tasks pinned to
+that CPU are owed their share); sleeping a fifth of each tick leaves them that share in
+small pieces, and the spin hides the late wake-ups of the sleep (on these VMs a 50 us
+spin still let 1 % of wake-ups through late, 80 us hardly any).
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -72,6 +81,19 @@ def realtime_setup(*, fifo: bool = False, lock_memory: bool = False,
     return rep
 
 
+def rt_throttling() -> str:
+    """The kernel's real-time throttling as set now (what a SCHED_FIFO spin runs into)."""
+    try:
+        rt = int(Path("/proc/sys/kernel/sched_rt_runtime_us").read_text())
+        period = int(Path("/proc/sys/kernel/sched_rt_period_us").read_text())
+    except (OSError, ValueError):
+        return "unknown"
+    if rt < 0:
+        return "off (sched_rt_runtime_us -1)"
+    return (f"sched_rt_runtime_us {rt} of sched_rt_period_us {period}: a FIFO task that "
+            f"never sleeps is stopped for {(period - rt) / 1e3:g} ms each period")
+
+
 @dataclass
 class PacingStats:
     ticks: int
@@ -79,6 +101,9 @@ class PacingStats:
     wall_s: float
     lateness_ns: np.ndarray  # per tick: when the tick started after its boundary
     overruns: int  # ticks whose work ended after the next boundary
+    # runs of consecutive overruns: one stall of 3 ms is 30 overruns at 10 kHz, as the
+    # loop catches up on every tick it owes (None where not counted)
+    overrun_events: int | None = None
 
     def to_dict(self) -> dict[str, float]:
         lat = self.lateness_ns
@@ -92,14 +117,26 @@ class PacingStats:
             "lateness_max_us": float(np.max(lat)) / 1e3 if len(lat) else math.nan,
             "overruns": self.overruns,
             "overrun_pct": 100 * self.overruns / self.ticks if self.ticks else math.nan,
+            **({} if self.overrun_events is None else {"overrun_events": self.overrun_events}),
         }
 
 
+SLEEP_SHARE = 0.2  # of each tick left to the other tasks of the CPU under SCHED_FIFO
+
+
+def hybrid_spin_ns(period_s: float, sleep_share: float = SLEEP_SHARE) -> int:
+    """The spin for wait_until under SCHED_FIFO: all of the tick but ``sleep_share``.
+    A share below the throttling's 5 % brings the 50 ms stops back once the sleeps'
+    own overhead is counted (measured with a 90 % spin); 20 % keeps clear of it."""
+    if not 0.0 < sleep_share < 1.0:
+        raise ValueError(f"sleep_share must be in (0, 1), got {sleep_share!r}")
+    return round(period_s * 1e9 * (1.0 - sleep_share))
+
+
 def wait_until(due: int, spin_ns: int) -> int:
-    """Sleep until ``spin_ns`` before ``due``, then busy-wait on CLOCK_MONOTONIC to it.
-    Spinning all the time would under SCHED_FIFO run into the kernel's real-time
-    throttling (sched_rt_runtime_us: 50 ms taken away every second); the sleep leaves
-    the CPU idle most of the tick, the spin takes the wake-up jitter out."""
+    """Sleep until ``spin_ns`` before ``due`` (``spin_ns`` < 0: never sleep), then
+    busy-wait on CLOCK_MONOTONIC to it; returns the time it got there. See the module
+    docstring and hybrid_spin_ns for why the two parts."""
     now = time.monotonic_ns
     t = now()
     if spin_ns >= 0 and due - t > spin_ns:
@@ -111,28 +148,42 @@ def wait_until(due: int, spin_ns: int) -> int:
 
 
 def pace(n_ticks: int, period_s: float, work: Callable[[int], None] | None = None,
-         spin_ns: int = -1) -> PacingStats:
+         spin_ns: int = -1, *, no_gc: bool = True) -> PacingStats:
     """The pacing loop alone (no bus): wait to each boundary, then ``work(k)``; busy-wait
     only when ``spin_ns`` < 0, else sleep until spin_ns before the boundary.
     The mean rate is taken from t_0 to the last boundary reached, so a loop that keeps
-    its schedule shows the clock's rate, not the loop's."""
+    its schedule shows the clock's rate, not the loop's. ``no_gc``: the cyclic garbage
+    collector is off for the loop (a full collection of a big heap takes milliseconds;
+    what ``work`` allocates is freed by reference counting anyway)."""
+    if n_ticks < 1:
+        raise ValueError(f"n_ticks must be >= 1, got {n_ticks!r}")
+    if not (math.isfinite(period_s) and period_s > 0):
+        raise ValueError(f"period_s must be > 0, got {period_s!r}")
     now = time.monotonic_ns
     period = round(period_s * 1e9)
     late = np.zeros(n_ticks, dtype=np.int64)
-    overruns = 0
-    t0 = now() + period
-    for k in range(n_ticks):
-        due = t0 + k * period
-        t = now()
-        if t > due + period:  # the previous tick's work ran past this tick's end too
-            overruns += 1
-        t = wait_until(due, spin_ns)
-        late[k] = t - due
-        if work is not None:
-            work(k)
-    wall = (t0 + (n_ticks - 1) * period + int(late[-1]) - t0) / 1e9 if n_ticks else 0.0
+    overrun = np.zeros(n_ticks, dtype=bool)
+    gc_was = gc.isenabled()
+    if no_gc:
+        gc.disable()
+    try:
+        t0 = now() + period
+        for k in range(n_ticks):
+            due = t0 + k * period
+            t = now()
+            if t > due + period:  # the previous tick's work ran past this tick's end too
+                overrun[k] = True
+            t = wait_until(due, spin_ns)
+            late[k] = t - due
+            if work is not None:
+                work(k)
+    finally:
+        if gc_was:
+            gc.enable()
+    wall = (t0 + (n_ticks - 1) * period + int(late[-1]) - t0) / 1e9
     # ticks are counted between the first and the last boundary: n - 1 periods
-    return PacingStats(n_ticks - 1, period, wall, late, overruns)
+    return PacingStats(n_ticks - 1, period, wall, late, int(overrun.sum()),
+                       int(np.count_nonzero(overrun[1:] & ~overrun[:-1]) + overrun[0]))
 
 
 @dataclass

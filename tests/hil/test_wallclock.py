@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,15 +14,53 @@ import pytest
 from hil.scenario import load_scenario
 from hil.signals import RunSignals
 from hil.specs import evaluate_all
-from plant_emulator.wallclock import pace, realtime_setup
+from plant_emulator.wallclock import hybrid_spin_ns, pace, realtime_setup, rt_throttling
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_pacing_keeps_the_mean_rate() -> None:
-    st = pace(2000, 1e-3).to_dict()  # 2 s would be long; 1 kHz for 2 s worth of ticks
+    """1 kHz for 2,000 ticks. Sleep-then-spin: on a loaded shared machine a task that
+    only spins is preempted for whole time slices (rate errors of 1-35 % seen), one that
+    sleeps most of the tick is woken on time; the figures of record are `python -m bench`."""
+    st = pace(2000, 1e-3, spin_ns=hybrid_spin_ns(1e-3, 0.5)).to_dict()
     assert abs(st["rate_error_pct"]) < 1.0
     assert st["lateness_p50_us"] < 1000
+
+
+def test_hybrid_spin_leaves_the_sleep_share() -> None:
+    assert hybrid_spin_ns(1e-4) == 80_000
+    assert hybrid_spin_ns(1 / 18_000, 0.25) == round(1e9 / 18_000 * 0.75)
+    with pytest.raises(ValueError, match="sleep_share"):
+        hybrid_spin_ns(1e-4, 1.0)
+
+
+def test_pacing_counts_a_stall_once_and_its_overruns_each() -> None:
+    """A 5.5 ms stall at 1 kHz: at least 5 ticks overrun, all in one event; the loop
+    catches up and keeps the mean rate; the garbage collector is on again after."""
+    def work(k: int) -> None:
+        if k == 50:
+            time.sleep(0.0055)
+            assert not gc.isenabled()
+
+    st = pace(300, 1e-3, work, spin_ns=hybrid_spin_ns(1e-3))
+    d = st.to_dict()
+    assert d["overruns"] >= 5 and 1 <= d["overrun_events"] <= d["overruns"]
+    assert st.lateness_ns[51] >= 4_500_000
+    assert gc.isenabled()
+    assert abs(d["rate_error_pct"]) < 1.0
+
+
+def test_pacing_refuses_bad_input() -> None:
+    with pytest.raises(ValueError, match="n_ticks"):
+        pace(0, 1e-3)
+    with pytest.raises(ValueError, match="period_s"):
+        pace(10, float("nan"))
+
+
+def test_rt_throttling_is_reported() -> None:
+    text = rt_throttling()
+    assert "sched_rt_runtime_us" in text or text == "unknown"
 
 
 def test_realtime_setup_reports_refusals() -> None:
