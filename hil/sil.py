@@ -24,10 +24,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 import plant_emulator
-from hil.errors import EnvironmentProblemError, RigBrokenError
+from hil.errors import EnvironmentProblemError, RigBrokenError, ScenarioError
 from hil.firmware import BUILD_DIR, FIRMWARE_SRC
 from hil.recorder import RunRecorder, run_signals
-from hil.run import RunOutcome, make_timeline
+from hil.run import RunOutcome, _plant_warnings, make_timeline
 from hil.scenario import Scenario
 from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError
@@ -39,9 +39,9 @@ from protocols.codec import MessageCodec
 
 LIB_NAME = "libforcehil_sil.so"
 SIL_TARGET = "forcehil_core_shared"
-ABI_VERSION = 1
-NCOLS = 11
-POS, ENC, VEL, CUR, IREF, FTRUE, CONTACT, FHAT, DHAT, AREF, EXEC_US = range(NCOLS)
+ABI_VERSION = 2
+NCOLS = 12
+POS, ENC, VEL, CUR, IREF, FTRUE, CONTACT, FHAT, DHAT, AREF, EXEC_US, STATE = range(NCOLS)
 RX = 1
 IDLE, ENABLED, FAULT = 1, 2, 3
 
@@ -253,6 +253,12 @@ class SilResult:
     blocks: int
     python_steps: int
     error: str | None = None
+    plant: Plant | None = None  # at the end: stroke_hits, saturated_ticks as in lockstep
+    ended: bool = False  # an `end` event stopped the run before n_ticks_planned
+
+    @property
+    def last_state(self) -> int:
+        return int(self.cols[STATE, -1]) if self.n_ticks else IDLE
 
     def record(self) -> TickRecord:
         """The per-tick ground truth as the lockstep loop records it (numpy columns)."""
@@ -262,15 +268,20 @@ class SilResult:
                           vel_m_per_s=c[VEL], current_a=c[CUR], i_ref_a=c[IREF],  # type: ignore[arg-type]
                           force_true_n=c[FTRUE], force_cmd_n=self.force_cmd_n,  # type: ignore[arg-type]
                           mass_kg=self.mass_kg, in_contact=c[CONTACT] != 0,  # type: ignore[arg-type]
-                          latency_ns=np.zeros(n, dtype=np.int64))  # type: ignore[arg-type]
+                          latency_ns=np.zeros(n, dtype=np.int64),  # type: ignore[arg-type]
+                          drive_state=c[STATE].astype(np.int64))  # type: ignore[arg-type]
 
 
 def simulate(scn: Scenario) -> SilResult:
     """Run ``scn`` through the C core and the plant; no trace, no specs."""
     lib = load_library()
+    tl = make_timeline(scn)
+    if tl.has_faults:
+        kinds = sorted({e.kind for e in tl.events if e.fault is not None})
+        raise ScenarioError(scn.path, "events", f"bus faults ({', '.join(kinds)}) need a "
+                            "bus: SIL has none; run this scenario in lockstep (hil run)")
     core = SilCore(scn.firmware)
     plant = Plant(scn.plant_params(), scn.period_s)
-    tl = make_timeline(scn)
     n = scn.n_ticks
     cols = np.zeros((NCOLS, n))
     fcmd = np.zeros(n)
@@ -307,6 +318,8 @@ def simulate(scn: Scenario) -> SilResult:
                 elif a.kind == "stiffness":
                     plant.set_stiffness(a.value)
                     rebuilt = True
+            if tl.ended:  # as in lockstep: the run stops before this tick
+                break
             if rebuilt:
                 _load_plant(cp, plant)
             force_cmd = tl.force_cmd_n
@@ -317,24 +330,33 @@ def simulate(scn: Scenario) -> SilResult:
         fcmd[k:k + done] = force_cmd
         mass[k:k + done] = plant.params.mass_kg
         k += done
-        if done < want:  # a contact mode change inside tick k: the exact plant takes it
+        if done and plant._at_stop:
+            plant._at_stop = False  # C steps only ticks inside the stroke: off the stop
+        if done < want:  # a contact change or a stroke end in tick k: the exact plant
             _from_c(cp, plant)
             plant.step(pending.value * 1e-07)
             s = plant.state
             cols[POS, k], cols[VEL, k], cols[CUR, k] = s.pos_m, s.vel_m_per_s, s.current_a
             cols[FTRUE, k], cols[CONTACT, k] = plant.contact_force_n(), float(s.in_contact)
             fcmd[k], mass[k] = force_cmd, plant.params.mass_kg
+            if plant.stroke_hit:  # the lockstep loop's event for it
+                tl.fired.append((k, "stroke_end", f"hard stop at {plant.stroke_hit}"))
+                plant.stroke_hit = ""
             _to_c(cp, plant)
             py_steps += 1
             k += 1
         if not np.isfinite(cp.pos_m):
-            wall = time.perf_counter() - t0
-            return SilResult(k, cols[:, :k], fcmd[:k], mass[:k], commands, tl.fired,
-                             bool(cp.stroke_violation), wall, blocks, py_steps,
-                             f"plant state is not finite at tick {k}")
+            break
     wall = time.perf_counter() - t0
-    return SilResult(n, cols, fcmd, mass, commands, tl.fired, bool(cp.stroke_violation), wall,
-                     blocks, py_steps)
+    _from_c(cp, plant)
+    # the amplifier's clamp, counted as the Python plant counts it (u != i_ref)
+    plant.saturated_ticks = int(np.count_nonzero(np.abs(cols[IREF, :k])
+                                                 > plant.params.amp_current_limit_a))
+    error = None if np.isfinite(cp.pos_m) else f"plant state is not finite at tick {k}"
+    if k < n:
+        cols, fcmd, mass = cols[:, :k], fcmd[:k], mass[:k]
+    return SilResult(k, cols, fcmd, mass, commands, tl.fired, bool(cp.stroke_violation), wall,
+                     blocks, py_steps, error, plant, tl.ended)
 
 
 def _quantize(values: np.ndarray, scale: float) -> np.ndarray:
@@ -396,10 +418,7 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
     c = res.cols
     pos_raw_m = np.rint(c[ENC] / 1e-11) * 1e-11
     sensor = _pack(MessageCodec("SENSOR"), {"tick": ticks & 0xFFFFFF, "pos_m": pos_raw_m})
-    # the drive's state at each tick, from the commands
-    state = np.full(n, IDLE)
-    for cmd in res.commands:
-        state[cmd.tick:] = cmd.state_after
+    state = c[STATE].astype(np.int64)  # as each ACTUATION carried it
     act = _pack(MessageCodec("ACTUATION"), {
         "tick": ticks & 0xFFFFFF, "i_ref_a": c[IREF],
         "saturated": (np.abs(c[IREF]) >= float(scn.firmware["i_max_a"]) - 1e-7)
@@ -445,6 +464,10 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
             last_state = cmd.state_after
         fa(Frame(k, w, s_id, sensor[k], TX))
         fa(Frame(k, w, a_id, act[k], RX))
+        if state[k] != last_state:  # a fault inside the tick: the drive says so at once
+            last_state = int(state[k])
+            for cid, d in status(last_state, k):
+                fa(Frame(k, w, cid, d, RX))
         if k % tdec == 0:
             j = k // tdec
             fa(Frame(k, w, f_id, tf[j], RX))
@@ -538,8 +561,11 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
                                       for k, v in vars(tr).items()}))
         for tick, kind, label in res.fired:
             rec.event(tick * scn.period_s, kind, label)
-        if res.stroke_violation:
-            rec.log(scn.duration_s, "warning", "the motor left its stroke")
+        for w in _plant_warnings(res.plant):
+            rec.log(scn.duration_s, "warning", w)
+        if res.ended:
+            rec.log(res.n_ticks * scn.period_s, "info", f"an end event ended the run after "
+                    f"{res.n_ticks} of {scn.n_ticks} ticks")
         if error is None:
             rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
         else:
@@ -573,12 +599,17 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
             "frames_rx": sum(1 for f in frames if f.direction == RX),
             "stale_actuations": 0,
             "drive_counters": {"late": 0, "missing": 0, "malformed": 0},
-            "drive_last_state": "IDLE",
+            "drive_last_state": "FAULT" if res is not None and res.last_state == FAULT
+            else "IDLE",  # the host disables at the end: FAULT stays, the rest is IDLE
             "ideal_force_n": scn.ideal_force_n(),
+            "stroke_hits": None if res is None or res.plant is None else res.plant.stroke_hits,
+            "saturated_ticks": None if res is None or res.plant is None
+            else res.plant.saturated_ticks,
             "sil_blocks": None if res is None else res.blocks,
             "sil_python_steps": None if res is None else res.python_steps,
             "timings_s": timings,
         },
+        "warnings": _plant_warnings(None if res is None else res.plant),
         "trace": str(out_dir / "trace.mcap") if trace else None,
         "trace_counts": counts,
     }

@@ -159,6 +159,7 @@ int sil_run_block(struct sil *s, struct sil_plant *p, int n, double *out, int ca
         c[SIL_DHAT][k] = tel[1];
         c[SIL_AREF][k] = tel[2];
         c[SIL_EXEC_US][k] = tel[3];
+        c[SIL_STATE][k] = (double)s->state;
         const double u = iref < -lim ? -lim : (iref > lim ? lim : iref);
         const double z[6] = {p->pos_m, p->vel_m_per_s, p->current_a, p->deflection_m, u, 1.0};
         const int m = p->in_contact != 0;
@@ -168,7 +169,7 @@ int sil_run_block(struct sil *s, struct sil_plant *p, int n, double *out, int ca
             nx[i] = row[0] * z[0] + row[1] * z[1] + row[2] * z[2] + row[3] * z[3] +
                     row[4] * z[4] + row[5] * z[5];
         }
-        if (guard(p, m, nx) < 0.0) {
+        if (guard(p, m, nx) < 0.0 || !(nx[0] >= p->stroke_min_m && nx[0] <= p->stroke_max_m)) {
             *pending_iref_raw = iraw;
             return k;
         }
@@ -176,9 +177,6 @@ int sil_run_block(struct sil *s, struct sil_plant *p, int n, double *out, int ca
         p->vel_m_per_s = nx[1];
         p->current_a = nx[2];
         p->deflection_m = m ? nx[0] - p->contact_pos_m : nx[3];
-        if (!(p->pos_m >= p->stroke_min_m && p->pos_m <= p->stroke_max_m)) {
-            p->stroke_violation = 1;
-        }
         double f = 0.0;
         if (m) {
             f = p->stiffness * p->deflection_m + p->damping * p->vel_m_per_s;

@@ -12,12 +12,13 @@
 
 #include <stdint.h>
 
-#define SIL_ABI_VERSION 1
+#define SIL_ABI_VERSION 2
 
-/* Columns of the output array of sil_run_block (column c of tick k at out[c * cap + k]). */
+/* Columns of the output array of sil_run_block (column c of tick k at out[c * cap + k]);
+ * SIL_STATE is the drive state its ACTUATION of that tick carried. */
 enum sil_col {
     SIL_POS = 0, SIL_ENC, SIL_VEL, SIL_CUR, SIL_IREF, SIL_FTRUE, SIL_CONTACT,
-    SIL_FHAT, SIL_DHAT, SIL_AREF, SIL_EXEC_US, SIL_NCOLS
+    SIL_FHAT, SIL_DHAT, SIL_AREF, SIL_EXEC_US, SIL_STATE, SIL_NCOLS
 };
 
 /* Drive states as in STATUS. */
@@ -28,7 +29,7 @@ struct sil_plant {
     double phi[2][4][6];   /* rows x, v, i, y of expm(A Ts), [0] free, [1] in contact */
     double pos_m, vel_m_per_s, current_a, deflection_m;
     int32_t in_contact;
-    int32_t stroke_violation;
+    int32_t stroke_violation;  /* kept by the caller: stroke ends go to its plant */
     double contact_pos_m, stiffness, damping, current_limit_a, encoder_resolution_m;
     double stroke_min_m, stroke_max_m;
 };
@@ -66,7 +67,8 @@ int32_t sil_sensor(struct sil *s, int64_t pos_raw, float *telem);
 /**
  * Step plant and drive for up to n ticks, writing tick k0 + j to column offsets k0 + j.
  * Stops early, before stepping the plant, at a tick whose step would change the contact
- * mode (the caller steps that one with the exact event location), or after a fault.
+ * mode or leave the stroke (the caller steps that one: the exact event location, the
+ * hard stop), with the drive's columns of that tick already written.
  * @return ticks completed; *pending_iref_raw gets the ACTUATION raw of the tick not
  *         stepped when the return is < n and the plant is left to the caller.
  */

@@ -10,6 +10,7 @@ import pytest
 
 from hil import predictions, sil
 from hil.cli import main as hil_main
+from hil.errors import ScenarioError
 from hil.scenario import load_scenario
 from plant_emulator.physics import Plant
 
@@ -111,3 +112,62 @@ def test_sil_sweep_writes_traces_only_for_failing_cases(tmp_path: Path) -> None:
     assert s2["passed"] == 2 and not list(out2.glob("*/trace.mcap"))
     with pytest.raises(ValueError, match="traces"):
         run_sweep_sil(load_sweep(ok), out2, 1, traces="some")
+
+
+def test_sil_stroke_end_is_the_python_plants_hard_stop() -> None:
+    """A stroke end inside the run: the tick goes to the Python plant (clamp, velocity
+    lost), bit for bit as lockstep's plant, with its stroke_end events and hit count."""
+    scn = load_scenario(TABLE1 / "ktn1.0_mn0.8.toml", {"plant.stroke_max_m": 1e-4})
+    res = sil.simulate(scn)
+    plant = Plant(scn.plant_params(), scn.period_s)
+    pos, hits = [], []
+    for k in range(res.n_ticks):
+        plant.step(res.cols[sil.IREF, k])
+        pos.append(plant.state.pos_m)
+        if plant.stroke_hit:
+            hits.append(k)
+            plant.stroke_hit = ""
+    assert np.array_equal(np.asarray(pos), res.cols[sil.POS])
+    assert hits and float(np.max(res.cols[sil.POS])) == 1e-4
+    assert res.plant is not None and res.plant.stroke_hits == len(hits)
+    assert [k for k, kind, _ in res.fired if kind == "stroke_end"] == hits
+
+
+def test_sil_end_event_stops_the_run(tmp_path: Path) -> None:
+    """As in lockstep: an end event stops the run before its tick."""
+    f = tmp_path / "end.toml"
+    f.write_text(f'[scenario]\nbase = "{(TABLE1 / "base.toml").as_posix()}"\nname = "e"\n'
+                 '[[events]]\nat_s = 0.0\nkind = "enable"\n'
+                 '[[events]]\nat_s = 0.0\nkind = "force"\nforce_cmd_n = 0.1\n'
+                 '[[events]]\nwhen = "force_true_n > 0.05"\nkind = "end"\n[[specs]]\n'
+                 'name = "s"\nkind = "stable"\nsignal = "force_true_n"\n')
+    scn = load_scenario(f)
+    res = sil.simulate(scn)
+    first = int(np.argmax(res.cols[sil.FTRUE] > 0.05))
+    assert res.ended and 0 < first < res.n_ticks <= first + 2
+    s = sil.run_sil(scn, tmp_path / "run", trace=False).outcome.summary
+    assert s["metrics"]["ticks"] == res.n_ticks < s["metrics"]["ticks_planned"]
+
+
+def test_sil_refuses_bus_faults(tmp_path: Path) -> None:
+    f = tmp_path / "drop.toml"
+    f.write_text(f'[scenario]\nbase = "{(TABLE1 / "base.toml").as_posix()}"\nname = "d"\n'
+                 '[[events]]\nat_s = 0.0\nkind = "enable"\n'
+                 '[[events]]\nat_s = 0.01\nkind = "drop"\nmessage = "SENSOR"\n'
+                 'duration_s = 0.001\n')
+    with pytest.raises(ScenarioError, match=r"bus faults .*drop"):
+        sil.simulate(load_scenario(f))
+
+
+def test_sil_drive_state_column() -> None:
+    """The drive state each ACTUATION carried (the trace's drive_state): IDLE until the
+    enable, ENABLED after."""
+    scn = load_scenario(TABLE1 / "ktn1.0_mn1.0.toml", {
+        "scenario.duration_s": 0.05, "specs": [],
+        "events": [{"at_s": 0.01, "kind": "enable"},
+                   {"at_s": 0.0, "kind": "force", "force_cmd_n": 0.1}]})
+    res = sil.simulate(scn)
+    k_on = round(0.01 / scn.period_s)
+    st = res.record().drive_state
+    assert set(st[:k_on].tolist()) == {sil.IDLE}  # type: ignore[attr-defined]
+    assert set(st[k_on:].tolist()) == {sil.ENABLED}  # type: ignore[attr-defined]
