@@ -17,6 +17,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--mode", choices=("lockstep", "sil"), default="lockstep",
                    help="lockstep HIL over vcan (default) or sil: the C core in process, "
                    "one worker per core (--parallel sets the number)")
+    p.add_argument("--traces", choices=("none", "failed", "all"), default="none",
+                   help="sil: write trace.mcap for no case (default), the cases that did "
+                   "not pass, or every case")
     add_bus_args(p)
     p.set_defaults(func=run)
 
@@ -31,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         from hil.sil_sweep import run_sweep_sil
         bar = Progress(len(sd.cases), f"sil sweep {args.scenario.stem}")
         summary = run_sweep_sil(sd, args.out, args.parallel, case_dirs=True,
-                                progress=bar.update)
+                                traces=args.traces, progress=bar.update)
         bar.close()
         print(matrix_table(summary).replace(" buses ", " workers "))
         print(f"\nsummary: {args.out / 'sweep.json'}")

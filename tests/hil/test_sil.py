@@ -171,3 +171,16 @@ def test_sil_drive_state_column() -> None:
     st = res.record().drive_state
     assert set(st[:k_on].tolist()) == {sil.IDLE}  # type: ignore[attr-defined]
     assert set(st[k_on:].tolist()) == {sil.ENABLED}  # type: ignore[attr-defined]
+
+
+def test_sil_sweep_cli_traces_all(tmp_path: Path) -> None:
+    f = tmp_path / "g.toml"
+    f.write_text(f'[scenario]\nbase = "{(TABLE1 / "base.toml").as_posix()}"\nname = "g"\n'
+                 'duration_s = 0.2\n[[specs]]\nname = "s"\nkind = "stable"\n'
+                 'signal = "force_true_n"\n[sweep]\nkind = "grid"\n[[sweep.params]]\n'
+                 'key = "firmware.mass_rfob_kg"\nvalues = [0.9, 1.1]\n')
+    out = tmp_path / "out"
+    hil_main(["sweep", str(f), "--mode", "sil", "--out", str(out), "--parallel", "1",
+              "--traces", "all"])
+    assert sorted(p.parent.name for p in out.glob("*/trace.mcap")) == ["case_0000",
+                                                                        "case_0001"]
