@@ -112,6 +112,14 @@ target_link_libraries(forcehil-fw PRIVATE fh_app fh_port_linux_boot)
 add_executable(lockstep_peer tools/lockstep_peer.c)
 target_link_libraries(lockstep_peer PRIVATE fh_proto)
 
+# the lockstep loop's clean path in C for plant_emulator.lockstep (ctypes); bit-identical
+# with the Python plant only without contracted multiply-adds
+add_library(forcehil_lockstep SHARED tools/lockstep_block.c)
+target_compile_options(forcehil_lockstep PRIVATE -ffp-contract=off)
+if(M_LIB)
+  target_link_libraries(forcehil_lockstep PRIVATE ${M_LIB})
+endif()
+
 # tests
 enable_testing()
 function(fh_test name src)

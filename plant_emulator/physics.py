@@ -141,6 +141,16 @@ class Plant:
         self._stroke = (p.stroke_min_m, p.stroke_max_m)
         self._enc_r = p.encoder_resolution_m
         self._fast = _fast_coefficients(self._modes[False].phi, self._modes[True].phi)
+        self._block_parts = None if self._fast is None else (
+            *self._fast, (self._k, self._d, self._c, self._lim, self._enc_r, *self._stroke))
+
+    def block_parts(self) -> tuple[tuple[float, ...], tuple[float, ...],
+                                   tuple[float, ...]] | None:
+        """What a compiled tick loop needs to step this plant as step() does (free and
+        contact coefficients; stiffness, damping, contact position, current limit,
+        encoder resolution, stroke ends), the same object until the plant is rebuilt;
+        None while only step() may step it (no fast path, or pressed against a stop)."""
+        return None if self._at_stop else self._block_parts
 
     def set_mass(self, mass_kg: float) -> None:
         if not (math.isfinite(mass_kg) and mass_kg > 0):

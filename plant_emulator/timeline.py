@@ -111,6 +111,13 @@ class Timeline:
         return not self._active and not self._waiting and not self._armed and (
             self._next is None or self._next > k)
 
+    def idle_ticks(self, k: int) -> int:
+        """How many ticks from ``k`` on are idle (no ``actions`` call needed); 0 if ``k``
+        is not. Holds until the next ``actions`` call, which is what changes it."""
+        if self._active or self._waiting or self._armed:
+            return 0
+        return 1 << 62 if self._next is None else max(self._next - k, 0)
+
     def actions(self, k: int, plant: Plant) -> list[Action]:
         """What to do before SENSOR(k): commands to send, plant changes to make."""
         out: list[Action] = []

@@ -1,0 +1,176 @@
+"""The lockstep loop's clean path in C (firmware_c/tools/lockstep_block.c, ctypes).
+
+Under emulation (the vcan VM) every Python bytecode and system call costs 15-30 times its
+native price, and a Python tick (SENSOR out, frames in, plant step, 13 record columns)
+costs several C <-> C round trips. run_lockstep hands runs of quiet ticks (no timeline
+action, no fault window) to this block: the same plant arithmetic (bit for bit), the same
+wire layout (taken from protocols' codec here), the same counters. Ticks on which the
+contact mode changes or the stroke ends are handed back to the Python plant.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from plant_emulator.physics import Plant
+from protocols.codec import MessageCodec
+
+if TYPE_CHECKING:
+    from plant_emulator.lockstep import TickRecord
+
+LIB_ENV = "FORCEHIL_LOCKSTEP_LIB"
+LIB_NAME = "libforcehil_lockstep.so"
+ABI_VERSION = 1
+DONE, HANDBACK, TIMEOUT, IO_ERROR = range(4)
+
+_d, _i32, _u32, _u64, _i64 = (ctypes.c_double, ctypes.c_int32, ctypes.c_uint32,
+                              ctypes.c_uint64, ctypes.c_int64)
+
+
+class _Plant(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [
+                ("pos_m", _d), ("vel_m_per_s", _d), ("current_a", _d), ("deflection_m", _d),
+                ("in_contact", _i32), ("saturated_ticks", _i32),
+                ("free_c", _d * 10), ("contact_c", _d * 12),
+                ("stiffness", _d), ("damping", _d), ("contact_pos_m", _d),
+                ("current_limit_a", _d), ("encoder_resolution_m", _d),
+                ("stroke_min_m", _d), ("stroke_max_m", _d)]
+
+
+class _Wire(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [
+                ("fd", _i32), ("sensor_id", _u32), ("act_id", _u32),
+                ("tick_mask", _u32), ("pos_shift", _u32), ("act_tick_mask", _u32),
+                ("i_shift", _u32), ("i_len", _u32), ("state_shift", _u32),
+                ("pos_mask", _u64), ("i_mask", _u64), ("pos_scale", _d), ("i_scale", _d)]
+
+
+class _Cols(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [(n, ctypes.POINTER(_d)) for n in (
+        "pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a", "force_true_n")] + [
+        ("in_contact", ctypes.POINTER(ctypes.c_uint8)), ("latency_ns", ctypes.POINTER(_i64)),
+        ("wall_ns", ctypes.POINTER(_i64)), ("drive_state", ctypes.POINTER(ctypes.c_uint8))]
+
+
+class _Result(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [
+                ("ticks", _i32), ("status", _i32), ("err", _i32), ("drive_state", _i32),
+                ("frames_tx", _i64), ("frames_rx", _i64), ("stale", _i64),
+                ("i_ref_a", _d), ("latency_ns", _i64), ("wall_ns", _i64)]
+
+
+def library_path() -> Path:
+    env = os.environ.get(LIB_ENV)
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "build" / "fw" / LIB_NAME
+
+
+_LIB: ctypes.CDLL | None = None
+
+
+def load_library() -> ctypes.CDLL | None:
+    """The library, or None where it is not built (run_lockstep then ticks in Python)."""
+    global _LIB
+    if _LIB is not None:
+        return _LIB
+    path = library_path()
+    if not path.is_file():
+        return None
+    lib = ctypes.CDLL(str(path))
+    sizes = [ctypes.sizeof(t) for t in (_Plant, _Wire, _Cols, _Result)]
+    if lib.lb_abi_version() != ABI_VERSION or [lib.lb_sizes(i) for i in range(4)] != sizes:
+        raise RuntimeError(f"{path}: ABI mismatch with plant_emulator/lockstep_c.py "
+                           "(rebuild: cmake --build build/fw)")
+    lib.lb_run.argtypes = [ctypes.POINTER(_Wire), ctypes.POINTER(_Plant),
+                           ctypes.POINTER(_Cols), _i64, ctypes.c_int, ctypes.POINTER(_Result)]
+    lib.lb_run.restype = ctypes.c_int
+    _LIB = lib
+    return lib
+
+
+@dataclass
+class BlockResult:
+    ticks: int
+    status: int
+    err: int
+    drive_state: int
+    i_ref_a: float  # HANDBACK: the ACTUATION of the tick handed back
+    latency_ns: int
+    wall_ns: int
+
+
+class CBlock:
+    """One socket's C tick block; ``run`` appends the ticks it did to the record."""
+
+    def __init__(self, lib: ctypes.CDLL, fd: int, sensor_id: int, act_id: int,
+                 cap: int = 512) -> None:
+        self._run = lib.lb_run
+        sensor, act = MessageCodec("SENSOR"), MessageCodec("ACTUATION")
+        s_tick, s_pos = sensor.signal("tick"), sensor.signal("pos_m")
+        a_tick, a_i = act.signal("tick"), act.signal("i_ref_a")
+        self.wire = _Wire(fd=fd, sensor_id=sensor_id, act_id=act_id, tick_mask=s_tick.mask,
+                          pos_shift=s_pos.start, act_tick_mask=a_tick.mask, i_shift=a_i.start,
+                          i_len=a_i.length, state_shift=act.signal("state").start,
+                          pos_mask=s_pos.mask, i_mask=a_i.mask, pos_scale=s_pos.scale,
+                          i_scale=a_i.scale)
+        self.cap = cap
+        self._bufs = {n: (_d * cap)() for n in ("pos_m", "enc_pos_m", "vel_m_per_s",
+                                                "current_a", "i_ref_a", "force_true_n")}
+        self._contact = (ctypes.c_uint8 * cap)()
+        self._state = (ctypes.c_uint8 * cap)()
+        self._lat, self._wall = (_i64 * cap)(), (_i64 * cap)()
+        self.cols = _Cols(**self._bufs, in_contact=self._contact, latency_ns=self._lat,
+                          wall_ns=self._wall, drive_state=self._state)
+        self.plant = _Plant()
+        self.result = _Result()
+        self._parts: object = None
+        self.frames_tx = self.frames_rx = self.stale = 0
+
+    def run(self, plant: Plant, k0: int, n: int, rec: TickRecord, force_cmd: float,
+            mass: float) -> BlockResult | None:
+        """Up to ``n`` (<= cap) ticks from ``k0``; None when the plant cannot go to C now."""
+        parts = plant.block_parts()
+        if parts is None:
+            return None
+        cp = self.plant
+        if parts is not self._parts:  # rebuilt (mass or stiffness change): reload
+            free, contact, (k, d, c, lim, enc_r, lo, hi) = parts
+            cp.free_c[:] = free
+            cp.contact_c[:] = contact
+            cp.stiffness, cp.damping, cp.contact_pos_m = k, d, c
+            cp.current_limit_a, cp.encoder_resolution_m = lim, enc_r
+            cp.stroke_min_m, cp.stroke_max_m = lo, hi
+            self._parts = parts
+        s = plant.state
+        cp.pos_m, cp.vel_m_per_s, cp.current_a, cp.deflection_m = (
+            s.pos_m, s.vel_m_per_s, s.current_a, s.deflection_m)
+        cp.in_contact = s.in_contact
+        cp.saturated_ticks = 0
+        r = self.result
+        r.frames_tx = r.frames_rx = r.stale = 0
+        m = self._run(ctypes.byref(self.wire), ctypes.byref(cp), ctypes.byref(self.cols),
+                      k0, n, ctypes.byref(r))
+        self.frames_tx += r.frames_tx
+        self.frames_rx += r.frames_rx
+        self.stale += r.stale
+        if m:
+            s.pos_m, s.vel_m_per_s, s.current_a, s.deflection_m = (
+                cp.pos_m, cp.vel_m_per_s, cp.current_a, cp.deflection_m)
+            plant.saturated_ticks += cp.saturated_ticks
+            b = self._bufs
+            rec.tick.extend(range(k0, k0 + m))
+            for name, buf in b.items():
+                getattr(rec, name).extend(buf[:m])
+            rec.in_contact.extend([s.in_contact] * m)
+            rec.force_cmd_n.extend([force_cmd] * m)
+            rec.mass_kg.extend([mass] * m)
+            rec.latency_ns.extend(self._lat[:m])
+            rec.drive_state.extend(self._state[:m])
+            rec.wall_ns.extend(self._wall[:m])
+        return BlockResult(m, r.status, r.err, r.drive_state, r.i_ref_a, r.latency_ns,
+                           r.wall_ns)
