@@ -120,6 +120,10 @@ if(M_LIB)
   target_link_libraries(forcehil_lockstep PRIVATE ${M_LIB})
 endif()
 
+# the recorder's bus listener (hil/recorder.py) and its benchmark's paced sender; a host tool
+add_executable(can_spool tools/can_spool.c)
+target_link_libraries(can_spool PRIVATE fh_proto)
+
 # tests
 enable_testing()
 function(fh_test name src)

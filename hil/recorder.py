@@ -1,19 +1,27 @@
 """The run recorder: decodes what crossed the bus and writes the MCAP trace as the run goes.
 
-It runs in a process of its own (RecorderProcess), fed in blocks of ticks by the tick
-loop, so a run cut short leaves complete chunks behind, and it is finished on every exit
-path. Log time is the harness's virtual
-time (tick x Ts); publish time is the wall clock at which the plant sent or received
-the frame. Topics are documented in the README and kept stable.
+It runs in a process of its own (RecorderProcess), fed the plant truth in blocks of ticks
+by the tick loop, so a run cut short leaves complete chunks behind, and it is finished on
+every exit path. On a SocketCAN bus it records the frames itself: a listener of its own
+(firmware_c/tools/can_spool.c, like candump) spools every frame with the kernel's receive
+time, so recording costs the tick loop nothing and the writer may lag behind. Log time
+is the harness's virtual time (tick x Ts): a frame goes in the last tick that started
+before the kernel received it. Publish time is the frame's wall-clock (CLOCK_REALTIME)
+receive time. Topics are documented in the README and kept stable.
 """
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import dataclasses
 import json
 import multiprocessing as mp
+import os
 import signal
+import struct
+import subprocess
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,7 +34,7 @@ from mcap.writer import CompressionType, Writer
 
 from hil.signals import SIGNALS, RunSignals
 from plant_emulator.errors import RigError
-from plant_emulator.lockstep import DRIVE_MESSAGES, Frame, TickRecord
+from plant_emulator.lockstep import DRIVE_MESSAGES, RX, TX, Frame, TickRecord
 from protocols import DBC_PATH, frame_id
 from protocols.codec import MessageCodec
 
@@ -51,6 +59,17 @@ FRAME_SCHEMA = {
 TRUTH_FIELDS = ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a", "force_true_n",
                 "force_cmd_n", "mass_kg")
 TELEMETRY_FIELDS = ("force_hat_n", "dist_hat_n", "acc_ref_m_per_s2", "exec_time_us")
+# the drive's state per tick (ACTUATION.state, held while none arrives); not every loop has it
+TRUTH_OPTIONAL = ("drive_state",)
+BUS_META_NAME = "forcehil.bus"
+
+# can_spool's file: a header, then fixed-size records (layout in can_spool.c)
+SPOOL_MAGIC = b"FHSPOOL1"
+SPOOL_HEAD = struct.Struct("<8sQ")
+SPOOL_REC = np.dtype([("ts", "<u8"), ("can_id", "<u4"), ("drops", "<u4"), ("len", "u1"),
+                      ("kind", "u1"), ("pad", "V6"), ("data", "V8")])
+SPOOL_END = 1
+CAN_ID_MASK = 0x1FFFFFFF
 
 LOG_SCHEMA = {  # foxglove.Log
     "title": "foxglove.Log",
@@ -103,10 +122,13 @@ class RunRecorder:
             self._reg(m, f"/can/{bus}/decoded/{m}", f"forcehil.{m}", _object_schema(
                 f"forcehil.{m}", {"tick": "integer", **{s.name: "number"
                                                          for s in codec.signals}}))
-        self._reg("truth", "/plant/truth", "forcehil.PlantTruth", _object_schema(
+        truth_schema = _object_schema(
             "forcehil.PlantTruth", {"tick": "integer", "t_s": "number",
                                     **dict.fromkeys(TRUTH_FIELDS, "number"),
-                                    "in_contact": "boolean"}))
+                                    "in_contact": "boolean"})
+        truth_schema["properties"]["drive_state"] = {
+            "type": "integer", "description": "0 BOOT, 1 IDLE, 2 ENABLED, 3 FAULT"}
+        self._reg("truth", "/plant/truth", "forcehil.PlantTruth", truth_schema)
         self._reg("telemetry", "/drive/telemetry", "forcehil.DriveTelemetry", _object_schema(
             "forcehil.DriveTelemetry", {"tick": "integer", "t_s": "number",
                                         **dict.fromkeys(TELEMETRY_FIELDS, "number")}))
@@ -130,12 +152,14 @@ class RunRecorder:
             '"is_rtr":false,"is_extended":false,"is_error":false,"dlc":%d,"data":[%s]}')
         self._truth_tmpl = ('{"tick":%d,"t_s":%r,' + ",".join(f'"{f}":%r' for f in TRUTH_FIELDS)
                             + ',"in_contact":%s}')
+        self._truth_state_tmpl = self._truth_tmpl[:-1] + ',"drive_state":%d}'
         self._decoded_ids = {i for i, c in self._codecs.items() if c.name not in
                              ("SENSOR", "ACTUATION")}
         self.last_s = 0.0
         self._tel: dict[int, dict[str, float]] = {}
         self.status: list[tuple[int, dict[str, float]]] = []
         self.counters: dict[str, float] = {}
+        self.bus: dict[str, Any] | None = None  # the listener's figures, once it stopped
 
     # -- writing ---------------------------------------------------------------------
     def _reg(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
@@ -181,6 +205,9 @@ class RunRecorder:
         period = self.period_s
         cols = [getattr(r, f) for f in TRUTH_FIELDS]
         ticks, contact = r.tick, r.in_contact
+        states = r.drive_state if len(r.drive_state) == len(r) else None
+        if states is not None:
+            truth_tmpl = self._truth_state_tmpl
         n, i = len(frames), 0
         for j in range(len(r) + 1):
             k = ticks[j] if j < len(r) else None
@@ -199,8 +226,12 @@ class RunRecorder:
             if k is None:
                 break
             t = tick_ns(k)
-            msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
-                                "true" if contact[j] else "false")
+            if states is None:
+                msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
+                                    "true" if contact[j] else "false")
+            else:
+                msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
+                                    "true" if contact[j] else "false", states[j])
             add(ch_t, t, msg.encode(), t, seq_t)
             seq_t += 1
         if len(r):
@@ -247,13 +278,198 @@ class RunRecorder:
     def finish(self) -> RecorderResult:
         if self._open:
             self._open = False
+            if self.bus is not None:
+                self._w.add_metadata(BUS_META_NAME, {k: json.dumps(v)
+                                                     for k, v in self.bus.items()})
             self._w.finish()
             self._f.close()
         return self.result()
 
     def result(self) -> RecorderResult:
         return RecorderResult(dict(self.counts), dict(self.frames_by_id), self._tel,
-                              self.status, self.counters)
+                              self.status, self.counters, self.bus)
+
+
+def spool_tool() -> Path:
+    """The bus listener executable (built with the firmware)."""
+    from hil.firmware import BUILD_DIR
+    return BUILD_DIR / "can_spool"
+
+
+class BusListener:
+    """can_spool on the run's bus, and the reader of the file it spools to."""
+
+    def __init__(self, channel: str, spool: Path, ready_timeout_s: float = 30.0) -> None:
+        exe = spool_tool()
+        if not exe.exists():
+            raise RigError("recorder", f"bus listener not built: {exe} is missing "
+                           "(run `make firmware`)")
+        self.spool = spool
+        self._proc = subprocess.Popen([str(exe), "listen", "--channel", channel,
+                                       "--out", str(spool)],
+                                      stdin=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        self._buf = b""
+        self.frames = 0
+        self.drops = 0
+        self.ended = False
+        self.start_ns = 0
+        deadline = time.monotonic() + ready_timeout_s
+        while True:  # the header is written once the socket is bound
+            with contextlib.suppress(FileNotFoundError):
+                if spool.stat().st_size >= SPOOL_HEAD.size:
+                    break
+            if self._proc.poll() is not None or time.monotonic() > deadline:
+                self._proc.kill()
+                err = (self._proc.communicate()[1] or b"").decode(errors="replace").strip()
+                raise RigError("recorder", f"bus listener on {channel} did not start: "
+                               f"{err or f'exit code {self._proc.returncode}'}")
+            time.sleep(0.005)
+        self._f = spool.open("rb")
+        magic, self.start_ns = SPOOL_HEAD.unpack(self._f.read(SPOOL_HEAD.size))
+        if magic != SPOOL_MAGIC:
+            raise RigError("recorder", f"{spool}: not a can_spool file (magic {magic!r})")
+
+    def read(self) -> np.ndarray:
+        """The records spooled since the last call (frames only; the end record is noted)."""
+        self._buf += self._f.read()
+        n = len(self._buf) // SPOOL_REC.itemsize
+        if n == 0:
+            return np.zeros(0, SPOOL_REC)
+        cut = n * SPOOL_REC.itemsize
+        recs = np.frombuffer(self._buf[:cut], SPOOL_REC)
+        self._buf = self._buf[cut:]
+        end = recs["kind"] == SPOOL_END
+        if end.any():
+            self.ended = True
+            last = recs[end][-1]
+            self.drops = max(self.drops, int(last["drops"]))
+            if int(last["can_id"]) != (self.frames + int((~end).sum())) & 0xFFFFFFFF:
+                raise RigError("recorder", f"{self.spool}: the listener wrote "
+                               f"{int(last['can_id'])} frames, the file holds fewer")
+            recs = recs[~end]
+        if len(recs):
+            self.drops = max(self.drops, int(recs["drops"].max()))
+        self.frames += len(recs)
+        return recs
+
+    def stop(self, timeout_s: float = 60.0) -> np.ndarray:
+        """Stop listening (what is queued in the socket is still written); the rest."""
+        if self._proc.poll() is None:
+            self._proc.send_signal(signal.SIGTERM)
+        try:
+            _, err = self._proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            _, err = self._proc.communicate()
+        out = self.read()
+        if self._proc.returncode != 0 or not self.ended:
+            msg = (err or b"").decode(errors="replace").strip()
+            raise RigError("recorder", f"bus listener failed (exit code "
+                           f"{self._proc.returncode}): {msg or 'no end record'}")
+        return out
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait()
+        self._f.close()
+        with contextlib.suppress(OSError):
+            self.spool.unlink()
+
+
+class BusTimeline:
+    """Frames from the listener placed in virtual time, written with the plant truth in
+    tick order.
+
+    A frame belongs to the last tick whose start (TickRecord.wall_ns, CLOCK_REALTIME)
+    precedes the kernel's receive time, so frames the faults drop, corrupt or reorder
+    still get sane times. Tick j is written once a frame received after tick j+1 started
+    has been read: the socket queue is in time order, so tick j has all its frames.
+    """
+
+    def __init__(self, rec: RunRecorder, node_id: int) -> None:
+        self.rec = rec
+        self.plant_ids = {frame_id(m, node_id) for m in ("SENSOR", "COMMAND")}
+        self.drive_ids = {frame_id(m, node_id) for m in DRIVE_MESSAGES}
+        self.truth = TickRecord()
+        self.stamps: list[int] = []
+        self.ticks: list[int] = []
+        self.rows_done = 0
+        self.frames: list[tuple[int, int, bytes]] = []  # (kernel ns, id, data) not written
+        self.max_ts = 0
+        self.last_idx = 0
+        # frames per direction within the loop's window (the loop's own counters' span)
+        self.window: list[int | None] = [None, None]
+        self.counts = {"plant": 0, "drive": 0, "other": 0}
+        self.in_window = {"plant": 0, "drive": 0, "other": 0}
+
+    def add_truth(self, r: TickRecord) -> None:
+        for f in dataclasses.fields(TickRecord):
+            getattr(self.truth, f.name).extend(getattr(r, f.name))
+        self.stamps.extend(r.wall_ns)
+        self.ticks.extend(r.tick)
+        if len(self.stamps) != len(self.ticks):
+            raise RigError("recorder", "the tick loop sent truth rows without wall_ns: "
+                           "frames from the bus cannot be placed in time")
+
+    def add_frames(self, recs: np.ndarray) -> None:
+        if not len(recs):
+            return
+        ids = (recs["can_id"] & CAN_ID_MASK).tolist()
+        ts = recs["ts"].tolist()
+        lens = recs["len"].tolist()
+        data = [bytes(d)[:n] for d, n in zip(recs["data"], lens, strict=True)]
+        self.frames.extend(zip(ts, ids, data, strict=True))
+        self.max_ts = max(self.max_ts, max(ts))
+
+    def _side(self, cid: int) -> str:
+        return "plant" if cid in self.plant_ids else "drive" if cid in self.drive_ids \
+            else "other"
+
+    def flush(self, final: bool = False) -> None:
+        stamps = self.stamps
+        if final:
+            upto_row, upto_ts = len(stamps), None
+        else:
+            w = bisect.bisect_right(stamps, self.max_ts) - 1
+            if w <= self.rows_done:
+                return
+            upto_row, upto_ts = w, stamps[w]
+        n = len(self.frames)
+        if upto_ts is not None:
+            n = 0
+            while n < len(self.frames) and self.frames[n][0] < upto_ts:
+                n += 1
+        out: list[Frame] = []
+        lo, hi = self.window
+        inside = self.in_window
+        counts = self.counts
+        idx = self.last_idx
+        for ts, cid, data in self.frames[:n]:
+            idx = max(idx, bisect.bisect_right(stamps, ts, lo=idx) - 1)
+            tick = self.ticks[idx] if stamps else 0
+            side = self._side(cid)
+            counts[side] += 1
+            if lo is not None and ts > lo and (hi is None or ts <= hi):
+                inside[side] += 1
+            out.append(Frame(tick, ts, cid, data, TX if side == "plant" else RX))
+        self.last_idx = idx
+        del self.frames[:n]
+        base = self.rows_done
+        rows = _rows(self.truth, 0, upto_row - base)
+        for f in dataclasses.fields(TickRecord):
+            del getattr(self.truth, f.name)[:upto_row - base]
+        self.rows_done = upto_row
+        self.rec.write_block(out, rows)
+
+    def summary(self, drops: int, frames: int) -> dict[str, Any]:
+        lo, hi = self.window
+        return {"listener": "can_spool", "frames_recorded": frames, "kernel_drops": drops,
+                "frames_plant": self.counts["plant"], "frames_drive": self.counts["drive"],
+                "frames_other": self.counts["other"],
+                "window_start_ns": lo, "window_end_ns": hi,
+                "window_frames_plant": self.in_window["plant"] if lo is not None else None,
+                "window_frames_drive": self.in_window["drive"] if lo is not None else None}
 
 
 def _rows(r: TickRecord, a: int, b: int) -> TickRecord:
@@ -267,6 +483,7 @@ class RecorderResult:
     telemetry: dict[int, dict[str, float]]
     status: list[tuple[int, dict[str, float]]]
     counters: dict[str, float]
+    bus: dict[str, Any] | None = None  # BusTimeline.summary() when it listened on the bus
 
 
 def run_signals(period_s: float, record: TickRecord,
@@ -299,10 +516,12 @@ class RecorderProcess:
     harness died, so a trace is finished whatever happens to the run.
     """
 
-    def __init__(self, path: Path, **kwargs: Any) -> None:
+    def __init__(self, path: Path, *, listen: str | None = None, **kwargs: Any) -> None:
+        """``listen``: a SocketCAN channel to record every frame of from its own socket
+        (the frames passed to feed() are then not used); returns once it listens."""
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, kwargs),
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, listen, kwargs),
                                  daemon=False,
                                  name="forcehil-recorder")
         self._proc.start()
@@ -310,7 +529,14 @@ class RecorderProcess:
         self._frames_done = 0
         self._ticks_done = 0
         self._events_done = 0
+        self.listening = listen is not None
         self.result: RecorderResult | None = None
+        if self.listening:
+            try:
+                self._reply(60.0)
+            except RigError:
+                self._proc.join(30)
+                raise
 
     def _send(self, msg: tuple[Any, ...]) -> None:
         try:
@@ -327,8 +553,17 @@ class RecorderProcess:
         """Send what arrived since the last call."""
         n = len(record)
         block = _rows(record, self._ticks_done, n)
-        self._send(("block", frames[self._frames_done:], block))
+        self._send(("block", [] if self.listening else frames[self._frames_done:], block))
         self._frames_done, self._ticks_done = len(frames), n
+
+    def window(self, start_ns: int | None = None, end_ns: int | None = None) -> None:
+        """The span (CLOCK_REALTIME) over which the tick loop counted its frames."""
+        self._send(("window", start_ns, end_ns))
+
+    def end_of_bus(self, timeout_s: float = 600.0) -> RecorderResult:
+        """The run is over: record what is still queued, stop listening, write it all."""
+        self._send(("end_of_bus",))
+        return self._reply(timeout_s)
 
     def events(self, fired: list[tuple[int, str, str]], period_s: float) -> None:
         """Send the timeline's events that fired since the last call."""
@@ -373,23 +608,63 @@ class RecorderProcess:
         self._proc.join(600)
 
 
-def _serve(conn: Connection, parent_end: Connection, path: Path, kwargs: dict[str, Any]) -> None:
+def _end_of_bus(rec: RunRecorder, lis: BusListener | None, bt: BusTimeline | None) -> None:
+    if lis is None or bt is None or rec.bus is not None:
+        return
+    bt.add_frames(lis.stop())
+    bt.flush(final=True)
+    rec.bus = bt.summary(lis.drops, lis.frames)
+    lis.close()
+    if lis.drops:
+        rec.log(rec.last_s, "error", f"the kernel dropped {lis.drops} frame(s) before the "
+                "bus listener read them: the trace misses them")
+
+
+def _serve(conn: Connection, parent_end: Connection, path: Path, listen: str | None,
+           kwargs: dict[str, Any]) -> None:
     parent_end.close()  # else the pipe never reads EOF when the harness dies
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     rec: RunRecorder | None = None
+    lis: BusListener | None = None
+    bt: BusTimeline | None = None
     try:
         rec = RunRecorder(path, **kwargs)
+        if listen is not None:
+            spool = Path(tempfile.gettempdir()) / f"forcehil-spool-{os.getpid()}.bin"
+            lis = BusListener(listen, spool)
+            bt = BusTimeline(rec, kwargs["node_id"])
+            conn.send(("ok", None))
         while True:
+            if lis is not None and bt is not None and rec.bus is None:
+                # drain the spool while the harness is quiet; it never waits on us
+                if not conn.poll(0.02):
+                    bt.add_frames(lis.read())
+                    bt.flush()
+                    continue
             try:
                 msg = conn.recv()
             except EOFError:  # the harness died: finish what we have
+                with contextlib.suppress(RigError):
+                    _end_of_bus(rec, lis, bt)
                 rec.log(rec.last_s, "error", "harness stopped without finishing the run")
                 rec.finish()
                 return
             kind = msg[0]
-            if kind == "block":
+            if kind == "block" and bt is not None:
+                bt.add_truth(msg[2])
+                if lis is not None and rec.bus is None:
+                    bt.add_frames(lis.read())
+                bt.flush()
+            elif kind == "block":
                 rec.write_block(msg[1], msg[2])
+            elif kind == "window" and bt is not None:
+                lo, hi = msg[1:]
+                bt.window = [lo if lo is not None else bt.window[0],
+                             hi if hi is not None else bt.window[1]]
+            elif kind == "end_of_bus":
+                _end_of_bus(rec, lis, bt)
+                conn.send(("ok", rec.result()))
             elif kind == "event":
                 rec.event(*msg[1:])
             elif kind == "log":
@@ -399,6 +674,7 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, kwargs: dict[st
             elif kind == "snapshot":
                 conn.send(("ok", rec.result()))
             elif kind == "finish":
+                _end_of_bus(rec, lis, bt)
                 conn.send(("ok", rec.finish()))
                 return
     except Exception as e:  # report, then let the file be finished
@@ -408,3 +684,6 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, kwargs: dict[st
             with contextlib.suppress(Exception):
                 rec.finish()
         raise
+    finally:
+        if lis is not None:
+            lis.close()

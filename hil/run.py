@@ -125,6 +125,18 @@ def _write_params(path: Path, firmware: dict[str, float]) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
+def _discard_queued(bus: Bus) -> None:
+    """What the drive sent before the loop (heartbeats) is not the loop's to count."""
+    bus.sock.setblocking(False)
+    try:
+        while True:
+            bus.sock.recv(16)
+    except BlockingIOError:
+        pass
+    finally:
+        bus.sock.setblocking(True)
+
+
 def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  ack_timeout_s: float | None = None, quiet: bool = False,
                  loop: Callable[..., LockstepResult] | None = None) -> RunOutcome:
@@ -158,6 +170,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     }
     stop: list[str] = []
     plant: Plant | None = None
+    frames_after = [0, 0]  # sent, received after the loop (its own counters stop there)
     try:
         with _stop_on_signals(stop):
             try:
@@ -176,7 +189,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                     f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
-                                  attachments={scn.path.name: scn.source})
+                                  attachments={scn.path.name: scn.source}, listen=channel)
                 timeline = make_timeline(scn)
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
@@ -186,6 +199,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                     r.feed(frames, record)
                     r.events(timeline.fired, scn.period_s)
 
+                _discard_queued(bus)
+                rec.window(start_ns=time.time_ns())
                 result = (loop or run_lockstep)(bus, plant, scn.n_ticks, timeline, record,
                                                 frames,
                                       ack_timeout_s=ack_timeout_s, on_block=flush,
@@ -195,11 +210,13 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 for w in _plant_warnings(plant):
                     rec.log(scn.duration_s, "warning", w)
                 bus.send_command(0, 0.0)
+                frames_after[0] += 1
                 if timeline.ended:
                     rec.log(len(record) * scn.period_s, "info",
                             f"an end event ended the run after {len(record)} of "
                             f"{scn.n_ticks} ticks")
-                drain(bus, frames, len(record))
+                frames_after[1] += drain(bus, frames, len(record))
+                rec.window(end_ns=time.time_ns())
             except PlantError as e:
                 raise RigBrokenError("plant", str(e)) from e
             except RigError as e:
@@ -226,6 +243,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     if rec is not None:
         try:
             rec.feed(frames, record)
+            rec.end_of_bus()
             if timeline is not None:
                 rec.events(timeline.fired, scn.period_s)
             if error is None:
@@ -270,8 +288,9 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             "loop_wall_s": None if result is None else result.wall_s,
             "ticks_per_s": (None if result is None or result.wall_s <= 0
                             else len(record) / result.wall_s),
-            "frames_tx": sum(1 for f in frames if f.direction == 0),
-            "frames_rx": sum(1 for f in frames if f.direction == 1),
+            # the loop's own counters (the recorder's listener counts the bus: "bus" below)
+            "frames_tx": None if result is None else result.frames_tx + frames_after[0],
+            "frames_rx": None if result is None else result.frames_rx + frames_after[1],
             "stale_actuations": None if result is None else result.stale_actuations,
             "drive_counters": None if rec_result is None else rec_result.counters,
             "drive_last_state": None if last_status is None else
@@ -285,6 +304,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "warnings": _plant_warnings(plant),
         "trace": str(out_dir / "trace.mcap") if rec is not None else None,
         "trace_counts": None if rec_result is None else rec_result.counts,
+        "bus": None if rec_result is None else rec_result.bus,
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     return RunOutcome(scn.name, out_dir, verdict, measurements,

@@ -60,6 +60,9 @@ class TickRecord:
     in_contact: list[bool] = field(default_factory=list)
     latency_ns: list[int] = field(default_factory=list)
     drive_state: list[int] = field(default_factory=list)  # ACTUATION.state (held if none)
+    # CLOCK_REALTIME (the clock of the kernel's receive timestamps) at the tick's start:
+    # the recorder's bus listener places each frame in the last tick started before it
+    wall_ns: list[int] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.tick)
@@ -150,7 +153,10 @@ def run_lockstep(
     alive: Callable[[], str | None] | None = None,
     stop: list[str] | None = None,
 ) -> LockstepResult:
-    """Run ``n_ticks`` lockstep ticks; fill ``record`` and ``frames`` as it goes.
+    """Run ``n_ticks`` lockstep ticks; fill ``record`` as it goes.
+
+    The recorder has its own socket on the bus, so the clean path keeps no frames (only
+    counts them); ``frames`` gets the frames of ticks run through the fault windows.
 
     A drive that stops answering ends the loop with ``result.error`` set (the data up to
     then is kept); ``alive`` is asked why, so the error can name a dead process. A
@@ -171,6 +177,7 @@ def run_lockstep(
     state_shift = act.signal("state").start
     perf = time.perf_counter_ns
     now_wall = time.monotonic_ns
+    wall_clock = time.time_ns
 
     sock.settimeout(ack_timeout_s)
     force_cmd = 0.0
@@ -292,6 +299,7 @@ def run_lockstep(
         for k in range(n_ticks):
             if stop:
                 raise RigError("hil", f"stopped by {stop[0]}", tick=k)
+            t_wall = wall_clock()
             cmds: list[bytes] = []
             if not timeline.idle(k):
                 for a in timeline.actions(k, plant):
@@ -300,8 +308,7 @@ def run_lockstep(
                     elif a.kind == "command" and fx is not None and fx.busy:
                         cmds.append(bus.encode_command(a.mode, a.value, a.clear_fault))
                     elif a.kind == "command":
-                        data = bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
-                        fappend(Frame(k, now_wall(), bus.ids["COMMAND"], data, TX))
+                        bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
                         frames_tx += 1
                     elif a.kind == "mass":
                         plant.set_mass(a.value)
@@ -320,7 +327,6 @@ def run_lockstep(
                     i_ref, drive_state = held
             else:
                 send(pack(sensor_id, 8, data))
-                fappend(Frame(k, now_wall(), sensor_id, data, TX))
                 frames_tx += 1
                 want = k & a_tick_mask
                 while True:
@@ -334,7 +340,6 @@ def run_lockstep(
                             tick=k) from None
                     cid, dlc, d = unpack(buf)
                     frames_rx += 1
-                    fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
                     if cid == act_id and dlc == 8:
                         w = int.from_bytes(d, "little")
                         if (w & a_tick_mask) == want:
@@ -362,6 +367,7 @@ def run_lockstep(
             rec.in_contact.append(state.in_contact)
             rec.latency_ns.append(lat)
             rec.drive_state.append(drive_state)
+            rec.wall_ns.append(t_wall)
             if not math.isfinite(state.pos_m):
                 raise RigError("plant", f"plant state is not finite at tick {k}", tick=k)
             if on_block is not None and (k + 1) % block_ticks == 0:

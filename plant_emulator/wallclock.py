@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from plant_emulator.errors import RigError
-from plant_emulator.lockstep import CAN_FRAME, RX, TX, Bus, Frame, LockstepResult, TickRecord
+from plant_emulator.lockstep import CAN_FRAME, Bus, Frame, LockstepResult, TickRecord
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols.codec import MessageCodec
@@ -236,6 +236,7 @@ def run_wallclock(
         a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
     i_sign = 1 << (i_len - 1)
     now = time.monotonic_ns
+    wall_clock = time.time_ns
     period = round(period_s * 1e9)
     deadline_ns = round(period * deadline_frac)
     silent_ns = round(ack_timeout_s * 1e9)
@@ -246,7 +247,6 @@ def run_wallclock(
     lateness: list[int] = []
     state = plant.state
     rec = record
-    fappend = frames.append
     stop = stop if stop is not None else []
     error: RigError | None = None
     t_start = time.monotonic()
@@ -260,8 +260,7 @@ def run_wallclock(
             if not timeline.idle(k):
                 for a in timeline.actions(k, plant):
                     if a.kind == "command":
-                        data = bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
-                        fappend(Frame(k, now(), bus.ids["COMMAND"], data, TX))
+                        bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
                         frames_tx += 1
                     elif a.kind == "mass":
                         plant.set_mass(a.value)
@@ -277,9 +276,9 @@ def run_wallclock(
                 overruns += 1
             t = wait_until(due, spin_ns)
             lateness.append(t - due)
+            t_wall = wall_clock()  # see TickRecord.wall_ns
             send(frame)
             t_sent = now()
-            fappend(Frame(k, t_sent, sensor_id, data, TX))
             frames_tx += 1
             want = k & a_tick_mask
             got = False
@@ -297,7 +296,6 @@ def run_wallclock(
                 last_heard = t
                 cid, dlc, d = unpack(buf)
                 frames_rx += 1
-                fappend(Frame(k, t, cid, d[:dlc], RX))
                 if cid == act_id and dlc == 8:
                     w = int.from_bytes(d, "little")
                     if (w & a_tick_mask) == want:
@@ -327,6 +325,7 @@ def run_wallclock(
             rec.mass_kg.append(plant.params.mass_kg)
             rec.in_contact.append(state.in_contact)
             rec.latency_ns.append(lat)
+            rec.wall_ns.append(t_wall)
             if not math.isfinite(state.pos_m):
                 raise RigError("plant", f"plant state is not finite at tick {k}", tick=k)
             if on_block is not None and (k + 1) % block_ticks == 0:

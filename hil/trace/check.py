@@ -24,12 +24,14 @@ DBC_ATTACHMENT = "forcehil.dbc"
 
 
 def trace_signals(trace: Trace) -> RunSignals:
-    """RunSignals as the run built them: plant truth per tick, drive telemetry per tick."""
+    """RunSignals as the run built them: plant truth per tick (with the current reference
+    and the drive state the plant held), drive telemetry per tick."""
     sig = RunSignals(trace.period_s)
+    held = ("i_ref_a", "drive_state")
     for topic, source_ok in ((TRUTH_TOPIC, lambda src, name: src in ("plant", "host")
-                              or name == "i_ref_a"),
+                              or name in held),
                              (TELEMETRY_TOPIC, lambda src, name: src == "drive"
-                              and name != "i_ref_a")):
+                              and name not in held)):
         recs = trace.records(topic)
         if not recs:
             continue
@@ -125,6 +127,7 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     SENSOR of the tick they arrived in) and the prediction (the run folder's, else
     computed again)."""
     counters: dict[str, float] = {}
+    status: list[tuple[int, dict[str, float]]] = []
     stale = 0
     period = trace.period_s
     act_id = frame_id("ACTUATION", trace.node_id)
@@ -133,6 +136,9 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
             recs = trace.records(topic)
             if recs:
                 counters = {k: v for k, v in recs[-1].data.items() if k != "tick"}
+        elif topic.endswith("/decoded/STATUS"):
+            status = [(int(r.data["tick"]), {k: v for k, v in r.data.items() if k != "tick"})
+                      for r in trace.records(topic)]
     for topic in trace.frame_topics:
         for r in trace.records(topic):
             d = r.data
@@ -143,7 +149,8 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     prediction = None
     if predictions.needs_prediction(scn):
         prediction = predictions.load(scn, trace.path.parent) or predictions.compute(scn)
-    return EvalContext(prediction=prediction, counters=counters, stale_actuations=stale)
+    return EvalContext(prediction=prediction, counters=counters, status=status,
+                       stale_actuations=stale)
 
 
 def check(trace: Trace, specfile: Path | None = None) -> CheckResult:

@@ -3,7 +3,9 @@
 Structure and CRCs come from the record-level scan (mcapfile); then the summary's
 statistics against what is really in the file, log times per channel, every message
 against its channel's JSON Schema, and the frames on the bus against the run's own
-counters (summary.json) and against what the drive says it saw (STATUS_COUNTERS).
+counters (summary.json) and against what the drive says it saw (STATUS_COUNTERS). A run
+with injected bus faults is not held to the counters: the faults make them differ on
+purpose (a babbler on a drive identifier, a corrupted frame the drive counts malformed).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any
 
 from hil.trace.errors import TraceError
 from hil.trace.mcapfile import McapScan, scan_mcap
-from hil.trace.model import Trace
+from hil.trace.model import EVENTS_TOPIC, Trace
 from protocols import frame_id
 from protocols.codec import MessageCodec
 
@@ -24,6 +26,9 @@ MAX_PER_KIND = 5  # problems of one kind listed before "... and N more"
 COUNTER_MAX = (1 << 20) - 1  # STATUS_COUNTERS fields are 20 bits and saturate
 TICK_MASK = (1 << 24) - 1
 SENSOR_LEN = COMMAND_LEN = 8
+BUS_META_NAME = "forcehil.bus"  # hil.recorder writes it when its listener recorded the bus
+DRIVE_SIDE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE",
+                       "TELEMETRY_CTRL")  # what the plant's socket takes in (its filter)
 
 
 @dataclass
@@ -210,8 +215,13 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                                           "STATUS_COUNTERS", "TELEMETRY_FORCE",
                                           "TELEMETRY_CTRL")}
     plant_side = trace.plant_side_ids()
+    drive_side = {frame_id(m, node) for m in DRIVE_SIDE_MESSAGES}
     counters_codec = MessageCodec("STATUS_COUNTERS")
-    tx = rx = 0
+    bus = _bus_meta(trace, rep)
+    lo, hi = (None, None) if bus is None else (bus.get("window_start_ns"),
+                                              bus.get("window_end_ns"))
+    tx = rx = n_frames = 0
+    win_tx = win_rx = 0
     by_id: Counter[int] = Counter()
     derived = {"late": 0, "missing": 0, "malformed": 0}
     last_tick: int | None = None
@@ -221,10 +231,17 @@ def _check_frames(trace: Trace, rep: Report) -> None:
             d = r.data
             cid, data = int(d.get("id", -1)), bytes(d.get("data", []))
             by_id[cid] += 1
+            n_frames += 1
             if cid in plant_side:
                 tx += 1
             else:
                 rx += 1
+            # the loop counts what it sent and what its socket took in between these
+            if lo is not None and hi is not None and lo < r.publish_time_ns <= hi:
+                if cid in plant_side:
+                    win_tx += 1
+                elif cid in drive_side:
+                    win_rx += 1
             # what the drive should have counted (firmware_c/app: on_sensor, on_command)
             if cid == ids["SENSOR"]:
                 if len(data) != SENSOR_LEN:
@@ -244,10 +261,39 @@ def _check_frames(trace: Trace, rep: Report) -> None:
             elif cid == ids["STATUS_COUNTERS"] and len(data) == counters_codec.length:
                 last_report = (counters_codec.decode(data), dict(derived), r.log_time_ns)
     rep.notes.append(f"frames: {tx} from the plant/host side, {rx} from the drive")
+    if bus is not None:
+        rep.notes.append(f"bus listener: {bus.get('frames_recorded')} frames recorded, "
+                         f"{bus.get('kernel_drops')} dropped by the kernel")
+        drops = bus.get("kernel_drops")
+        if drops:
+            rep.problem("bus", f"the kernel dropped {drops} frame(s) before the recorder's "
+                        "listener read them: the trace misses them")
+        if not trace.recovered and bus.get("frames_recorded") != n_frames:
+            rep.problem("bus", f"the listener recorded {bus.get('frames_recorded')} frames, "
+                        f"the trace holds {n_frames}")
 
+    faults = _fault_events(trace)
+    if faults:
+        rep.notes.append(f"injected bus faults ({', '.join(sorted(faults))}): frames not "
+                         "compared with the loop's or the drive's counters, which the "
+                         "faults make differ on purpose")
+        last_report = None
     summary = trace.path.parent / "summary.json"
-    if summary.exists() and not trace.recovered:
-        _check_summary_json(summary, trace, tx, rx, rep)
+    if summary.exists() and not trace.recovered and not faults:
+        if lo is not None and hi is not None:
+            rep.notes.append(f"frames while the loop counted: {win_tx} from the plant/host "
+                             f"side, {win_rx} from the drive")
+            _check_summary_json(summary, trace, win_tx, win_rx, rep, in_window=True)
+        else:
+            _check_summary_json(summary, trace, tx, rx, rep)
+    if bus is not None and not faults and last_report is not None:
+        # the drive answers every SENSOR it accepts with one ACTUATION
+        said = last_report[0]
+        accepted = by_id[ids["SENSOR"]] - int(said.get("late", 0)) - int(said.get("malformed", 0))
+        if by_id[ids["ACTUATION"]] != accepted and int(said.get("malformed", 0)) == 0:
+            rep.problem("counters", f"{by_id[ids['ACTUATION']]} ACTUATION frames for "
+                        f"{accepted} SENSOR frames the drive accepted (its STATUS_COUNTERS: "
+                        f"late {int(said.get('late', 0))})")
 
     if last_report is not None:
         said, want, t_ns = last_report
@@ -280,7 +326,27 @@ def _count(c: dict[str, int], key: str, n: int = 1) -> None:
     c[key] = min(COUNTER_MAX, c[key] + n)
 
 
-def _check_summary_json(path: Path, trace: Trace, tx: int, rx: int, rep: Report) -> None:
+def _bus_meta(trace: Trace, rep: Report) -> dict[str, Any] | None:
+    raw = trace.metadata.get(BUS_META_NAME)
+    if raw is None:
+        return None
+    try:
+        return {k: json.loads(v) for k, v in raw.items()}
+    except json.JSONDecodeError as e:
+        rep.problem("bus", f"metadata {BUS_META_NAME} is not JSON: {e}")
+        return None
+
+
+def _fault_events(trace: Trace) -> set[str]:
+    from hil.scenario import FAULT_KEYS
+    if EVENTS_TOPIC not in trace.topics:
+        return set()
+    return {str(r.data.get("kind")) for r in trace.records(EVENTS_TOPIC)
+            if r.data.get("kind") in FAULT_KEYS}
+
+
+def _check_summary_json(path: Path, trace: Trace, tx: int, rx: int, rep: Report,
+                        in_window: bool = False) -> None:
     try:
         summ = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as e:
@@ -290,6 +356,10 @@ def _check_summary_json(path: Path, trace: Trace, tx: int, rx: int, rep: Report)
     if named and Path(named).name != trace.path.name:
         rep.notes.append(f"{path} describes {Path(named).name}, not this file: not compared")
         return
+    if in_window and summ.get("error"):
+        rep.notes.append(f"{path}: the run ended in an error: its frame counters are not "
+                         "compared")
+        return
     metrics = summ.get("metrics") or {}
     for key, have in (("frames_tx", tx), ("frames_rx", rx)):
         want = metrics.get(key)
@@ -297,5 +367,6 @@ def _check_summary_json(path: Path, trace: Trace, tx: int, rx: int, rep: Report)
             continue
         if want != have:
             side = "plant/host side" if key == "frames_tx" else "drive"
+            span = " while the loop counted" if in_window else ""
             rep.problem("summary.json", f"{path}: metrics.{key} = {want}, the trace holds "
-                        f"{have} frames from the {side}")
+                        f"{have} frames from the {side}{span}")

@@ -53,7 +53,13 @@ def test_trace_has_every_frame_both_directions(table1):
     summary = json.loads((run / "summary.json").read_text())
     counts = topic_counts(run / "trace.mcap")
     m = summary["metrics"]
-    assert counts["/can/vcan0/frames"] == m["frames_tx"] + m["frames_rx"]
+    # the recorder's own listener: every frame on the bus, none lost; while the loop
+    # counted, the same frames per direction as the loop's own counters
+    bus = summary["bus"]
+    assert counts["/can/vcan0/frames"] == bus["frames_recorded"]
+    assert bus["kernel_drops"] == 0
+    assert (bus["window_frames_plant"], bus["window_frames_drive"]) == (m["frames_tx"],
+                                                                        m["frames_rx"])
     assert counts["/plant/truth"] == m["ticks"] == 20000
     frames = messages(run / "trace.mcap", "/can/vcan0/frames")
     ids = [fr["id"] for fr in frames]

@@ -118,3 +118,42 @@ def test_messages_are_written_in_tick_order_across_topics(tmp_path: Path) -> Non
                  if c.topic in ("/can/vcan0/frames", "/plant/truth")]
     assert [t for t, _ in times] == sorted(t for t, _ in times)
     assert {c for _, c in times[:10]} == {"/can/vcan0/frames", "/plant/truth"}
+
+
+def test_bus_frames_go_in_the_tick_running_when_they_arrived(tmp_path: Path) -> None:
+    """BusTimeline on made-up listener records (the listener itself: test_bus_listener)."""
+    import numpy as np
+
+    from hil.recorder import SPOOL_REC, BusTimeline, RunRecorder
+    from hil.trace.model import open_trace
+
+    path = tmp_path / "t.mcap"
+    rr = RunRecorder(path, **KW)
+    bt = BusTimeline(rr, 1)
+    bt.window = [50, 10**9]
+    rec = TickRecord()
+    for k in range(10):
+        for col in ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a",
+                    "force_true_n", "force_cmd_n", "mass_kg"):
+            getattr(rec, col).append(0.0)
+        rec.tick.append(k)
+        rec.in_contact.append(False)
+        rec.latency_ns.append(0)
+        rec.wall_ns.append(100 + k * 100)  # tick k starts at 100 + 100 k ns
+    bt.add_truth(rec)
+    recs = np.zeros(25, SPOOL_REC)
+    recs["ts"] = np.arange(25) * 40 + 10  # the last one at 970 ns, inside tick 8
+    recs["can_id"] = frame_id("SENSOR", 1)
+    recs["len"] = 8
+    bt.add_frames(recs)
+    bt.flush()
+    # ticks 0..7 are complete (a frame after tick 8 began has been read); tick 8 may grow
+    assert bt.rows_done == 8 and len(bt.frames) == 2
+    bt.flush(final=True)
+    rr.finish()
+    assert bt.counts["plant"] == 25 and bt.in_window["plant"] == 23  # 10, 50 ns: not after 50
+    t = open_trace(path)
+    got = [(r.log_time_ns, r.publish_time_ns) for r in t.records("/can/vcan0/frames")]
+    want = [(round(max(0, (ts - 100) // 100) * 1e-4 * 1e9), ts) for ts in recs["ts"].tolist()]
+    assert got == want
+    assert t.count("/plant/truth") == 10

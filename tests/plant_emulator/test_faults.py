@@ -17,6 +17,21 @@ from tests.plant_emulator.mock_drive import MockDrive
 TS = 1e-4
 
 
+class _SentFrames:
+    """A socket that keeps what the loop sent (the loop keeps no frames on its clean path)."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self._sock = sock
+        self.sent: list[bytes] = []
+
+    def send(self, buf: bytes) -> int:
+        self.sent.append(bytes(buf))
+        return self._sock.send(buf)
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._sock, name)
+
+
 def _sensor(tick: int) -> bytes:
     return (tick | (1234 << 24)).to_bytes(8, "little")
 
@@ -103,12 +118,16 @@ def test_lockstep_sensor_fault_window_with_mock_drive(kind, extra):
                    TimelineEvent(kind, at_tick=100, duration_ticks=50, label=kind,
                                  fault=spec)], TS)
     rec, frames = TickRecord(), []
-    res = run_lockstep(_PairBus(a), Plant(PlantParams(), TS), 400, tl, rec, frames,  # type: ignore[arg-type]
+    bus = _PairBus(a)
+    wire = _SentFrames(a)
+    bus.sock = wire  # type: ignore[assignment]
+    res = run_lockstep(bus, Plant(PlantParams(), TS), 400, tl, rec, frames,  # type: ignore[arg-type]
                        ack_timeout_s=2.0)
     assert res.error is None and res.ticks_done == 400
     assert (100, kind, kind) in tl.fired and (150, f"{kind}_end", kind) in tl.fired
     assert res.faults is not None
-    sensor_tx = sum(1 for f in frames if f.can_id == 0x21 and f.direction == 0)
+    sensor_id = frame_id("SENSOR", 1)
+    sensor_tx = sum(1 for b in wire.sent if CAN_FRAME.unpack(b)[0] == sensor_id)
     if kind == "drop":
         assert res.faults.missed_actuations == 50 and sensor_tx == 350
     elif kind == "duplicate":

@@ -4,7 +4,7 @@ import socket
 
 import pytest
 
-from plant_emulator.lockstep import Frame, TickRecord, run_lockstep
+from plant_emulator.lockstep import TickRecord, run_lockstep
 from plant_emulator.physics import Plant, PlantParams
 from plant_emulator.timeline import Timeline, TimelineEvent
 from protocols import frame_id
@@ -53,7 +53,7 @@ def test_table1_steady_state_with_mock_drive(ratio_kt):
     assert mean == pytest.approx(0.1 / ratio_kt, rel=0.005)
     # one SENSOR and one ACTUATION per tick, plus the two COMMAND frames
     assert res.frames_tx == 20002 and res.frames_rx == 20000
-    assert all(isinstance(f, Frame) for f in frames[:3])
+    assert frames == []  # the clean path leaves the frames to the recorder's listener
 
 
 def test_drive_that_stops_answering_is_reported_with_its_tick():
