@@ -9,7 +9,7 @@ FUZZ_BUILD := build/fuzz
 FUZZ_SECONDS ?= 600
 
 .PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
-	static fuzz-build fuzz-smoke fuzz
+	static fuzz-build fuzz-smoke fuzz bench
 
 setup: system-deps venv firmware
 
@@ -81,6 +81,11 @@ test-hil: venv firmware
 	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.flash.fwbuild 1.0.0 2.0.0 3.0.0 >/dev/null  # flash test images, built here, not under TCG
 	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -m hil -p no:cacheprovider tests
+
+# The performance figures (bench/): prints them, writes bench/results.json. `firmware`
+# builds what they run: the firmware, the SIL and lockstep libraries, lockstep_peer.
+bench: setup
+	$(PY) -m bench
 
 clean:
 	rm -rf build runs $(VENV)
