@@ -119,9 +119,15 @@ def _steal_ticks(cpu: int) -> int:
 def pacing(seconds: float) -> dict[str, Any]:
     import resource
 
-    from plant_emulator.wallclock import hybrid_spin_ns, pace, realtime_setup, rt_throttling
+    from plant_emulator.wallclock import (
+        hybrid_spin_ns,
+        pace,
+        quietest_cpu,
+        realtime_setup,
+        rt_throttling,
+    )
 
-    cpu = (os.cpu_count() or 1) - 1
+    cpu = quietest_cpu()  # the CPU that serves the fewest device interrupts
     out: dict[str, Any] = {"rt_throttling": rt_throttling(), "cpu": cpu}
     for name, fifo, hz in (("busy_wait_pinned_10khz", False, 10_000),
                            ("fifo_hybrid_pinned_10khz", True, 10_000),
@@ -185,7 +191,7 @@ def main() -> int:
     print(_line("MC Table 2", res["monte_carlo_table2"]))
     print("pacing (native, pinned, each in a child process):", flush=True)
     res["pacing_native"] = pacing(a.pacing_s)
-    print(f"  {res['pacing_native']['rt_throttling']}")
+    print(f"  on CPU {res['pacing_native']['cpu']}; {res['pacing_native']['rt_throttling']}")
     res["vm_lockstep"] = ("not measured by this command: lockstep and the C<->C floor run "
                           "in the VM (see README)")
     res["load_average_at_end"] = os.getloadavg()

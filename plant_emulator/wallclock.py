@@ -81,6 +81,30 @@ def realtime_setup(*, fifo: bool = False, lock_memory: bool = False,
     return rep
 
 
+def quietest_cpu(interrupts: str | None = None) -> int:
+    """Of the CPUs this process may run on, the one that has served the fewest device
+    interrupts (/proc/interrupts, numbered lines; timer and IPI lines left out): an
+    interrupt and its softirq stop a spinning SCHED_FIFO loop too (here the disk's
+    completions all went to CPU 1). ``interrupts`` is the file's text, for tests."""
+    allowed = sorted(os.sched_getaffinity(0))
+    try:
+        text = interrupts if interrupts is not None else Path("/proc/interrupts").read_text()
+    except OSError:
+        return allowed[-1]
+    lines = text.splitlines()
+    cpus = [int(c[3:]) for c in lines[0].split()] if lines else []
+    load = dict.fromkeys(cpus, 0)
+    for line in lines[1:]:
+        f = line.split()
+        if not f or not f[0].rstrip(":").isdigit():
+            continue
+        for c, v in zip(cpus, f[1:1 + len(cpus)], strict=False):
+            if v.isdigit():
+                load[c] += int(v)
+    cands = [c for c in allowed if c in load] or allowed
+    return min(cands, key=lambda c: (load.get(c, 0), -c))
+
+
 def rt_throttling() -> str:
     """The kernel's real-time throttling as set now (what a SCHED_FIFO spin runs into)."""
     try:

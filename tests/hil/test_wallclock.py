@@ -14,7 +14,13 @@ import pytest
 from hil.scenario import load_scenario
 from hil.signals import RunSignals
 from hil.specs import evaluate_all
-from plant_emulator.wallclock import hybrid_spin_ns, pace, realtime_setup, rt_throttling
+from plant_emulator.wallclock import (
+    hybrid_spin_ns,
+    pace,
+    quietest_cpu,
+    realtime_setup,
+    rt_throttling,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -56,6 +62,17 @@ def test_pacing_refuses_bad_input() -> None:
         pace(0, 1e-3)
     with pytest.raises(ValueError, match="period_s"):
         pace(10, float("nan"))
+
+
+def test_quietest_cpu_counts_device_interrupts_only() -> None:
+    text = ("           CPU0       CPU1\n"
+            " 36:          0     345048   PCI-MSIX  virtio1-req.0\n"
+            " 39:      17617          0   PCI-MSIX  virtio2-output.0\n"
+            "LOC:    9999999         10   Local timer interrupts\n")
+    if not {0, 1} <= os.sched_getaffinity(0):
+        pytest.skip("needs CPUs 0 and 1")
+    assert quietest_cpu(text) == 0  # the timer line's 9999999 does not count
+    assert quietest_cpu(text.replace("345048", "5")) == 1
 
 
 def test_rt_throttling_is_reported() -> None:
