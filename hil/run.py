@@ -17,6 +17,8 @@ import plant_emulator
 from hil import predictions
 from hil.errors import RigBrokenError
 from hil.firmware import FirmwareProcess, firmware_path
+from hil.flash.errors import FlashError
+from hil.flash.params import apply_params
 from hil.recorder import RecorderProcess, RecorderResult, run_signals
 from hil.scenario import FAULT_KEYS, Event, Scenario
 from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
@@ -120,9 +122,20 @@ def _plant_warnings(plant: Plant | None) -> list[str]:
 
 
 def _write_params(path: Path, firmware: dict[str, float]) -> None:
-    lines = ["# firmware parameters of this run (names and ranges: protocols/params.toml)"]
+    lines = ["# firmware parameters of this run, set over UDS "
+             "(names and ranges: protocols/params.toml)"]
     lines += [f"{k} = {v!r}" for k, v in firmware.items()]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _set_params(channel: str, scn: Scenario, timeout_s: float) -> list[str]:
+    """The scenario's firmware table, written over UDS and read back; the names written."""
+    try:
+        _, written = apply_params(channel, scn.node_id, scn.firmware,
+                                  request_timeout_s=timeout_s)
+    except FlashError as e:
+        raise RigError("firmware", f"setting the scenario's parameters over UDS: {e}") from e
+    return written
 
 
 def _discard_queued(bus: Bus) -> None:
@@ -171,14 +184,16 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     stop: list[str] = []
     plant: Plant | None = None
     frames_after = [0, 0]  # sent, received after the loop (its own counters stop there)
+    params_written: list[str] | None = None
     try:
         with _stop_on_signals(stop):
             try:
                 plant = Plant(scn.plant_params(), scn.period_s)
                 bus = Bus(channel, scn.node_id)
                 watchdog_ms = max(2000, int(ack_timeout_s * 2000))
+                # The drive boots on its defaults; the scenario's parameters go over UDS,
+                # as they would to a real drive (see below).
                 fw = FirmwareProcess(exe, ["--channel", channel, "--node-id", str(scn.node_id),
-                                           "--params", str(params_file),
                                            "--watchdog-timeout-ms", str(watchdog_ms)],
                                      out_dir / "firmware.log")
                 proc = fw
@@ -193,6 +208,10 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 timeline = make_timeline(scn)
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
+                params_written = _set_params(channel, scn, 10.0 if in_vm else 2.0)
+                rec.log(0.0, "info", f"firmware parameters set over UDS: "
+                        f"{len(params_written)} written ({', '.join(params_written) or 'none'}),"
+                        f" all {len(scn.firmware)} read back equal")
                 r = rec
 
                 def flush(_k: int) -> None:
@@ -278,7 +297,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "error_part": None if error is None else error.part,
         "interrupted": interrupted,
         "parameters": {"plant": vars(scn.plant), "firmware": scn.firmware,
-                       "duration_s": scn.duration_s, "node_id": scn.node_id},
+                       "duration_s": scn.duration_s, "node_id": scn.node_id,
+                       "firmware_written_over_uds": params_written},
         "metadata": metadata,
         "measurements": [m.to_dict() for m in measurements],
         "metrics": {

@@ -78,3 +78,14 @@ def test_settling_time_shortens_as_mn_rfob_grows(table1):
     ts = [next(x["value"] for x in suite["runs"][f"table1_ktn1.0_mn{m}"]["measurements"]
                if x["name"] == "settling") for m in ("0.8", "1.0", "1.2")]
     assert ts[0] > ts[1] > ts[2]
+
+
+def test_scenario_parameters_went_to_the_drive_over_uds(table1):
+    _, out, _ = table1
+    run = out / "table1_ktn0.8_mn1.0"
+    summary = json.loads((run / "summary.json").read_text())
+    # kt_rfob = 12 is not the drive's default (15): only UDS can have set it, and the
+    # steady state of 0.125 N above shows the drive ran with it
+    assert "kt_rfob_n_per_a" in summary["parameters"]["firmware_written_over_uds"]
+    logs = [m["message"] for m in messages(run / "trace.mcap", "/hil/log")]
+    assert any("parameters set over UDS" in x and "read back equal" in x for x in logs)
