@@ -62,6 +62,7 @@ TELEMETRY_FIELDS = ("force_hat_n", "dist_hat_n", "acc_ref_m_per_s2", "exec_time_
 # the drive's state per tick (ACTUATION.state, held while none arrives); not every loop has it
 TRUTH_OPTIONAL = ("drive_state",)
 BUS_META_NAME = "forcehil.bus"
+LOOP_META_NAME = "forcehil.loop"  # the tick loop's own counters, for `hil trace check`
 
 # can_spool's file: a header, then fixed-size records (layout in can_spool.c)
 SPOOL_MAGIC = b"FHSPOOL1"
@@ -160,6 +161,7 @@ class RunRecorder:
         self.status: list[tuple[int, dict[str, float]]] = []
         self.counters: dict[str, float] = {}
         self.bus: dict[str, Any] | None = None  # the listener's figures, once it stopped
+        self.loop: dict[str, int] | None = None
 
     # -- writing ---------------------------------------------------------------------
     def _reg(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
@@ -281,6 +283,8 @@ class RunRecorder:
             if self.bus is not None:
                 self._w.add_metadata(BUS_META_NAME, {k: json.dumps(v)
                                                      for k, v in self.bus.items()})
+            if self.loop is not None:
+                self._w.add_metadata(LOOP_META_NAME, {k: str(v) for k, v in self.loop.items()})
             self._w.finish()
             self._f.close()
         return self.result()
@@ -560,6 +564,10 @@ class RecorderProcess:
         """The span (CLOCK_REALTIME) over which the tick loop counted its frames."""
         self._send(("window", start_ns, end_ns))
 
+    def loop_counters(self, counters: dict[str, int]) -> None:
+        """The tick loop's own counts (frames, stale ACTUATIONs), kept in the trace."""
+        self._send(("loop", counters))
+
     def end_of_bus(self, timeout_s: float = 600.0) -> RecorderResult:
         """The run is over: record what is still queued, stop listening, write it all."""
         self._send(("end_of_bus",))
@@ -662,6 +670,8 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, listen: str | N
                 lo, hi = msg[1:]
                 bt.window = [lo if lo is not None else bt.window[0],
                              hi if hi is not None else bt.window[1]]
+            elif kind == "loop":
+                rec.loop = dict(msg[1])
             elif kind == "end_of_bus":
                 _end_of_bus(rec, lis, bt)
                 conn.send(("ok", rec.result()))

@@ -262,6 +262,11 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     if rec is not None:
         try:
             rec.feed(frames, record)
+            if result is not None:
+                rec.loop_counters({"ticks": len(record),
+                                   "frames_tx": result.frames_tx + frames_after[0],
+                                   "frames_rx": result.frames_rx + frames_after[1],
+                                   "stale_actuations": result.stale_actuations})
             rec.end_of_bus()
             if timeline is not None:
                 rec.events(timeline.fired, scn.period_s)

@@ -123,8 +123,9 @@ def same_value(a: float | None, b: float | None) -> bool:
 
 def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     """What the run gave the specs besides the signals, rebuilt from the trace: the
-    drive's last STATUS_COUNTERS, the stale ACTUATIONs (answering another tick than the
-    SENSOR of the tick they arrived in) and the prediction (the run folder's, else
+    drive's last STATUS_COUNTERS, the stale ACTUATIONs (the loop's count in metadata
+    forcehil.loop, else those answering another tick than the SENSOR of the tick they
+    arrived in) and the prediction (the run folder's, else
     computed again)."""
     counters: dict[str, float] = {}
     status: list[tuple[int, dict[str, float]]] = []
@@ -146,6 +147,9 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
             if d.get("id") == act_id and len(d.get("data", [])) == 8 and tick < scn.n_ticks:
                 if int.from_bytes(bytes(d["data"][:3]), "little") != tick & 0xFFFFFF:
                     stale += 1
+    loop = trace.metadata.get("forcehil.loop", {})
+    if "stale_actuations" in loop:  # the loop's own count: bus faults make frames ambiguous
+        stale = int(loop["stale_actuations"])
     prediction = None
     if predictions.needs_prediction(scn):
         prediction = predictions.load(scn, trace.path.parent) or predictions.compute(scn)

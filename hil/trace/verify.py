@@ -278,6 +278,14 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                          "compared with the loop's or the drive's counters, which the "
                          "faults make differ on purpose")
         last_report = None
+    loop = trace.metadata.get("forcehil.loop", {})
+    if loop and lo is not None and hi is not None and not faults and not trace.recovered:
+        for key, have in (("frames_tx", win_tx), ("frames_rx", win_rx)):
+            if key in loop and int(loop[key]) != have:
+                side = "plant/host side" if key == "frames_tx" else "drive"
+                rep.problem("counters", f"the loop counted {key} = {loop[key]} (metadata "
+                            f"forcehil.loop), the trace holds {have} frames from the {side} "
+                            "while it counted")
     summary = trace.path.parent / "summary.json"
     if summary.exists() and not trace.recovered and not faults:
         if lo is not None and hi is not None:

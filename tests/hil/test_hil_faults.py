@@ -11,6 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from hil.trace.check import check
+from hil.trace.model import open_trace
+from hil.trace.verify import verify
 from tests.hil.trace_read import messages, topic_counts
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -60,6 +63,15 @@ def test_fault_suite_safe_state_and_recovery(tmp_path, firmware_exe):
         kinds = {m["kind"] for m in messages(run / "trace.mcap", "/scenario/events")}
         assert any(k.endswith("_end") for k in kinds), (run, kinds)  # window start and end
         assert topic_counts(run / "trace.mcap")["/plant/truth"] == 3000
+        # the stored trace alone gives the run's verdicts (drive_state is in the truth)
+        res = check(open_trace(run / "trace.mcap"))
+        assert res.differences == [], (run, res.differences)
+        assert {m.name: m.outcome for m in res.measurements} == {
+            m["name"]: m["outcome"] for m in summary["measurements"]}, run
+        rep = verify(run / "trace.mcap")
+        assert rep.ok, (run, rep.problems)
+        assert any("injected bus faults" in n for n in rep.notes), (run, rep.notes)
+        assert summary["bus"]["kernel_drops"] == 0, run
 
 
 def test_stopped_firmware_is_not_answering(tmp_path, firmware_exe):
