@@ -4,6 +4,7 @@
  *
  *   can_spool listen --channel CH --out FILE
  *   can_spool pace   --channel CH [--node-id N] [--rate PAIRS_PER_S] [--seconds S]
+ *                    [--burst PAIRS]
  *
  * listen: its own raw CAN socket on CH (like candump), a large receive buffer, the
  * kernel's receive time of every frame (SO_TIMESTAMPNS) and the socket's drop counter
@@ -20,7 +21,9 @@
  *
  * pace: SENSOR(k) then an ACTUATION(k)-shaped frame, RATE pairs per second on an absolute
  * schedule (a busy-wait on CLOCK_MONOTONIC), for S seconds; prints one JSON line with
- * the frames sent. Layouts come from the generated codec (proto/frames.h).
+ * the frames sent. --burst sends that many pairs per due time with one sendmmsg (the
+ * same mean rate, fewer system calls, for a slow VM). Layouts come from the generated
+ * codec (proto/frames.h).
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -246,25 +249,41 @@ static int listen_cmd(const char *channel, const char *out)
     return 0;
 }
 
-static int send_frame(int fd, const struct fh_can_frame *f)
+#define MAX_BURST 64
+
+static void to_can(struct can_frame *cf, const struct fh_can_frame *f)
 {
-    struct can_frame cf;
-    memset(&cf, 0, sizeof cf);
-    cf.can_id = f->id;
-    cf.can_dlc = f->dlc;
-    memcpy(cf.data, f->data, f->dlc);
-    for (;;) {
-        if (write(fd, &cf, sizeof cf) == (ssize_t)sizeof cf) {
-            return 0;
-        }
-        if (errno != ENOBUFS && errno != EAGAIN && errno != EINTR) {
-            return -1;
-        }
-        /* a full transmit queue: wait for it rather than lose a frame */
-    }
+    memset(cf, 0, sizeof *cf);
+    cf->can_id = f->id;
+    cf->can_dlc = f->dlc;
+    memcpy(cf->data, f->data, f->dlc);
 }
 
-static int pace_cmd(const char *channel, uint8_t node, double rate, double seconds)
+/* all n frames, in order; a full transmit queue is waited for rather than a frame lost */
+static int send_frames(int fd, struct can_frame *cf, int n)
+{
+    struct iovec iov[2 * MAX_BURST];
+    struct mmsghdr m[2 * MAX_BURST];
+    memset(m, 0, sizeof m);
+    for (int i = 0; i < n; i++) {
+        iov[i].iov_base = &cf[i];
+        iov[i].iov_len = sizeof cf[i];
+        m[i].msg_hdr.msg_iov = &iov[i];
+        m[i].msg_hdr.msg_iovlen = 1;
+    }
+    int done = 0;
+    while (done < n) {
+        const int r = sendmmsg(fd, m + done, (unsigned)(n - done), 0);
+        if (r > 0) {
+            done += r;
+        } else if (r < 0 && errno != ENOBUFS && errno != EAGAIN && errno != EINTR) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static int pace_cmd(const char *channel, uint8_t node, double rate, double seconds, int burst)
 {
     const int fd = open_can(channel);
     if (fd < 0) {
@@ -274,28 +293,38 @@ static int pace_cmd(const char *channel, uint8_t node, double rate, double secon
     const long n = (long)(rate * seconds);
     long late = 0;
     const uint64_t t0 = now_ns(CLOCK_MONOTONIC) + 1000000u;
-    for (long k = 0; k < n; k++) {
-        const uint64_t due = t0 + (uint64_t)k * period;
+    struct can_frame cf[2 * MAX_BURST];
+    for (long k0 = 0; k0 < n; k0 += burst) {
+        const uint64_t due = t0 + (uint64_t)k0 * period;
         uint64_t t;
         while ((t = now_ns(CLOCK_MONOTONIC)) < due) {
         }
-        if (t > due + period) {
-            late++;
+        if (t > due + (uint64_t)burst * period) {
+            late += burst;
         }
-        struct fh_can_frame s, a;
-        const struct frames_sensor sm = {(uint32_t)k & 0xFFFFFFu, (int64_t)k * 1000};
-        const struct frames_actuation am = {(uint32_t)k & 0xFFFFFFu, 0.001f * (float)(k % 100),
-                                            false, 2};
-        if (frames_pack_sensor(&s, node, &sm) != FH_OK ||
-            frames_pack_actuation(&a, node, &am) != FH_OK || send_frame(fd, &s) != 0 ||
-            send_frame(fd, &a) != 0) {
-            fprintf(stderr, "can_spool: pace: send failed at pair %ld: %s\n", k, strerror(errno));
+        int nf = 0;
+        for (long k = k0; k < k0 + burst && k < n; k++) {
+            struct fh_can_frame s, a;
+            const struct frames_sensor sm = {(uint32_t)k & 0xFFFFFFu, (int64_t)k * 1000};
+            const struct frames_actuation am = {(uint32_t)k & 0xFFFFFFu,
+                                                0.001f * (float)(k % 100), false, 2};
+            if (frames_pack_sensor(&s, node, &sm) != FH_OK ||
+                frames_pack_actuation(&a, node, &am) != FH_OK) {
+                fprintf(stderr, "can_spool: pace: cannot pack pair %ld\n", k);
+                return 2;
+            }
+            to_can(&cf[nf++], &s);
+            to_can(&cf[nf++], &a);
+        }
+        if (send_frames(fd, cf, nf) != 0) {
+            fprintf(stderr, "can_spool: pace: send failed at pair %ld: %s\n", k0,
+                    strerror(errno));
             return 2;
         }
     }
     const double wall = (double)(now_ns(CLOCK_MONOTONIC) - t0) / 1e9;
-    printf("{\"frames_sent\": %ld, \"pairs\": %ld, \"rate_pairs_per_s\": %g, \"wall_s\": %.6f, "
-           "\"late_pairs\": %ld}\n", 2 * n, n, rate, wall, late);
+    printf("{\"frames_sent\": %ld, \"pairs\": %ld, \"rate_pairs_per_s\": %g, \"burst\": %d, "
+           "\"wall_s\": %.6f, \"late_pairs\": %ld}\n", 2 * n, n, rate, burst, wall, late);
     close(fd);
     return 0;
 }
@@ -304,7 +333,7 @@ static int usage(void)
 {
     fprintf(stderr, "usage: can_spool listen --channel CH --out FILE\n"
                     "       can_spool pace --channel CH [--node-id N] [--rate PAIRS_PER_S]"
-                    " [--seconds S]\n");
+                    " [--seconds S] [--burst PAIRS]\n");
     return 2;
 }
 
@@ -316,6 +345,7 @@ int main(int argc, char **argv)
     const char *channel = NULL, *out = NULL;
     long node = 1;
     double rate = 10000.0, seconds = 10.0;
+    long burst = 1;
     for (int i = 2; i < argc; i += 2) {
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
         char *end = NULL;
@@ -332,6 +362,12 @@ int main(int argc, char **argv)
             if (*end != '\0' || node < (long)FRAMES_NODE_MIN || node > (long)FRAMES_NODE_MAX) {
                 fprintf(stderr, "can_spool: --node-id %s: expected %d..%d\n", v, (int)FRAMES_NODE_MIN,
                         (int)FRAMES_NODE_MAX);
+                return 2;
+            }
+        } else if (strcmp(argv[i], "--burst") == 0) {
+            burst = strtol(v, &end, 0);
+            if (*end != '\0' || burst < 1 || burst > MAX_BURST) {
+                fprintf(stderr, "can_spool: --burst %s: expected 1..%d\n", v, MAX_BURST);
                 return 2;
             }
         } else if (strcmp(argv[i], "--rate") == 0 || strcmp(argv[i], "--seconds") == 0) {
@@ -358,7 +394,7 @@ int main(int argc, char **argv)
         return listen_cmd(channel, out);
     }
     if (strcmp(argv[1], "pace") == 0) {
-        return pace_cmd(channel, (uint8_t)node, rate, seconds);
+        return pace_cmd(channel, (uint8_t)node, rate, seconds, (int)burst);
     }
     return usage();
 }
