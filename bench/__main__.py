@@ -194,6 +194,9 @@ def main() -> int:
     print(f"  on CPU {res['pacing_native']['cpu']}; {res['pacing_native']['rt_throttling']}")
     res["vm_lockstep"] = ("not measured by this command: lockstep and the C<->C floor run "
                           "in the VM (see README)")
+    from bench import recorder_bench  # 20,000 frames/s into the recorder (in the VM)
+    res["recorder_20k"] = recorder_bench.measure()
+    print(recorder_bench.report(res["recorder_20k"]), flush=True)
     res["load_average_at_end"] = os.getloadavg()
     (ROOT / "bench" / "results.json").write_text(json.dumps(res, indent=2) + "\n")
     print(f"load average {res['load_average_at_start']} -> {res['load_average_at_end']} "

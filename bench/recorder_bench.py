@@ -161,7 +161,7 @@ def measure(seconds: float = 10.0, rate: float = 10_000.0, channel: str = "vcan0
         with tempfile.TemporaryDirectory(prefix="forcehil-recbench-", dir=ROOT / "build") as d:
             out_json = Path(d) / "recorder_bench.json"
             args = ["--seconds", repr(seconds), "--rate", repr(rate), "--channel", channel,
-                    "--burst", str(burst), "--json", str(out_json)]
+                    "--burst", str(burst), "--json", str(out_json), "--quiet"]
             args += [] if python_reader else ["--no-python-reader"]
             code = exec_command([sys.executable, "-m", "bench.recorder_bench", *args],
                                 n_interfaces=4, writable=[Path(d)], cwd=ROOT)
@@ -229,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                     "(default 10: the VM cannot make 20,000 system calls a second)")
     ap.add_argument("--no-python-reader", action="store_true")
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
+    ap.add_argument("--quiet", action="store_true", help="print nothing (with --json)")
     a = ap.parse_args(argv)
     if not _has_vcan(a.channel):  # the whole command in the VM, which prints the figures
         from hil.vcan import exec_command
@@ -237,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         return exec_command([sys.executable, "-m", "bench.recorder_bench", *args],
                             n_interfaces=4, writable=writable, cwd=ROOT)
     res = _measure_here(a.seconds, a.rate, a.channel, not a.no_python_reader, a.burst)
-    print(report(res), flush=True)
+    if not a.quiet:
+        print(report(res), flush=True)
     if a.json is not None:
         a.json.write_text(json.dumps(res, indent=2) + "\n")
     return 0 if res["no_frame_lost"] else 1
