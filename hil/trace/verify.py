@@ -279,6 +279,9 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                          "faults make differ on purpose")
         last_report = None
     loop = trace.metadata.get("forcehil.loop", {})
+    if lo is not None and hi is not None and not faults:
+        rep.notes.append(f"frames while the loop counted: {win_tx} from the plant/host "
+                         f"side, {win_rx} from the drive")
     if loop and lo is not None and hi is not None and not faults and not trace.recovered:
         for key, have in (("frames_tx", win_tx), ("frames_rx", win_rx)):
             if key in loop and int(loop[key]) != have:
@@ -289,8 +292,6 @@ def _check_frames(trace: Trace, rep: Report) -> None:
     summary = trace.path.parent / "summary.json"
     if summary.exists() and not trace.recovered and not faults:
         if lo is not None and hi is not None:
-            rep.notes.append(f"frames while the loop counted: {win_tx} from the plant/host "
-                             f"side, {win_rx} from the drive")
             _check_summary_json(summary, trace, win_tx, win_rx, rep, in_window=True)
         else:
             _check_summary_json(summary, trace, tx, rx, rep)

@@ -97,3 +97,58 @@ def test_messages_are_checked_against_their_schema(tmp_path: Path) -> None:
     assert "'x' is a required property" in text
     assert "log time goes back" in text
     assert "is not JSON" in text
+
+
+def _listened_trace(path: Path, *, drops: int = 0, loop_rx_extra: int = 0,
+                    fault: bool = False) -> Path:
+    """A trace as a run with the bus listener writes it: frames with their receive times,
+    the listener's figures (forcehil.bus) and the loop's counters (forcehil.loop)."""
+    from hil.recorder import BusTimeline, RunRecorder
+    from plant_emulator.lockstep import TickRecord
+    from protocols import frame_id
+    from protocols.codec import MessageCodec
+
+    rr = RunRecorder(path, bus="vcan0", node_id=1, period_s=1e-4,
+                     metadata={"scenario": "x", "node_id": "1", "period_s": "0.0001",
+                               "channel": "vcan0"}, attachments={})
+    bt = BusTimeline(rr, 1)
+    bt.window = [0, 10**12]
+    sensor, act = MessageCodec("SENSOR"), MessageCodec("ACTUATION")
+    rec = TickRecord()
+    recs = []
+    for k in range(50):
+        for col in ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a",
+                    "force_true_n", "force_cmd_n", "mass_kg"):
+            getattr(rec, col).append(0.0)
+        rec.tick.append(k)
+        rec.in_contact.append(False)
+        rec.latency_ns.append(0)
+        rec.wall_ns.append(1000 + k * 1000)
+        recs.append((1010 + k * 1000, frame_id("SENSOR", 1),
+                     sensor.encode({"tick": k, "pos_m": 0.0})))
+        recs.append((1020 + k * 1000, frame_id("ACTUATION", 1),
+                     act.encode({"tick": k, "i_ref_a": 0.0, "state": 2})))
+    bt.add_truth(rec)
+    bt.frames.extend(recs)
+    if fault:
+        rr.event(0.001, "drop", "drop SENSOR")
+    bt.flush(final=True)
+    rr.bus = bt.summary(drops, len(recs))
+    rr.loop = {"ticks": 50, "frames_tx": 50, "frames_rx": 50 + loop_rx_extra,
+               "stale_actuations": 0}
+    rr.finish()
+    return path
+
+
+def test_listened_frames_are_checked_against_the_loop_and_the_kernel(tmp_path: Path) -> None:
+    good = verify(_listened_trace(tmp_path / "good.mcap"))
+    assert good.ok, good.problems
+    assert any("while the loop counted: 50 from the plant/host side, 50 from the drive" in n
+               for n in good.notes), good.notes
+    off = verify(_listened_trace(tmp_path / "off.mcap", loop_rx_extra=1))
+    assert any("the loop counted frames_rx = 51" in p for p in off.problems), off.problems
+    dropped = verify(_listened_trace(tmp_path / "drop.mcap", drops=3))
+    assert any("dropped 3 frame(s)" in p for p in dropped.problems), dropped.problems
+    faulty = verify(_listened_trace(tmp_path / "fault.mcap", loop_rx_extra=1, fault=True))
+    assert faulty.ok, faulty.problems  # bus faults: the counters are not held to the frames
+    assert any("injected bus faults (drop)" in n for n in faulty.notes), faulty.notes
