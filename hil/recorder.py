@@ -18,10 +18,12 @@ import dataclasses
 import json
 import multiprocessing as mp
 import os
+import queue
 import signal
 import struct
 import subprocess
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -530,6 +532,14 @@ class RecorderProcess:
                                  name="forcehil-recorder")
         self._proc.start()
         child.close()
+        # A writer that lags (MCAP in a loaded VM) must never hold up the tick loop: a
+        # blocking pipe write of a block stalled the loop past the drive's SENSOR watchdog.
+        # So messages go through an unbounded queue to a thread that does the writes.
+        self._outbox: queue.SimpleQueue[tuple[Any, ...] | None] = queue.SimpleQueue()
+        self._send_error: BaseException | None = None
+        self._sender = threading.Thread(target=self._pump, name="forcehil-recorder-feed",
+                                        daemon=True)
+        self._sender.start()
         self._frames_done = 0
         self._ticks_done = 0
         self._events_done = 0
@@ -542,11 +552,34 @@ class RecorderProcess:
                 self._proc.join(30)
                 raise
 
+    def _pump(self) -> None:
+        while (msg := self._outbox.get()) is not None:
+            if self._send_error is not None:
+                continue  # the pipe is gone: drop the rest, _send says why
+            try:
+                self._conn.send(msg)
+            except (OSError, EOFError, ValueError) as e:
+                self._send_error = e
+
     def _send(self, msg: tuple[Any, ...]) -> None:
-        try:
-            self._conn.send(msg)
-        except (BrokenPipeError, ConnectionResetError, EOFError) as e:
-            raise RigError("recorder", f"recorder process {self.why_dead() or 'stopped'}") from e
+        if self._send_error is not None:
+            raise RigError("recorder", f"recorder process {self.why_dead() or 'stopped'}"
+                           ) from self._send_error
+        self._outbox.put(msg)
+
+    def _flush_outbox(self, timeout_s: float) -> None:
+        """Wait until the sender thread has handed everything queued to the pipe."""
+        self._outbox.put(None)
+        self._sender.join(timeout_s)
+        if self._sender.is_alive():
+            self._proc.kill()
+            raise RigError("recorder", f"recorder did not take its input within {timeout_s:g} s")
+        self._sender = threading.Thread(target=self._pump, name="forcehil-recorder-feed",
+                                        daemon=True)
+        self._sender.start()
+        if self._send_error is not None:
+            raise RigError("recorder", f"recorder process {self.why_dead() or 'stopped'}"
+                           ) from self._send_error
 
     def why_dead(self) -> str | None:
         if self._proc.is_alive():
@@ -599,7 +632,9 @@ class RecorderProcess:
         return self.result
 
     def _reply(self, timeout_s: float) -> RecorderResult:
-        if not self._conn.poll(timeout_s):
+        t0 = time.monotonic()
+        self._flush_outbox(timeout_s)
+        if not self._conn.poll(max(0.0, timeout_s - (time.monotonic() - t0))):
             self._proc.kill()
             raise RigError("recorder", f"recorder did not finish within {timeout_s:g} s")
         try:
@@ -612,6 +647,8 @@ class RecorderProcess:
 
     def abandon(self) -> None:
         """Close the pipe; the recorder finishes the file on its own."""
+        self._outbox.put(None)
+        self._sender.join(600)
         self._conn.close()
         self._proc.join(600)
 

@@ -101,6 +101,33 @@ def test_trace_is_finished_when_the_harness_is_killed(tmp_path: Path) -> None:
     assert any("harness stopped" in m["message"] for m in logs)
 
 
+def test_feed_never_waits_for_a_stalled_recorder(tmp_path: Path) -> None:
+    # The tick loop must not stall behind a writer that lags (a stalled loop trips the
+    # drive's SENSOR watchdog): with the recorder stopped, blocks far beyond a pipe's
+    # buffer are still taken at once, and all of them are written once it runs again.
+    import threading
+    path = tmp_path / "t.mcap"
+    rp = RecorderProcess(path, **KW)
+    frames: list[Frame] = []
+    rec = TickRecord()
+
+    def loop() -> None:
+        for b in range(20):
+            _fill(frames, rec, b * 500, (b + 1) * 500)
+            rp.feed(frames, rec)
+
+    os.kill(rp._proc.pid, signal.SIGSTOP)
+    try:
+        t = threading.Thread(target=loop)
+        t.start()
+        t.join(120)
+        assert not t.is_alive(), "feed() blocked on a stalled recorder"
+    finally:
+        os.kill(rp._proc.pid, signal.SIGCONT)
+    rp.finish()
+    assert [m["tick"] for m in messages(path, "/plant/truth")] == list(range(10000))
+
+
 def test_messages_are_written_in_tick_order_across_topics(tmp_path: Path) -> None:
     # so that a prefix cut by a crash holds every topic up to its time, not frames only
     from mcap.reader import make_reader
