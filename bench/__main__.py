@@ -192,8 +192,9 @@ def main() -> int:
     print("pacing (native, pinned, each in a child process):", flush=True)
     res["pacing_native"] = pacing(a.pacing_s)
     print(f"  on CPU {res['pacing_native']['cpu']}; {res['pacing_native']['rt_throttling']}")
-    res["vm_lockstep"] = ("not measured by this command: lockstep and the C<->C floor run "
-                          "in the VM (see README)")
+    from bench import vm_lockstep  # lockstep over vcan beside the C <-> C floor (in the VM)
+    res["vm_lockstep"] = vm_lockstep.measure()
+    print(vm_lockstep.report(res["vm_lockstep"]), flush=True)
     from bench import recorder_bench  # 20,000 frames/s into the recorder (in the VM)
     res["recorder_20k"] = recorder_bench.measure()
     print(recorder_bench.report(res["recorder_20k"]), flush=True)

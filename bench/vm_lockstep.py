@@ -5,7 +5,11 @@ as medians, the ticks/s of
 
 - ``c_floor``: lockstep_peer plant <-> lockstep_peer pong (C <-> C, a drive with no work);
 - ``c_plant_firmware``: lockstep_peer plant <-> forcehil-fw (what a C plant would get);
-- ``python_bare``: plant_emulator.lockstep.run_lockstep <-> forcehil-fw, no recorder;
+- ``python_bare``: plant_emulator.lockstep.run_lockstep <-> forcehil-fw, no recorder
+  (quiet ticks in its C block, plant_emulator.lockstep_c, as `hil run` has them);
+- ``python_bare_python_tick``: the same with every tick in Python (use_c=False);
+- ``python_bare_act_status``: python_bare with the plant's socket taking in only
+  ACTUATION and STATUS (not the telemetry, whose every frame wakes the plant);
 - ``python_hil_run``: hil.run.run_scenario (recorder and trace, as `hil run` does),
 
 and their ratios to the floor. Where the host has no vcan it re-runs itself in the VM
@@ -33,7 +37,9 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios/paper/table1/ktn1.0_mn0.8.toml"
 PEER = ROOT / "build/fw/lockstep_peer"
 CHANNEL = "vcan0"
-FIGURES = ("c_floor", "c_plant_firmware", "python_bare", "python_hil_run")
+FIGURES = ("c_floor", "c_plant_firmware", "python_bare", "python_bare_python_tick",
+           "python_bare_act_status", "python_hil_run")
+ACT_STATUS = ("ACTUATION", "STATUS")
 
 
 class BenchError(Exception):
@@ -86,21 +92,22 @@ def _c_plant_firmware(ticks: int, timeout_ms: int, tmp: Path) -> tuple[float, fl
     return float(res["ticks_per_s"]), float(res["cpu_us_per_tick"])
 
 
-def _python_bare(ticks: int, ack_timeout_s: float, tmp: Path) -> tuple[float, float]:
+def _python_bare(ticks: int, ack_timeout_s: float, tmp: Path, use_c: bool = True,
+                 rx: tuple[str, ...] | None = None) -> tuple[float, float]:
     from hil.run import make_timeline
     from hil.scenario import load_scenario
     from plant_emulator.lockstep import Bus, TickRecord, run_lockstep
     from plant_emulator.physics import Plant
 
     scn = load_scenario(SCENARIO)
-    bus = Bus(CHANNEL, scn.node_id)
+    bus = Bus(CHANNEL, scn.node_id) if rx is None else Bus(CHANNEL, scn.node_id, rx)
     fw = _firmware(tmp / "fw_py.log")
     try:
         bus.wait_status(1, 60.0, alive=fw.why_dead)  # IDLE
         plant = Plant(scn.plant_params(), scn.period_s)
         c0 = os.times()
         res = run_lockstep(bus, plant, ticks, make_timeline(scn), TickRecord(), [],
-                           ack_timeout_s=ack_timeout_s, alive=fw.why_dead)
+                           ack_timeout_s=ack_timeout_s, alive=fw.why_dead, use_c=use_c)
         c1 = os.times()
     finally:
         fw.stop()
@@ -136,14 +143,18 @@ def measure_here(ticks: int, rounds: int, pin: bool = True) -> dict[str, Any]:
         os.sched_setaffinity(0, {cpus[0]})  # children (firmware, peers, recorder) inherit it
     timeout_ms = 10000 if _in_vm() else 2000
     per: dict[str, list[float]] = {k: [] for k in FIGURES}
-    cpu: dict[str, list[float]] = {k: [] for k in FIGURES[:3]}
+    cpu: dict[str, list[float]] = {k: [] for k in FIGURES[:-1]}
     with tempfile.TemporaryDirectory(prefix="forcehil-bench-lockstep-") as d:
         tmp = Path(d)
         for r in range(rounds):
             for k, (tps, c) in (
                     ("c_floor", _c_floor(ticks, timeout_ms)),
                     ("c_plant_firmware", _c_plant_firmware(ticks, timeout_ms, tmp)),
-                    ("python_bare", _python_bare(ticks, timeout_ms / 1e3, tmp))):
+                    ("python_bare", _python_bare(ticks, timeout_ms / 1e3, tmp)),
+                    ("python_bare_python_tick",
+                     _python_bare(ticks, timeout_ms / 1e3, tmp, use_c=False)),
+                    ("python_bare_act_status",
+                     _python_bare(ticks, timeout_ms / 1e3, tmp, rx=ACT_STATUS))):
                 per[k].append(tps)
                 cpu[k].append(c)
             per["python_hil_run"].append(_python_hil_run(ticks, tmp))
@@ -154,7 +165,8 @@ def measure_here(ticks: int, rounds: int, pin: bool = True) -> dict[str, Any]:
     floor = med["c_floor"]
     ratios = {f"{k}_over_c_floor": med[k] / floor for k in FIGURES[1:]}
     ratios["python_bare_over_c_plant_firmware"] = med["python_bare"] / med["c_plant_firmware"]
-    same_round = [p / f for p, f in zip(per["python_bare"], per["c_floor"], strict=True)]
+    same_round = {k: [p / f for p, f in zip(per[k], per["c_floor"], strict=True)]
+                  for k in FIGURES[1:]}
     return {
         "where": "vm (TCG)" if _in_vm() else "native",
         "ticks_per_round": ticks, "rounds": rounds,
@@ -162,7 +174,9 @@ def measure_here(ticks: int, rounds: int, pin: bool = True) -> dict[str, Any]:
         "ticks_per_s_median": med, "ticks_per_s_rounds": per, "ratios": ratios,
         # the plant process's own CPU (user + system) per tick: less noisy than ticks/s
         "plant_cpu_us_per_tick_median": {k: statistics.median(v) for k, v in cpu.items()},
-        "python_bare_over_c_floor_per_round": same_round,
+        "over_c_floor_per_round": same_round,
+        "over_c_floor_median_of_rounds": {k: statistics.median(v)
+                                          for k, v in same_round.items()},
         "target_python_over_c_floor": 0.5, "target_native_ticks_per_s": 50000,
         "load_average": os.getloadavg(),  # inside the VM: the guest's
     }
@@ -211,12 +225,13 @@ def report(res: dict[str, Any]) -> str:
              + "):"]
     pc = res["plant_cpu_us_per_tick_median"]
     for k in FIGURES:
-        ratio = "" if k == "c_floor" else f"  {rat[f'{k}_over_c_floor']:.2f} of the floor"
-        c = f", plant CPU {pc[k]:.1f} us/tick" if k in pc else ""
-        lines.append(f"  {k:18s} {med[k]:9.0f} ticks/s (median){ratio}{c}")
-    lines.append(f"  python_bare / c_floor per round: "
-                 f"{', '.join(f'{x:.2f}' for x in res['python_bare_over_c_floor_per_round'])}"
-                 f" (target >= {res['target_python_over_c_floor']})")
+        ratio = "" if k == "c_floor" else (
+            f"  {rat[f'{k}_over_c_floor']:.2f} of the floor (rounds: "
+            + ", ".join(f"{x:.2f}" for x in res["over_c_floor_per_round"][k]) + ")")
+        c = f", plant CPU {pc[k]:.0f} us/tick" if k in pc else ""
+        lines.append(f"  {k:24s} {med[k]:6.0f} ticks/s{c}{ratio}")
+    lines.append(f"  target: python_bare >= {res['target_python_over_c_floor']} of the floor "
+                 "(medians; the rounds' own ratios show the noise)")
     return "\n".join(lines)
 
 

@@ -10,6 +10,7 @@ python-can's per-message cost is several times the whole tick's budget.
 from __future__ import annotations
 
 import math
+import os
 import socket
 import struct
 import time
@@ -21,12 +22,14 @@ import can
 
 from plant_emulator.errors import RigError
 from plant_emulator.faults import FaultInjector, FaultStats
+from plant_emulator.lockstep_c import HANDBACK, IO_ERROR, TIMEOUT, CBlock, load_library
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import frame_id
 from protocols.codec import MessageCodec
 
 CAN_FRAME = struct.Struct("=IB3x8s")
+CAN_FRAME_Q = struct.Struct("=IB3xQ")  # the same, payload as one little-endian integer
 TX, RX = 0, 1
 RCVBUF_BYTES = 8 * 1024 * 1024
 
@@ -82,12 +85,16 @@ class LockstepResult:
 class Bus:
     """The plant's node on a SocketCAN channel: python-can for set-up, raw I/O per tick."""
 
-    def __init__(self, channel: str, node_id: int) -> None:
+    def __init__(self, channel: str, node_id: int,
+                 rx_messages: tuple[str, ...] = DRIVE_MESSAGES) -> None:
+        """``rx_messages``: what the socket takes in. The loop needs only ACTUATION (and
+        STATUS to wait for a state); every other frame wakes the plant for nothing, which
+        under emulation costs more than the tick (bench.vm_lockstep measures both)."""
         self.channel = channel
         self.node_id = node_id
         self.ids = {m: frame_id(m, node_id) for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}
         filters = [{"can_id": self.ids[m], "can_mask": 0x7FF, "extended": False}
-                   for m in DRIVE_MESSAGES]
+                   for m in rx_messages]
         try:
             self._bus = can.Bus(interface="socketcan", channel=channel, can_filters=filters)
         except (OSError, can.CanError) as e:
@@ -139,6 +146,11 @@ class Bus:
                        f"{timeout_s:g} s on {self.channel} ({seen})")
 
 
+def _c_block(sock: socket.socket, sensor_id: int, act_id: int) -> CBlock | None:
+    lib = load_library()
+    return None if lib is None else CBlock(lib, sock.fileno(), sensor_id, act_id)
+
+
 def run_lockstep(
     bus: Bus,
     plant: Plant,
@@ -152,6 +164,7 @@ def run_lockstep(
     block_ticks: int = 2000,
     alive: Callable[[], str | None] | None = None,
     stop: list[str] | None = None,
+    use_c: bool = False,
 ) -> LockstepResult:
     """Run ``n_ticks`` lockstep ticks; fill ``record`` as it goes.
 
@@ -161,10 +174,15 @@ def run_lockstep(
     A drive that stops answering ends the loop with ``result.error`` set (the data up to
     then is kept); ``alive`` is asked why, so the error can name a dead process. A
     non-empty ``stop`` (set by a signal handler) ends the loop between two ticks.
+    ``use_c``: quiet ticks in C (plant_emulator.lockstep_c) where it is built. Off by
+    default: in the loaded VM the recorder then falls behind the loop's bursts, and the
+    harness, blocked in ``on_block`` feeding it, left the drive without SENSOR for longer
+    than its watchdog (a FAULT at a block boundary, seen in the Table 1 HIL run).
     """
     sock = bus.sock
     send, recv = sock.send, sock.recv
     pack, unpack = CAN_FRAME.pack, CAN_FRAME.unpack
+    qpack, qunpack = CAN_FRAME_Q.pack, CAN_FRAME_Q.unpack
     sensor_id, act_id = bus.ids["SENSOR"], bus.ids["ACTUATION"]
     sensor = MessageCodec("SENSOR")
     act = MessageCodec("ACTUATION")
@@ -179,14 +197,19 @@ def run_lockstep(
     now_wall = time.monotonic_ns
     wall_clock = time.time_ns
 
-    sock.settimeout(ack_timeout_s)
+    # The clean tick waits in a blocking recv with the kernel's SO_RCVTIMEO: a Python
+    # socket timeout would poll() before every send and recv (twice the system calls,
+    # which dominate a tick in the VM). The fault path sets Python timeouts and comes back.
+    sock.settimeout(None)
+    sec = int(ack_timeout_s)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
+                    struct.pack("@ll", sec, int((ack_timeout_s - sec) * 1e6)))
     force_cmd = 0.0
     i_ref = 0.0
     frames_tx = frames_rx = stale = 0
     state = plant.state
     rec = record
     fappend = frames.append
-    t_start = time.monotonic()
     error: RigError | None = None
     drive_state = 0
     # Faults (plant_emulator.faults): None when the scenario has none, so the tick costs
@@ -251,7 +274,7 @@ def run_lockstep(
                     if cid == act_id:
                         stale += 1
             finally:
-                sock.settimeout(ack_timeout_s)
+                sock.settimeout(None)
         else:
             want_t, sure = targets[-1]
             wanted = {t for t, _ in targets}
@@ -284,7 +307,7 @@ def run_lockstep(
                         else:
                             stale += 1
             finally:
-                sock.settimeout(ack_timeout_s)
+                sock.settimeout(None)
         d_got = None if got is None else got[0]
         i = fx.actuation(k, None if d_got is None else decode_act(d_got)[1], d_got, decode_act)
         if i is None:
@@ -294,86 +317,141 @@ def run_lockstep(
             return i, drive_state
         st = (int.from_bytes(d_got, "little") >> state_shift) & 0xF
         return i, st
+    # Per tick everything below runs once: locals only, bound appends, no allocations
+    # beyond the frame bytes and the record's values.
+    r_tick, r_pos, r_enc, r_vel, r_cur, r_iref, r_force, r_fcmd, r_mass, r_contact, r_lat, \
+        r_state, r_wall = (c.append for c in (
+            rec.tick, rec.pos_m, rec.enc_pos_m, rec.vel_m_per_s, rec.current_a, rec.i_ref_a,
+            rec.force_true_n, rec.force_cmd_n, rec.mass_kg, rec.in_contact, rec.latency_ns,
+            rec.drive_state, rec.wall_ns))
+    step, idle, isfinite = plant.step, timeline.idle, math.isfinite
+    enc_r = plant.params.encoder_resolution_m
+    mass = plant.params.mass_kg
+    next_block = block_ticks if on_block is not None else n_ticks + 1
+    no_cmds: list[bytes] = []  # the clean tick's (only read)
+    # Quiet ticks (no timeline action, no fault window) run in C where it is built;
+    # a tick the C block hands back (a contact change, a stroke end) is stepped here.
+    cb = _c_block(sock, sensor_id, act_id) if fx is None and use_c else None
+    t_start = time.monotonic()
+    handed: tuple[float, int, int, int] | None = None  # i_ref, latency, wall, drive state
+    k = 0
     try:
         stop = stop if stop is not None else []
-        for k in range(n_ticks):
+        while k < n_ticks:
             if stop:
                 raise RigError("hil", f"stopped by {stop[0]}", tick=k)
-            t_wall = wall_clock()
-            cmds: list[bytes] = []
-            if not timeline.idle(k):
-                for a in timeline.actions(k, plant):
-                    if a.kind == "fault" and fx is not None and a.fault is not None:
-                        fx.start(a.fault, k)
-                    elif a.kind == "command" and fx is not None and fx.busy:
-                        cmds.append(bus.encode_command(a.mode, a.value, a.clear_fault))
-                    elif a.kind == "command":
-                        bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
-                        frames_tx += 1
-                    elif a.kind == "mass":
-                        plant.set_mass(a.value)
-                    elif a.kind == "stiffness":
-                        plant.set_stiffness(a.value)
-                if timeline.ended:  # e.g. a probe that ran away: nothing more to learn
-                    break
-                force_cmd = timeline.force_cmd_n
-            enc = plant.encoder_pos_m()
-            raw_pos = round(enc / pos_scale)
-            data = ((k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)).to_bytes(8, "little")
-            t0 = perf()
-            if fx is not None and fx.busy:
-                held = faulty_tick(k, data, cmds)
-                if held is not None:
-                    i_ref, drive_state = held
-            else:
-                send(pack(sensor_id, 8, data))
-                frames_tx += 1
-                want = k & a_tick_mask
-                while True:
-                    try:
-                        buf = recv(16)
-                    except TimeoutError:
+            if cb is not None and handed is None:
+                n = min(timeline.idle_ticks(k), n_ticks - k, next_block - k, cb.cap)
+                got = cb.run(plant, k, n, rec, force_cmd, mass) if n > 1 else None
+                if got is not None:
+                    k += got.ticks
+                    if got.ticks:
+                        drive_state = got.drive_state
+                        i_ref = rec.i_ref_a[-1]
+                        if not isfinite(state.pos_m):
+                            raise RigError("plant", f"plant state is not finite at tick "
+                                           f"{k - 1}", tick=k - 1)
+                    if k == next_block and on_block is not None:
+                        next_block += block_ticks
+                        on_block(k)
+                    if got.status == HANDBACK:
+                        handed = (got.i_ref_a, got.latency_ns, got.wall_ns, got.drive_state)
+                    elif got.status == TIMEOUT:
                         why = alive() if alive is not None else None
-                        raise RigError(
-                            "firmware",
-                            why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s",
-                            tick=k) from None
-                    cid, dlc, d = unpack(buf)
-                    frames_rx += 1
-                    if cid == act_id and dlc == 8:
-                        w = int.from_bytes(d, "little")
-                        if (w & a_tick_mask) == want:
-                            raw = (w >> i_shift) & i_mask
-                            if raw & i_sign:
-                                raw -= 1 << i_len
-                            i_ref = raw * i_scale
-                            drive_state = (w >> state_shift) & 0xF
-                            break
-                        stale += 1
-            lat = perf() - t0
-            plant.step(i_ref)
+                        raise RigError("firmware", why or f"no ACTUATION for tick {k} within "
+                                       f"{ack_timeout_s:g} s", tick=k)
+                    elif got.status == IO_ERROR:
+                        raise RigError("bus", f"tick {k}: {os.strerror(got.err)}", tick=k)
+                    else:
+                        continue
+            if handed is not None:  # its I/O is done; the timeline was idle on it
+                i_ref, lat, t_wall, drive_state = handed
+                handed = None
+                enc = round(state.pos_m / enc_r) * enc_r
+            else:
+                t_wall = wall_clock()
+                cmds = no_cmds
+                if not idle(k):
+                    cmds = []
+                    for a in timeline.actions(k, plant):
+                        if a.kind == "fault" and fx is not None and a.fault is not None:
+                            fx.start(a.fault, k)
+                        elif a.kind == "command" and fx is not None and fx.busy:
+                            cmds.append(bus.encode_command(a.mode, a.value, a.clear_fault))
+                        elif a.kind == "command":
+                            bus.send_command(a.mode, a.value, clear_fault=a.clear_fault)
+                            frames_tx += 1
+                        elif a.kind == "mass":
+                            plant.set_mass(a.value)
+                            mass = plant.params.mass_kg
+                        elif a.kind == "stiffness":
+                            plant.set_stiffness(a.value)
+                    if timeline.ended:  # e.g. a probe that ran away: nothing more to learn
+                        break
+                    force_cmd = timeline.force_cmd_n
+                enc = round(state.pos_m / enc_r) * enc_r  # Plant.encoder_pos_m, inlined
+                word = (k & tick_mask) | ((round(enc / pos_scale) & pos_mask) << pos_shift)
+                t0 = perf()
+                if fx is not None and fx.busy:
+                    held = faulty_tick(k, word.to_bytes(8, "little"), cmds)
+                    if held is not None:
+                        i_ref, drive_state = held
+                else:
+                    send(qpack(sensor_id, 8, word))
+                    frames_tx += 1
+                    want = k & a_tick_mask
+                    while True:
+                        try:
+                            cid, dlc, w = qunpack(recv(16))
+                        except (BlockingIOError, TimeoutError):  # SO_RCVTIMEO ran out
+                            why = alive() if alive is not None else None
+                            raise RigError(
+                                "firmware",
+                                why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s",
+                                tick=k) from None
+                        frames_rx += 1
+                        if cid == act_id and dlc == 8:
+                            if (w & a_tick_mask) == want:
+                                raw = (w >> i_shift) & i_mask
+                                if raw & i_sign:
+                                    raw -= 1 << i_len
+                                i_ref = raw * i_scale
+                                drive_state = (w >> state_shift) & 0xF
+                                break
+                            stale += 1
+                lat = perf() - t0
+            force = step(i_ref)
             if plant.stroke_hit:
                 timeline.fired.append((k, "stroke_end", f"hard stop at {plant.stroke_hit}"))
                 plant.stroke_hit = ""
-            rec.tick.append(k)
-            rec.pos_m.append(state.pos_m)
-            rec.enc_pos_m.append(enc)
-            rec.vel_m_per_s.append(state.vel_m_per_s)
-            rec.current_a.append(state.current_a)
-            rec.i_ref_a.append(i_ref)
-            rec.force_true_n.append(plant.contact_force_n())
-            rec.force_cmd_n.append(force_cmd)
-            rec.mass_kg.append(plant.params.mass_kg)
-            rec.in_contact.append(state.in_contact)
-            rec.latency_ns.append(lat)
-            rec.drive_state.append(drive_state)
-            rec.wall_ns.append(t_wall)
-            if not math.isfinite(state.pos_m):
+            pos = state.pos_m
+            r_tick(k)
+            r_pos(pos)
+            r_enc(enc)
+            r_vel(state.vel_m_per_s)
+            r_cur(state.current_a)
+            r_iref(i_ref)
+            r_force(force)
+            r_fcmd(force_cmd)
+            r_mass(mass)
+            r_contact(state.in_contact)
+            r_lat(lat)
+            r_state(drive_state)
+            r_wall(t_wall)
+            if not isfinite(pos):
                 raise RigError("plant", f"plant state is not finite at tick {k}", tick=k)
-            if on_block is not None and (k + 1) % block_ticks == 0:
-                on_block(k + 1)
+            k += 1
+            if k == next_block and on_block is not None:
+                next_block += block_ticks
+                on_block(k)
     except RigError as e:
         error = e
+    finally:
+        sock.settimeout(ack_timeout_s)  # what callers before this loop left it at
+    if cb is not None:
+        frames_tx += cb.frames_tx
+        frames_rx += cb.frames_rx
+        stale += cb.stale
     wall = time.monotonic() - t_start
     return LockstepResult(ticks_done=len(rec), frames_tx=frames_tx, frames_rx=frames_rx,
                           stale_actuations=stale, wall_s=wall, error=error,
