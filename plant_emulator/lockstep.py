@@ -164,7 +164,7 @@ def run_lockstep(
     block_ticks: int = 2000,
     alive: Callable[[], str | None] | None = None,
     stop: list[str] | None = None,
-    use_c: bool = False,
+    use_c: bool = True,
 ) -> LockstepResult:
     """Run ``n_ticks`` lockstep ticks; fill ``record`` as it goes.
 
@@ -174,10 +174,9 @@ def run_lockstep(
     A drive that stops answering ends the loop with ``result.error`` set (the data up to
     then is kept); ``alive`` is asked why, so the error can name a dead process. A
     non-empty ``stop`` (set by a signal handler) ends the loop between two ticks.
-    ``use_c``: quiet ticks in C (plant_emulator.lockstep_c) where it is built. Off by
-    default: in the loaded VM the recorder then falls behind the loop's bursts, and the
-    harness, blocked in ``on_block`` feeding it, left the drive without SENSOR for longer
-    than its watchdog (a FAULT at a block boundary, seen in the Table 1 HIL run).
+    ``use_c``: quiet ticks in C (plant_emulator.lockstep_c) where it is built; it needs
+    an ``on_block`` that never blocks for long (the recorder's sender thread): the loop's
+    bursts once left the drive without SENSOR past its watchdog while it fed the recorder.
     """
     sock = bus.sock
     send, recv = sock.send, sock.recv
