@@ -6,10 +6,11 @@ as medians, the ticks/s of
 - ``c_floor``: lockstep_peer plant <-> lockstep_peer pong (C <-> C, a drive with no work);
 - ``c_plant_firmware``: lockstep_peer plant <-> forcehil-fw (what a C plant would get);
 - ``python_bare``: plant_emulator.lockstep.run_lockstep <-> forcehil-fw, no recorder
-  (quiet ticks in its C block, plant_emulator.lockstep_c, as `hil run` has them);
+  (quiet ticks in its C block, plant_emulator.lockstep_c, and the socket taking in only
+  ACTUATION and STATUS, as `hil run` has them);
 - ``python_bare_python_tick``: the same with every tick in Python (use_c=False);
-- ``python_bare_act_status``: python_bare with the plant's socket taking in only
-  ACTUATION and STATUS (not the telemetry, whose every frame wakes the plant);
+- ``python_bare_all_drive_frames``: python_bare with the plant's socket taking in every
+  drive message (the telemetry too, whose every frame wakes the plant);
 - ``python_hil_run``: hil.run.run_scenario (recorder and trace, as `hil run` does),
 
 and their ratios to the floor. Where the host has no vcan it re-runs itself in the VM
@@ -38,8 +39,7 @@ SCENARIO = ROOT / "scenarios/paper/table1/ktn1.0_mn0.8.toml"
 PEER = ROOT / "build/fw/lockstep_peer"
 CHANNEL = "vcan0"
 FIGURES = ("c_floor", "c_plant_firmware", "python_bare", "python_bare_python_tick",
-           "python_bare_act_status", "python_hil_run")
-ACT_STATUS = ("ACTUATION", "STATUS")
+           "python_bare_all_drive_frames", "python_hil_run")
 
 
 class BenchError(Exception):
@@ -134,6 +134,8 @@ def _python_hil_run(ticks: int, tmp: Path) -> float:
 
 def measure_here(ticks: int, rounds: int, pin: bool = True) -> dict[str, Any]:
     """The figures on this machine's vcan0 (natively or inside the VM)."""
+    from plant_emulator.lockstep import DRIVE_MESSAGES
+
     if not Path(f"/sys/class/net/{CHANNEL}").exists():
         raise BenchError(f"{CHANNEL} does not exist here")
     if not PEER.exists():
@@ -153,8 +155,8 @@ def measure_here(ticks: int, rounds: int, pin: bool = True) -> dict[str, Any]:
                     ("python_bare", _python_bare(ticks, timeout_ms / 1e3, tmp)),
                     ("python_bare_python_tick",
                      _python_bare(ticks, timeout_ms / 1e3, tmp, use_c=False)),
-                    ("python_bare_act_status",
-                     _python_bare(ticks, timeout_ms / 1e3, tmp, rx=ACT_STATUS))):
+                    ("python_bare_all_drive_frames",
+                     _python_bare(ticks, timeout_ms / 1e3, tmp, rx=DRIVE_MESSAGES))):
                 per[k].append(tps)
                 cpu[k].append(c)
             per["python_hil_run"].append(_python_hil_run(ticks, tmp))

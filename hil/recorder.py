@@ -36,7 +36,14 @@ from mcap.writer import CompressionType, Writer
 
 from hil.signals import SIGNALS, RunSignals
 from plant_emulator.errors import RigError
-from plant_emulator.lockstep import DRIVE_MESSAGES, RX, TX, Frame, TickRecord
+from plant_emulator.lockstep import (
+    DRIVE_MESSAGES,
+    LOOP_RX_MESSAGES,
+    RX,
+    TX,
+    Frame,
+    TickRecord,
+)
 from protocols import DBC_PATH, frame_id
 from protocols.codec import MessageCodec
 
@@ -397,6 +404,8 @@ class BusTimeline:
         self.rec = rec
         self.plant_ids = {frame_id(m, node_id) for m in ("SENSOR", "COMMAND")}
         self.drive_ids = {frame_id(m, node_id) for m in DRIVE_MESSAGES}
+        # the loop counts only what its socket takes in: the window counts the same
+        self.loop_rx_ids = {frame_id(m, node_id) for m in LOOP_RX_MESSAGES}
         self.truth = TickRecord()
         self.stamps: list[int] = []
         self.ticks: list[int] = []
@@ -456,7 +465,8 @@ class BusTimeline:
             tick = self.ticks[idx] if stamps else 0
             side = self._side(cid)
             counts[side] += 1
-            if lo is not None and ts > lo and (hi is None or ts <= hi):
+            if lo is not None and ts > lo and (hi is None or ts <= hi) and (
+                    side != "drive" or cid in self.loop_rx_ids):
                 inside[side] += 1
             out.append(Frame(tick, ts, cid, data, TX if side == "plant" else RX))
         self.last_idx = idx
@@ -474,6 +484,7 @@ class BusTimeline:
                 "frames_plant": self.counts["plant"], "frames_drive": self.counts["drive"],
                 "frames_other": self.counts["other"],
                 "window_start_ns": lo, "window_end_ns": hi,
+                "window_drive_messages": list(LOOP_RX_MESSAGES),
                 "window_frames_plant": self.in_window["plant"] if lo is not None else None,
                 "window_frames_drive": self.in_window["drive"] if lo is not None else None}
 

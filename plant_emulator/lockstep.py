@@ -34,6 +34,10 @@ TX, RX = 0, 1
 RCVBUF_BYTES = 8 * 1024 * 1024
 
 DRIVE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE", "TELEMETRY_CTRL")
+# What the plant's socket takes in: the loop needs ACTUATION, and STATUS to wait for a
+# state. Telemetry would wake the plant for nothing (under emulation a wake-up costs about a
+# round trip); the recorder's own listener records every frame.
+LOOP_RX_MESSAGES = ("ACTUATION", "STATUS")
 STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ENABLED", 3: "FAULT"}
 
 
@@ -86,10 +90,9 @@ class Bus:
     """The plant's node on a SocketCAN channel: python-can for set-up, raw I/O per tick."""
 
     def __init__(self, channel: str, node_id: int,
-                 rx_messages: tuple[str, ...] = DRIVE_MESSAGES) -> None:
-        """``rx_messages``: what the socket takes in. The loop needs only ACTUATION (and
-        STATUS to wait for a state); every other frame wakes the plant for nothing, which
-        under emulation costs more than the tick (bench.vm_lockstep measures both)."""
+                 rx_messages: tuple[str, ...] = LOOP_RX_MESSAGES) -> None:
+        """``rx_messages``: what the socket takes in (bench.vm_lockstep measures the cost
+        of taking in every drive message instead)."""
         self.channel = channel
         self.node_id = node_id
         self.ids = {m: frame_id(m, node_id) for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}

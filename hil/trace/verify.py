@@ -27,8 +27,10 @@ COUNTER_MAX = (1 << 20) - 1  # STATUS_COUNTERS fields are 20 bits and saturate
 TICK_MASK = (1 << 24) - 1
 SENSOR_LEN = COMMAND_LEN = 8
 BUS_META_NAME = "forcehil.bus"  # hil.recorder writes it when its listener recorded the bus
+# What the plant's socket took in (its filter), when the trace does not say: traces
+# written before the loop stopped taking in telemetry
 DRIVE_SIDE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE",
-                       "TELEMETRY_CTRL")  # what the plant's socket takes in (its filter)
+                       "TELEMETRY_CTRL")
 
 
 @dataclass
@@ -215,9 +217,10 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                                           "STATUS_COUNTERS", "TELEMETRY_FORCE",
                                           "TELEMETRY_CTRL")}
     plant_side = trace.plant_side_ids()
-    drive_side = {frame_id(m, node) for m in DRIVE_SIDE_MESSAGES}
     counters_codec = MessageCodec("STATUS_COUNTERS")
     bus = _bus_meta(trace, rep)
+    drive_side = {frame_id(m, node) for m in (bus or {}).get("window_drive_messages",
+                                                             DRIVE_SIDE_MESSAGES)}
     lo, hi = (None, None) if bus is None else (bus.get("window_start_ns"),
                                               bus.get("window_end_ns"))
     tx = rx = n_frames = 0
