@@ -107,6 +107,9 @@ def _stamp(ns: int) -> dict[str, int]:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
+WRITER_NICE = 10
+
+
 class RunRecorder:
     def __init__(self, path: Path, *, bus: str, node_id: int, period_s: float,
                  metadata: dict[str, str], attachments: dict[str, bytes]) -> None:
@@ -691,6 +694,10 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, listen: str | N
             lis = BusListener(listen, spool)
             bt = BusTimeline(rec, kwargs["node_id"])
             conn.send(("ok", None))
+        # The writer may lag and catch up: the tick loop, the drive and the listener (already
+        # started, so it keeps its priority) come first when the CPUs are contended.
+        with contextlib.suppress(OSError):
+            os.nice(WRITER_NICE)
         while True:
             if lis is not None and bt is not None and rec.bus is None:
                 # drain the spool while the harness is quiet; it never waits on us

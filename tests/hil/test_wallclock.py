@@ -42,8 +42,9 @@ def test_hybrid_spin_leaves_the_sleep_share() -> None:
 
 
 def test_pacing_counts_a_stall_once_and_its_overruns_each() -> None:
-    """A 5.5 ms stall at 1 kHz: at least 5 ticks overrun, all in one event; the loop
-    catches up and keeps the mean rate; the garbage collector is on again after."""
+    """A 5.5 ms stall at 1 kHz: the ticks whose whole period it covers (51-54) overrun,
+    all in one event; the loop catches up and keeps the mean rate; the garbage collector
+    is on again after."""
     def work(k: int) -> None:
         if k == 50:
             time.sleep(0.0055)
@@ -51,7 +52,7 @@ def test_pacing_counts_a_stall_once_and_its_overruns_each() -> None:
 
     st = pace(300, 1e-3, work, spin_ns=hybrid_spin_ns(1e-3))
     d = st.to_dict()
-    assert d["overruns"] >= 5 and 1 <= d["overrun_events"] <= d["overruns"]
+    assert d["overruns"] >= 4 and 1 <= d["overrun_events"] <= d["overruns"]
     assert st.lateness_ns[51] >= 4_500_000
     assert gc.isenabled()
     assert abs(d["rate_error_pct"]) < 1.0

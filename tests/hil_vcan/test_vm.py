@@ -24,14 +24,28 @@ MODE, WHY = choose_mode(1)
 pytestmark = pytest.mark.skipif(MODE == "none", reason=f"no vcan here: {WHY}")
 
 
-def vexec(*cmd: str, n: int = 1, extra: tuple[str, ...] = (), timeout: float = 300):
+def vexec(*cmd: str, n: int = 1, extra: tuple[str, ...] = (), timeout: float = 300,
+          env: dict[str, str] | None = None):
     argv = [sys.executable, "-m", "hil.vcan", "exec", "-n", str(n), *extra, "--", *cmd]
-    return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                          env=None if env is None else {**os.environ, **env})
 
 
-def qemu_pids() -> set[int]:
+def qemu_pids(marker: str | None = None) -> set[int]:
+    """qemu processes; with ``marker``, only those whose environment holds it (so that
+    another VM on a shared machine is not taken for ours)."""
     out = subprocess.run(["pgrep", "-f", "qemu-system"], capture_output=True, text=True)
-    return {int(p) for p in out.stdout.split()}
+    pids = {int(p) for p in out.stdout.split()}
+    if marker is None:
+        return pids
+    mine = set()
+    for p in pids:
+        try:
+            if marker.encode() in Path(f"/proc/{p}/environ").read_bytes().split(b"\0"):
+                mine.add(p)
+        except OSError:
+            continue  # gone already
+    return mine
 
 
 def test_raw_can_burst_in_order() -> None:
@@ -84,24 +98,27 @@ def test_writable_share_and_environment(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(MODE != "vm", reason="VM mode only")
 def test_timeout_kills_the_vm() -> None:
-    before = qemu_pids()
+    marker = f"FORCEHIL_TEST_VM={os.getpid()}-{time.monotonic_ns()}"
     t0 = time.monotonic()
-    res = vexec("sleep", "600", extra=("--timeout", "20"))
+    res = vexec("sleep", "600", extra=("--timeout", "20"),
+                env=dict([marker.split("=", 1)]))
     assert res.returncode == 125
     assert "did not finish within 20 s" in res.stderr
     assert time.monotonic() - t0 < 60
-    assert qemu_pids() <= before
+    assert qemu_pids(marker) == set()
 
 
 @pytest.mark.skipif(MODE != "vm", reason="VM mode only")
 def test_sigterm_leaves_no_qemu_behind() -> None:
-    before = qemu_pids()
+    marker = f"FORCEHIL_TEST_VM={os.getpid()}-{time.monotonic_ns()}"
     argv = [sys.executable, "-m", "hil.vcan", "exec", "--", "sh", "-c", "echo started; sleep 600"]
-    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, **dict([marker.split("=", 1)])})
     assert proc.stdout is not None
     assert proc.stdout.readline() == "started\n"
-    assert qemu_pids() - before, "no QEMU while the command runs?"
+    # (this also shows the marker reaches QEMU, which the timeout test relies on)
+    assert qemu_pids(marker), "no QEMU of ours while the command runs?"
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(30) == 128 + signal.SIGTERM
     time.sleep(0.5)
-    assert qemu_pids() <= before
+    assert qemu_pids(marker) == set()
