@@ -79,13 +79,7 @@ def _recorder(channel: str, rate: float, seconds: float, burst: int,
         n = min(int((time.time_ns() - wall0) * rate / 1e9), int(rate * seconds))
         if n > done:
             for k in range(done, n):
-                for col in ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a",
-                            "force_true_n", "force_cmd_n", "mass_kg"):
-                    getattr(r, col).append(0.0)
-                r.tick.append(k)
-                r.in_contact.append(False)
-                r.latency_ns.append(0)
-                r.wall_ns.append(wall0 + round(k * period * 1e9))
+                r.append_at_rest(k, wall0 + round(k * period * 1e9))
             rec.feed([], r)
             done = n
     c_before = _children_cpu_s()

@@ -74,6 +74,16 @@ class TickRecord:
     def __len__(self) -> int:
         return len(self.tick)
 
+    def append_at_rest(self, tick: int, wall_ns: int) -> None:
+        """A tick of a plant at rest out of contact (benchmarks and tests of the recorder)."""
+        for col in ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a",
+                    "force_true_n", "force_cmd_n", "mass_kg"):
+            getattr(self, col).append(0.0)
+        self.tick.append(tick)
+        self.in_contact.append(False)
+        self.latency_ns.append(0)
+        self.wall_ns.append(wall_ns)
+
 
 @dataclass
 class LockstepResult:

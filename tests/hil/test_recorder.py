@@ -160,13 +160,7 @@ def test_bus_frames_go_in_the_tick_running_when_they_arrived(tmp_path: Path) -> 
     bt.window = [50, 10**9]
     rec = TickRecord()
     for k in range(10):
-        for col in ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a",
-                    "force_true_n", "force_cmd_n", "mass_kg"):
-            getattr(rec, col).append(0.0)
-        rec.tick.append(k)
-        rec.in_contact.append(False)
-        rec.latency_ns.append(0)
-        rec.wall_ns.append(100 + k * 100)  # tick k starts at 100 + 100 k ns
+        rec.append_at_rest(k, 100 + k * 100)  # tick k starts at 100 + 100 k ns
     bt.add_truth(rec)
     recs = np.zeros(25, SPOOL_REC)
     recs["ts"] = np.arange(25) * 40 + 10  # the last one at 970 ns, inside tick 8

@@ -117,13 +117,7 @@ def _listened_trace(path: Path, *, drops: int = 0, loop_rx_extra: int = 0,
     rec = TickRecord()
     recs = []
     for k in range(50):
-        for col in ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a",
-                    "force_true_n", "force_cmd_n", "mass_kg"):
-            getattr(rec, col).append(0.0)
-        rec.tick.append(k)
-        rec.in_contact.append(False)
-        rec.latency_ns.append(0)
-        rec.wall_ns.append(1000 + k * 1000)
+        rec.append_at_rest(k, 1000 + k * 1000)
         recs.append((1010 + k * 1000, frame_id("SENSOR", 1),
                      sensor.encode({"tick": k, "pos_m": 0.0})))
         recs.append((1020 + k * 1000, frame_id("ACTUATION", 1),
