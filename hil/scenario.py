@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import protocols
 from hil.errors import ScenarioError
 from hil.signals import SIGNALS
 from plant_emulator.physics import PlantParams
@@ -261,13 +262,29 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _check_bitrate(path: Path, bitrate: float, firmware: dict[str, float]) -> None:
+    """A real bus caps lockstep: every tick needs SENSOR and ACTUATION, and the drive's two
+    telemetry frames every telemetry_decimation ticks, on the wire within Ts."""
+    period = firmware["period_s"]
+    frames = 2 + 2 / firmware["telemetry_decimation"]
+    need = frames * protocols.CLASSIC_FRAME_MAX_BITS / period
+    if need > bitrate:
+        fit = bitrate / (frames * protocols.CLASSIC_FRAME_MAX_BITS)
+        raise ScenarioError(path, "scenario.bitrate_bps", (
+            f"{bitrate:g} bit/s does not carry {frames:g} frames per tick of "
+            f"{period * 1e6:g} us ({need:.0f} bit/s at {protocols.CLASSIC_FRAME_MAX_BITS} "
+            f"bits a frame, worst case): at most {fit:.0f} ticks/s fit; lengthen "
+            "firmware.period_s or raise firmware.telemetry_decimation"))
+
+
 def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scenario:
     # [sweep] belongs to `hil sweep` (hil/sweep.py); a single run ignores it
     _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs", "sweep"})
     if "scenario" not in raw:
         raise ScenarioError(path, "scenario", "missing table [scenario]")
     sc = _table(path, "scenario", raw["scenario"])
-    _unknown(path, "scenario.", sc, {"name", "description", "duration_s", "node_id", "base"})
+    _unknown(path, "scenario.", sc, {"name", "description", "duration_s", "node_id", "base",
+                                     "bitrate_bps"})
     if "duration_s" not in sc:
         raise ScenarioError(path, "scenario.duration_s", "missing value")
     duration = _num(path, "scenario.duration_s", sc["duration_s"], positive=True)
@@ -311,6 +328,9 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
             raise ScenarioError(path, f"firmware.{g}",
                                 f"{firmware[g]:g} rad/s is too {how} for period_s {period:g} "
                                 f"(it times period_s must lie in [{lo:g}, {hi:g}))")
+    if "bitrate_bps" in sc:
+        _check_bitrate(path, _num(path, "scenario.bitrate_bps", sc["bitrate_bps"],
+                                  positive=True), firmware)
     if duration / period < 10:
         raise ScenarioError(path, "scenario.duration_s",
                             f"{duration:g} s is fewer than 10 ticks of {period:g} s")

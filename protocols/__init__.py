@@ -22,6 +22,9 @@ UDS_PATH = HERE / "uds.toml"
 VECTORS_DIR = HERE / "vectors"
 
 # Identifiers in the DBC are those of node 1; node n uses identifier - 1 + n.
+# Worst-case length on the wire of a classic frame with an 11-bit id and 8 data bytes:
+# 111 bits with the interframe space, plus up to 24 stuff bits.
+CLASSIC_FRAME_MAX_BITS = 135
 NODE_ID_MIN = 1
 NODE_ID_MAX = 15
 

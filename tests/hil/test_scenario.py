@@ -80,6 +80,19 @@ def test_overrides_are_checked_too(tmp_path):
         load_scenario(f, {"firmware.mass_rfob_kg": -2.0})
 
 
+def test_a_named_bitrate_must_carry_the_tick():
+    # 10 kHz with telemetry every tick: 4 frames x 135 bits per 100 us = 5.4 Mbit/s
+    f = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
+    with pytest.raises(ScenarioError, match=r"scenario\.bitrate_bps.*at most 1852 ticks/s"):
+        load_scenario(f, {"scenario.bitrate_bps": 1_000_000})
+    # 2 frames per tick at 10 kHz (telemetry every 10th, 2.2 frames): 2.97 Mbit/s fits 5M
+    ok = load_scenario(f, {"scenario.bitrate_bps": 5_000_000,
+                           "firmware.telemetry_decimation": 10})
+    assert ok.period_s == 1e-4
+    with pytest.raises(ScenarioError, match=r"scenario\.bitrate_bps"):
+        load_scenario(f, {"scenario.bitrate_bps": -1})
+
+
 def test_event_kinds_and_conditions_parse(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text("""
