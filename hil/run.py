@@ -226,7 +226,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                                       alive=fw.why_dead, stop=stop)
                 if result.error is not None:
                     raise result.error
-                for w in _plant_warnings(plant):
+                for w in scn.notes + _plant_warnings(plant):
                     rec.log(scn.duration_s, "warning", w)
                 bus.send_command(0, 0.0)
                 frames_after[0] += 1
@@ -326,7 +326,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             "bus_faults": None if result is None or result.faults is None
             else result.faults.to_dict(),
         },
-        "warnings": _plant_warnings(plant),
+        "warnings": scn.notes + _plant_warnings(plant),
         "trace": str(out_dir / "trace.mcap") if rec is not None else None,
         "trace_counts": None if rec_result is None else rec_result.counts,
         "bus": None if rec_result is None else rec_result.bus,

@@ -129,6 +129,7 @@ class Scenario:
     specs: list[SpecDef]
     source: bytes = field(repr=False, default=b"")
     overrides: dict[str, Any] = field(default_factory=dict)  # `--set` on top of the file
+    notes: list[str] = field(default_factory=list)  # what the user should know: defaults used
 
     @property
     def period_s(self) -> float:
@@ -306,6 +307,10 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     plant = PlantParams(**{k: float(v) for k, v in pl.items()})
     for key, problem in plant.validate():
         raise ScenarioError(path, f"plant.{key}", problem)
+    notes: list[str] = []
+    if "plant" not in raw:  # the plant is what is tested: say what it was
+        notes.append("no [plant] table: the plant's defaults were used (" + ", ".join(
+            f"{k} = {v:g}" for k, v in dataclasses.asdict(plant).items()) + ")")
 
     # firmware parameters, checked against the drive's own table
     defs = load_params()
@@ -385,9 +390,19 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
                                     f"event (here: {faults or 'none'}), got {ev!r}")
         specs.append(SpecDef(sname, kind, sig, params, str(s.get("doc", ""))))
 
+    limit = firmware["force_cmd_max_n"]
+    for i, e in enumerate(events):
+        if EVENT_KINDS[e.kind][0] != "force_cmd_n":
+            continue
+        peak = abs(e.value) + abs(e.extra.get("amplitude_n", 0.0))
+        if peak > limit:  # the drive would refuse it (COMMAND_INVALID): say so before a run
+            raise ScenarioError(path, f"events[{i}].force_cmd_n", (
+                f"the event commands up to {peak:g} N, beyond firmware.force_cmd_max_n = "
+                f"{limit:g} N (the drive refuses such a command); raise the limit"))
+
     return Scenario(path=path, name=name, description=str(sc.get("description", "")),
                     duration_s=duration, node_id=node_id, plant=plant, firmware=firmware,
-                    events=events, specs=specs, source=source)
+                    events=events, specs=specs, source=source, notes=notes)
 
 
 def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:

@@ -561,7 +561,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
                                       for k, v in vars(tr).items()}))
         for tick, kind, label in res.fired:
             rec.event(tick * scn.period_s, kind, label)
-        for w in _plant_warnings(res.plant):
+        for w in scn.notes + _plant_warnings(res.plant):
             rec.log(scn.duration_s, "warning", w)
         if res.ended:
             rec.log(res.n_ticks * scn.period_s, "info", f"an end event ended the run after "
@@ -609,7 +609,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
             "sil_python_steps": None if res is None else res.python_steps,
             "timings_s": timings,
         },
-        "warnings": _plant_warnings(None if res is None else res.plant),
+        "warnings": scn.notes + _plant_warnings(None if res is None else res.plant),
         "trace": str(out_dir / "trace.mcap") if trace else None,
         "trace_counts": counts,
     }

@@ -25,7 +25,7 @@ from plant_emulator.faults import FaultInjector, FaultStats
 from plant_emulator.lockstep_c import HANDBACK, IO_ERROR, TIMEOUT, CBlock, load_library
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
-from protocols import frame_id
+from protocols import drive_states, frame_id
 from protocols.codec import MessageCodec
 
 CAN_FRAME = struct.Struct("=IB3x8s")
@@ -38,7 +38,7 @@ DRIVE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE", "
 # state. Telemetry would wake the plant for nothing (under emulation a wake-up costs about a
 # round trip); the recorder's own listener records every frame.
 LOOP_RX_MESSAGES = ("ACTUATION", "STATUS")
-STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ENABLED", 3: "FAULT"}
+STATE_NAMES = {v: k for k, v in drive_states().items()}
 
 
 class Frame(NamedTuple):
@@ -231,6 +231,14 @@ def run_lockstep(
     maybe_timeout_s = ack_timeout_s / 5  # for an answer to a frame we corrupted ourselves
     drain_s = ack_timeout_s / 100  # the drive's reaction to a frame it does not answer
 
+    fault_state = drive_states()["FAULT"]
+    state_mask = act.signal("state").mask
+
+    def is_stop(d: bytes, dlc: int) -> bool:
+        """The drive's zero-current frame on entering FAULT: the amplifier applies it
+        whatever its tick, as a real one applies the last reference it got."""
+        return dlc == 8 and (int.from_bytes(d, "little") >> state_shift) & state_mask == fault_state
+
     def decode_act(d: bytes) -> tuple[int, float]:
         w = int.from_bytes(d, "little")
         raw = (w >> i_shift) & i_mask
@@ -242,6 +250,7 @@ def run_lockstep(
         """One tick through the fault windows; None: no usable ACTUATION (hold)."""
         nonlocal frames_tx, frames_rx, stale
         assert fx is not None
+        stop_seen = False
         fx.begin_tick(k)
         before, after = fx.due(k)
         for cid, d in fx.babble():  # the babbler is another node: not in frames_tx
@@ -284,7 +293,10 @@ def run_lockstep(
                     frames_rx += 1
                     fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
                     if cid == act_id:
-                        stale += 1
+                        if is_stop(d, dlc):
+                            stop_seen = True
+                        else:
+                            stale += 1
             finally:
                 sock.settimeout(None)
         else:
@@ -316,10 +328,14 @@ def run_lockstep(
                             if t == want_t:
                                 fx.acc = t  # the drive's sequence is known again
                                 break
+                        elif is_stop(d, dlc):
+                            stop_seen = True
                         else:
                             stale += 1
             finally:
                 sock.settimeout(None)
+        if got is None and stop_seen:  # the drive faulted with no SENSOR to answer
+            return 0.0, fault_state
         d_got = None if got is None else got[0]
         i = fx.actuation(k, None if d_got is None else decode_act(d_got)[1], d_got, decode_act)
         if i is None:
@@ -327,7 +343,7 @@ def run_lockstep(
             return None
         if d_got is None:
             return i, drive_state
-        st = (int.from_bytes(d_got, "little") >> state_shift) & 0xF
+        st = (int.from_bytes(d_got, "little") >> state_shift) & state_mask
         return i, st
     # Per tick everything below runs once: locals only, bound appends, no allocations
     # beyond the frame bytes and the record's values.
@@ -428,7 +444,7 @@ def run_lockstep(
                                 if raw & i_sign:
                                     raw -= 1 << i_len
                                 i_ref = raw * i_scale
-                                drive_state = (w >> state_shift) & 0xF
+                                drive_state = (w >> state_shift) & state_mask
                                 break
                             stale += 1
                 lat = perf() - t0

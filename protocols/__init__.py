@@ -99,3 +99,10 @@ def load_uds() -> dict:
     """protocols/uds.toml: UDS identifiers, routines, security, timing, verdict codes."""
     with UDS_PATH.open("rb") as f:
         return tomllib.load(f)
+
+
+@functools.cache
+def drive_states() -> dict[str, int]:
+    """The drive's states by name (BOOT, IDLE, ENABLED, FAULT): the DBC's value table."""
+    sig = load_db().get_message_by_name("ACTUATION").get_signal_by_name("state")
+    return {str(name): int(value) for value, name in (sig.choices or {}).items()}

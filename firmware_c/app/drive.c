@@ -8,8 +8,6 @@
 #include "fh_err.h"
 #include "forcehil_can.h"
 
-#define TICK_MASK 0xffffffu
-#define TICK_HALF 0x800000u
 
 void drive_core_config(const struct param_set *ps, struct core_config *out)
 {
@@ -60,6 +58,7 @@ int drive_init(struct drive *d, const struct drive_config *cfg, const struct hal
             (uint64_t)((double)d->watchdog_ticks * (double)v[PARAM_PERIOD_S] * 1e9 + 0.5);
     }
     d->pos_step_max_raw = pos_step_max_raw(v[PARAM_PERIOD_S]);
+    d->force_cmd_max_n = v[PARAM_FORCE_CMD_MAX_N];
     d->state = FRAMES_STATE_BOOT;
     d->fault = FRAMES_FAULT_NONE;
     return FH_OK;
@@ -131,7 +130,24 @@ static void enter_fault(struct drive *d, enum frames_fault code)
     d->fault = code;
     d->i_ref_a = 0.0f;
     d->saturated = false;
+    if (d->state != FRAMES_STATE_FAULT) {
+        d->stop_pending = true;
+    }
     set_state(d, FRAMES_STATE_FAULT);
+}
+
+/* The amplifier holds the last current it was sent: a fault with no SENSOR to answer
+ * still commands zero at once, stamped with the last accepted tick. */
+static void send_stop(struct drive *d, int *first_err)
+{
+    d->stop_pending = false;
+    struct fh_can_frame f;
+    const struct frames_actuation a = {
+        .tick = d->last_tick, .i_ref_a = 0.0f, .saturated = false, .state = (uint8_t)d->state,
+    };
+    if (frames_pack_actuation(&f, d->node_id, &a) == FH_OK) {
+        send(d, &f, first_err);
+    }
 }
 
 int drive_start(struct drive *d, uint64_t now_ns)
@@ -170,6 +186,10 @@ static void on_command(struct drive *d, const struct fh_can_frame *f, uint64_t n
             d->saturated = false;
             set_state(d, FRAMES_STATE_IDLE);
         }
+        return;
+    }
+    if (!(fabsf(c.force_cmd_n) <= d->force_cmd_max_n)) {
+        enter_fault(d, FRAMES_FAULT_COMMAND_INVALID);   /* refused: the last force stays */
         return;
     }
     d->force_cmd_n = c.force_cmd_n;
@@ -218,6 +238,63 @@ static uint64_t abs_diff_u64(int64_t a, int64_t b)
     return a > b ? (uint64_t)a - (uint64_t)b : (uint64_t)b - (uint64_t)a;
 }
 
+static void remember_sensor(struct drive *d, uint32_t tick, int64_t pos_raw)
+{
+    d->hist_tick[d->hist_next] = tick;
+    d->hist_pos[d->hist_next] = pos_raw;
+    d->hist_next = (d->hist_next + 1u) % DRIVE_SENSOR_HISTORY;
+    if (d->hist_len < DRIVE_SENSOR_HISTORY) {
+        d->hist_len++;
+    }
+}
+
+enum late_kind { LATE_COPY, LATE_REORDERED, LATE_CONFLICT, LATE_UNEXPLAINED };
+
+/* What a late SENSOR (tick at or behind the last accepted one) says about the stream. */
+static enum late_kind classify_late(const struct drive *d, const struct frames_sensor *s)
+{
+    for (uint32_t i = 0; i < d->hist_len; i++) {
+        if (d->hist_tick[i] == s->tick) {
+            return d->hist_pos[i] == s->pos_raw ? LATE_COPY : LATE_CONFLICT;
+        }
+    }
+    const uint32_t back = (d->last_tick - s->tick) & FRAMES_TICK_MASK;
+    return back > 0u && back <= DRIVE_REORDER_TICKS ? LATE_REORDERED : LATE_UNEXPLAINED;
+}
+
+/* A late SENSOR is never acted on; it only tells whether a second writer is on the bus. */
+static void late_sensor(struct drive *d, const struct frames_sensor *s)
+{
+    const bool interleaved = d->late_run == 0u;   /* the frame before it was accepted */
+    switch (classify_late(d, s)) {
+    case LATE_COPY:
+        return;
+    case LATE_REORDERED:
+        remember_sensor(d, s->tick, s->pos_raw);   /* a second copy with other data conflicts */
+        return;
+    case LATE_CONFLICT:
+        if (d->state == FRAMES_STATE_ENABLED) {
+            enter_fault(d, FRAMES_FAULT_SENSOR_CONFLICT);
+        }
+        return;
+    case LATE_UNEXPLAINED:
+        /* A run of late frames with none accepted between them is one stream that moved
+         * (resync below); interleaved with accepted ones, it is two streams. */
+        if (!interleaved) {
+            return;
+        }
+        if (d->conflict_window == 0u) {
+            d->conflict_count = 0u;
+        }
+        d->conflict_count++;
+        d->conflict_window = DRIVE_SENSOR_HISTORY;
+        if (d->state == FRAMES_STATE_ENABLED && d->conflict_count >= DRIVE_CONFLICT_RUN) {
+            enter_fault(d, FRAMES_FAULT_SENSOR_CONFLICT);
+        }
+        return;
+    }
+}
+
 static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t now_ns, int *err)
 {
     struct frames_sensor s;
@@ -228,9 +305,10 @@ static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t no
     uint32_t gap = 0;
     bool resync = false;
     if (d->have_tick) {
-        const uint32_t diff = (s.tick - d->last_tick) & TICK_MASK;
-        if (diff == 0u || diff >= TICK_HALF) {
+        const uint32_t diff = (s.tick - d->last_tick) & FRAMES_TICK_MASK;
+        if (diff == 0u || diff >= FRAMES_TICK_HALF) {
             count(&d->counters.late);
+            late_sensor(d, &s);
             /* A corrupted tick far ahead would make every later frame look late and
              * lock the drive out; a long run of "late" frames means the sequence moved. */
             if (++d->late_run < DRIVE_LATE_RESYNC_RUN) {
@@ -257,6 +335,10 @@ static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t no
     d->have_tick = true;
     d->last_tick = s.tick;
     d->last_sensor_ns = now_ns;
+    remember_sensor(d, s.tick, s.pos_raw);
+    if (d->conflict_window > 0u) {
+        d->conflict_window--;
+    }
     if (gap > 0u) {
         const uint32_t room = FRAMES_COUNTER_MAX - d->counters.missing;
         d->counters.missing += gap < room ? gap : room;
@@ -280,6 +362,7 @@ static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t no
     if (frames_pack_actuation(&out, d->node_id, &a) == FH_OK) {
         send(d, &out, err);
     }
+    d->stop_pending = false;
 
     const uint16_t tick_lo = (uint16_t)(s.tick & 0xffffu);
     if (d->telemetry_count == 0u) {
@@ -322,6 +405,13 @@ int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dl
         }
         return uds_server_on_frame(d->uds, &uf, now_ns);
     }
+    if (d->uds != NULL && id == UDS_FUNCTIONAL_REQUEST) {
+        struct fh_can_frame uf = { .id = id, .dlc = dlc > FH_CAN_MAX_DLC ? FH_CAN_MAX_DLC : dlc };
+        if (uf.dlc > 0u) {
+            memcpy(uf.data, data, uf.dlc);
+        }
+        return uds_server_on_functional(d->uds, &uf, now_ns);
+    }
     enum frames_msg msg;
     if (frames_classify(id, d->node_id, &msg) != FH_OK ||
         (msg != FRAMES_MSG_COMMAND && msg != FRAMES_MSG_SENSOR)) {
@@ -349,6 +439,9 @@ int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dl
     } else {
         on_command(d, &f, now_ns);
     }
+    if (d->stop_pending) {
+        send_stop(d, &err);
+    }
     if (d->status_pending) {
         send_status(d, now_ns, &err);
     }
@@ -364,12 +457,28 @@ int drive_poll(struct drive *d, uint64_t now_ns)
     if (d->state == FRAMES_STATE_ENABLED && elapsed_ns(now_ns, d->last_sensor_ns) >= d->watchdog_timeout_ns) {
         enter_fault(d, FRAMES_FAULT_SENSOR_TIMEOUT);
     }
+    if (d->stop_pending) {
+        send_stop(d, &err);
+    }
     const bool quiet = !d->have_tick || elapsed_ns(now_ns, d->last_sensor_ns) >= DRIVE_STATUS_PERIOD_NS;
     if (d->state != FRAMES_STATE_BOOT &&
         (d->status_pending || (quiet && elapsed_ns(now_ns, d->last_status_ns) >= DRIVE_STATUS_PERIOD_NS))) {
         send_status(d, now_ns, &err);
     }
     return err;
+}
+
+uint64_t drive_poll_due_ns(const struct drive *d, uint64_t now_ns)
+{
+    uint64_t due = UINT64_MAX;
+    if (d->state == FRAMES_STATE_ENABLED) {
+        const uint64_t since = elapsed_ns(now_ns, d->last_sensor_ns);
+        due = since >= d->watchdog_timeout_ns ? 0u : d->watchdog_timeout_ns - since;
+    }
+    if (d->status_pending || d->stop_pending) {
+        due = 0u;
+    }
+    return due;
 }
 
 void drive_attach_uds(struct drive *d, struct uds_server *uds)
@@ -450,6 +559,7 @@ uint8_t drive_uds_write_did(struct drive *d, uint16_t did, const uint8_t *data, 
     d->watchdog_ticks = (uint32_t)v[PARAM_WATCHDOG_TICKS];
     d->telemetry_decimation = (uint32_t)v[PARAM_TELEMETRY_DECIMATION];
     d->status_decimation = (uint32_t)v[PARAM_STATUS_DECIMATION];
+    d->force_cmd_max_n = v[PARAM_FORCE_CMD_MAX_N];
     d->telemetry_count %= d->telemetry_decimation;
     d->status_count %= d->status_decimation;
     d->watchdog_timeout_ns = d->cfg_watchdog_timeout_ns != 0u

@@ -23,6 +23,14 @@
 #define DRIVE_LATE_RESYNC_RUN 16u      /* late SENSORs in a row -> take the new sequence */
 #define DRIVE_FLOOD_FRAMES 64u         /* own-id frames without an accepted SENSOR -> BUS_FLOOD */
 #define DRIVE_VEL_PLAUSIBLE_M_PER_S 10.0 /* no drive of this class moves faster */
+/* One SENSOR stream has one position per tick, and frames come late only as copies or
+ * within a short reorder. Anything else that is late means a second writer: a tick seen
+ * with another position faults SENSOR_CONFLICT at once; late frames further back than a
+ * reorder, each after an accepted one (interleaved), fault at the third within the
+ * history. The drive acts on at most DRIVE_REORDER_TICKS + 1 frames of a second stream. */
+#define DRIVE_SENSOR_HISTORY 32u       /* accepted (tick, position) pairs remembered */
+#define DRIVE_REORDER_TICKS 2u         /* a late frame this close behind may be reordered */
+#define DRIVE_CONFLICT_RUN 3u          /* unexplained interleaved late frames -> CONFLICT */
 
 struct drive_config {
     uint8_t node_id;               /* 1..15 */
@@ -55,6 +63,12 @@ struct drive {
     int64_t pos_raw_last;     /* last accepted position, for the plausibility check */
     int64_t pos_step_max_raw; /* DRIVE_VEL_PLAUSIBLE_M_PER_S x period_s, in counts */
     uint32_t bad_run, late_run, frames_since_sensor;
+    uint32_t hist_tick[DRIVE_SENSOR_HISTORY];
+    int64_t hist_pos[DRIVE_SENSOR_HISTORY];
+    uint32_t hist_len, hist_next;
+    uint32_t conflict_count, conflict_window;  /* unexplained late frames, ticks left */
+    bool stop_pending;        /* FAULT entered with no ACTUATION sent since: send a zero */
+    float force_cmd_max_n;
 
     bool have_tick;
     uint32_t last_tick;
@@ -109,6 +123,12 @@ int drive_on_frame(struct drive *d, uint32_t id, const uint8_t *data, uint8_t dl
  * @retval other a HAL send error
  */
 int drive_poll(struct drive *d, uint64_t now_ns);
+
+/** Nanoseconds from now_ns until drive_poll has a frame-independent duty that cannot
+ *  wait (the watchdog's deadline; a pending STATUS or stop: 0), UINT64_MAX if none. A
+ *  port that waits for frames waits at most this long, so the watchdog fires on time,
+ *  not at the port's next wake-up. */
+uint64_t drive_poll_due_ns(const struct drive *d, uint64_t now_ns);
 
 /** Route this node's UDS_REQUEST frames to uds (and poll it from drive_poll). */
 void drive_attach_uds(struct drive *d, struct uds_server *uds);

@@ -60,6 +60,9 @@ static void feed(struct uds_server *s, uint32_t id, const uint8_t *req, uint16_t
         f.data[0] = (uint8_t)len;
         memcpy(f.data + 1, req, len);
         (void)uds_server_on_frame(s, &f, now_ns);
+        /* the same single frame as a functional request */
+        f.id = UDS_FUNCTIONAL_REQUEST;
+        (void)uds_server_on_functional(s, &f, now_ns);
         return;
     }
     f.data[0] = (uint8_t)(0x10u | (len >> 8));

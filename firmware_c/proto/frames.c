@@ -145,7 +145,7 @@ int frames_pack_sensor(struct fh_can_frame *f, uint8_t node_id, const struct fra
     } else if (raw > 549755813887LL) {
         raw = 549755813887LL;
     }
-    struct forcehil_can_sensor_t g = { .tick = m->tick & 0xffffffu, .pos_m = raw };
+    struct forcehil_can_sensor_t g = { .tick = m->tick & FRAMES_TICK_MASK, .pos_m = raw };
     return gen_result(forcehil_can_sensor_pack(f->data, &g, sizeof f->data));
 }
 
@@ -172,7 +172,7 @@ int frames_pack_actuation(struct fh_can_frame *f, uint8_t node_id, const struct 
         return err;
     }
     struct forcehil_can_actuation_t g = {
-        .tick = m->tick & 0xffffffu,
+        .tick = m->tick & FRAMES_TICK_MASK,
         .i_ref_a = forcehil_can_actuation_i_ref_a_encode(
             clampf(m->i_ref_a, -214.748f, 214.748f)),
         .saturated = m->saturated ? 1u : 0u,

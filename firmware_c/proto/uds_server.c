@@ -85,8 +85,20 @@ static int send_resp(struct uds_server *s, uint16_t len, uint64_t now_ns)
     return isotp_send(&s->link, s->resp, len, now_ns);
 }
 
+/* ISO 14229-1 7.5: to a functional request these negative responses are not sent. */
+static bool nrc_silent_functionally(uint8_t nrc)
+{
+    return nrc == UDS_NRC_SERVICE_NOT_SUPPORTED || nrc == UDS_NRC_SUB_FUNCTION_NOT_SUPPORTED ||
+           nrc == UDS_NRC_REQUEST_OUT_OF_RANGE ||
+           nrc == UDS_NRC_SUB_FUNCTION_NOT_SUPPORTED_IN_ACTIVE_SESSION ||
+           nrc == UDS_NRC_SERVICE_NOT_SUPPORTED_IN_ACTIVE_SESSION;
+}
+
 static int send_nrc(struct uds_server *s, uint8_t sid, uint8_t nrc, uint64_t now_ns)
 {
+    if (s->functional && nrc_silent_functionally(nrc)) {
+        return FH_OK;
+    }
     const uint8_t r[3] = { UDS_NEGATIVE_RESPONSE, sid, nrc };
     return isotp_send(&s->link, r, sizeof r, now_ns);
 }
@@ -430,7 +442,7 @@ static uint8_t do_transfer_exit(struct uds_server *s, uint16_t n, uint16_t *len)
     return nrc;
 }
 
-static uint8_t do_tester_present(const uint8_t *req, uint16_t n, uint16_t *len)
+static uint8_t do_tester_present(uint8_t *resp, const uint8_t *req, uint16_t n, uint16_t *len)
 {
     if (n != 2u) {
         return UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
@@ -438,13 +450,17 @@ static uint8_t do_tester_present(const uint8_t *req, uint16_t n, uint16_t *len)
     if ((req[1] & 0x7Fu) != 0u) {
         return UDS_NRC_SUB_FUNCTION_NOT_SUPPORTED;
     }
+    resp[1] = 0u;   /* zeroSubFunction, echoed */
     *len = 2u;
     return UDS_NRC_OK;
 }
 
+/* The services of ISO 14229-1 with a sub-function byte, whose bit 7 suppresses the
+ * positive response (suppressPosRspMsgIndicationBit). */
 static bool has_suppress_bit(uint8_t sid)
 {
     return sid == UDS_SID_DIAGNOSTIC_SESSION_CONTROL || sid == UDS_SID_ECU_RESET ||
+           sid == UDS_SID_SECURITY_ACCESS || sid == UDS_SID_ROUTINE_CONTROL ||
            sid == UDS_SID_TESTER_PRESENT;
 }
 
@@ -475,7 +491,7 @@ static int handle(struct uds_server *s, const uint8_t *req, uint16_t n, uint64_t
     case UDS_SID_REQUEST_DOWNLOAD: nrc = do_request_download(s, req, n, &len); break;
     case UDS_SID_TRANSFER_DATA: nrc = do_transfer(s, req, n, &len); break;
     case UDS_SID_REQUEST_TRANSFER_EXIT: nrc = do_transfer_exit(s, n, &len); break;
-    default: nrc = do_tester_present(req, n, &len); break;
+    default: nrc = do_tester_present(s->resp, req, n, &len); break;
     }
     if (nrc == UDS_NRC_RESPONSE_PENDING) {
         s->pending = true;
@@ -509,6 +525,34 @@ int uds_server_on_frame(struct uds_server *s, const struct fh_can_frame *f, uint
             err = herr;
         }
     }
+    return err;
+}
+
+int uds_server_on_functional(struct uds_server *s, const struct fh_can_frame *f,
+                             uint64_t now_ns)
+{
+    if (s == NULL || f == NULL) {
+        return FH_ERR_INVAL;
+    }
+    /* Functional requests are single frames (ISO 15765-2 9.6.2); a longer one is not ours. */
+    if (f->dlc < 2u || (f->data[0] >> 4) != 0u) {
+        return FH_OK;
+    }
+    const uint8_t n = f->data[0] & 0x0Fu;
+    if (n == 0u || n > f->dlc - 1u) {
+        return FH_OK;
+    }
+    const uint8_t sid = f->data[1];
+    if (sid != UDS_SID_TESTER_PRESENT && sid != UDS_SID_DIAGNOSTIC_SESSION_CONTROL &&
+        sid != UDS_SID_READ_DATA_BY_IDENTIFIER) {
+        return FH_OK;   /* not offered functionally: silence, as for an unknown service */
+    }
+    if (isotp_tx_busy(&s->link)) {
+        return FH_OK;   /* a physical response is on its way; a tester repeats */
+    }
+    s->functional = true;
+    const int err = handle(s, &f->data[1], n, now_ns);
+    s->functional = false;
     return err;
 }
 

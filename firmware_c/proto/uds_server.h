@@ -89,6 +89,7 @@ struct uds_server {
     uint16_t pending_prefix;     /* response bytes already formed (SID + echo) */
     uint64_t pending_sent_ns;
     int8_t reset_type;           /* -1 none; else run after the response is sent */
+    bool functional;             /* handling a functional request: some NRCs stay silent */
 };
 
 /**
@@ -101,6 +102,18 @@ int uds_server_init(struct uds_server *s, const struct isotp_config *link_cfg,
 
 /** Feed a received frame (others than the request id are ignored). @retval as isotp */
 int uds_server_on_frame(struct uds_server *s, const struct fh_can_frame *f, uint64_t now_ns);
+
+/**
+ * Feed a frame received on the functional request id (UDS_FUNCTIONAL_REQUEST, every node):
+ * a single frame with TesterPresent, DiagnosticSessionControl or ReadDataByIdentifier is
+ * answered on this node's response id; anything else, and the negative responses ISO
+ * 14229-1 keeps silent for functional requests, get no answer.
+ * @retval 0 handled or ignored
+ * @retval FH_ERR_INVAL NULL argument
+ * @retval other the send error of the response
+ */
+int uds_server_on_functional(struct uds_server *s, const struct fh_can_frame *f,
+                             uint64_t now_ns);
 
 /** Timeouts, pending operations, consecutive frames, deferred reset. @retval as isotp */
 int uds_server_poll(struct uds_server *s, uint64_t now_ns);

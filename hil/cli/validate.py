@@ -23,4 +23,6 @@ def run(args: argparse.Namespace) -> int:
         else:
             sc = load_scenario(f)
             print(f"{f}: scenario {sc.name}: {sc.n_ticks} ticks, {len(sc.specs)} specs")
+            for note in sc.notes:
+                print(f"{f}: note: {note}")
     return 0

@@ -24,6 +24,7 @@ EXPECTED = {
     "event_after_end.toml": ("events[0].at_s", "not before the end of the run"),
     "event_unknown_kind.toml": ("events[0].kind", "must be one of"),
     "event_missing_value.toml": ("events[0].force_cmd_n", "missing value"),
+    "force_beyond_limit.toml": ("events[0].force_cmd_n", "beyond firmware.force_cmd_max_n = 10 N"),
     "spec_window_outside_run.toml": ("specs[0].window_s", "start < end <= duration_s"),
     "duplicate_spec_name.toml": ("specs[1].name", "duplicate spec name 'a'"),
     "cutoff_too_high_for_period.toml": ("firmware.g_dob_rad_per_s", "too high for period_s"),
@@ -124,3 +125,30 @@ duration_s = 0.5
 def test_unknown_suite_lists_known():
     with pytest.raises(ScenarioError, match=r"known suites: .*paper"):
         find_suites("nonesuch")
+
+
+def test_scenario_without_plant_table_says_which_defaults(tmp_path):
+    f = tmp_path / "no_plant.toml"
+    f.write_text("[scenario]\nduration_s = 0.1\n")
+    scn = load_scenario(f)
+    assert len(scn.notes) == 1
+    note = scn.notes[0]
+    assert "no [plant] table" in note and "mass_kg = 1" in note and "kt_n_per_a = 15" in note
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "validate", str(f)], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and "note: no [plant] table" in out.stdout
+    with_plant = tmp_path / "plant.toml"
+    with_plant.write_text("[scenario]\nduration_s = 0.1\n[plant]\nmass_kg = 2.0\n")
+    assert load_scenario(with_plant).notes == []
+
+
+def test_force_within_raised_limit_is_taken(tmp_path):
+    f = tmp_path / "big_force.toml"
+    f.write_text("[scenario]\nduration_s = 0.1\n[plant]\nmass_kg = 1.0\n"
+                 "[firmware]\nforce_cmd_max_n = 50.0\n"
+                 "[[events]]\nat_s = 0.0\nkind = \"force_sine\"\nforce_cmd_n = 20.0\n"
+                 "amplitude_n = 25.0\nfrequency_hz = 5.0\nduration_s = 0.05\n")
+    assert load_scenario(f).firmware["force_cmd_max_n"] == 50.0
+    f.write_text(f.read_text().replace("amplitude_n = 25.0", "amplitude_n = 35.0"))
+    with pytest.raises(ScenarioError, match="up to 55 N"):
+        load_scenario(f)

@@ -177,7 +177,8 @@ static void test_idle_sensor_and_enable(void)
     CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.2f, clk.now_ns), FH_OK);
     CHECK_EQ_INT(can_fake_pending(&fake), 0);
     CHECK_NEAR(drv.force_cmd_n, 0.2, 1e-6);
-    /* saturation: a huge force command clips at i_max */
+    /* saturation: a large force command (within a raised limit) clips at i_max */
+    drv.force_cmd_max_n = 2000.0f;
     CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 2000.0f, clk.now_ns), FH_OK);
     CHECK_EQ_INT(sensor(13, 123456789, clk.now_ns), FH_OK);
     a = expect_act(13, FRAMES_STATE_ENABLED);
@@ -288,10 +289,20 @@ static void test_time_watchdog(void)
     CHECK_EQ_INT(drive_poll(&drv, t0 + 4 * MS), FH_OK);
     CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
     CHECK_EQ_INT(can_fake_pending(&fake), 0);
-    CHECK_EQ_INT(drive_poll(&drv, t0 + 6 * MS), FH_OK);
+    /* the port is told to wake at the deadline, not later */
+    const uint64_t due = drive_poll_due_ns(&drv, t0 + 4 * MS);
+    CHECK(due <= 1 * MS && due > 1 * MS - 20000u);   /* t0 is a few clock reads after */
+    CHECK_EQ_INT(drive_poll_due_ns(&drv, t0 + 5 * MS) == 0u, 1);
+    CHECK_EQ_INT(drive_poll(&drv, t0 + 5 * MS), FH_OK);
     CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    /* zero current at once (no SENSOR to answer), stamped with the last tick; then STATUS */
+    struct frames_actuation a = expect_act(3, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
     expect_status(FRAMES_STATE_FAULT, FRAMES_FAULT_SENSOR_TIMEOUT);
     CHECK_EQ_INT(drv.i_ref_a == 0.0f, 1);
+    CHECK_EQ_INT(drive_poll(&drv, t0 + 7 * MS), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);   /* once */
+    CHECK_EQ_INT(drive_poll_due_ns(&drv, t0 + 7 * MS) == UINT64_MAX, 1);
     /* default timeout = watchdog_ticks * period_s = 20 * 100 us = 2 ms */
     setup(0);
     CHECK_EQ_INT(drv.watchdog_timeout_ns, 2 * MS);
@@ -300,6 +311,7 @@ static void test_time_watchdog(void)
     CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, clk.now_ns), FH_OK);
     drain();
     CHECK_EQ_INT(drive_poll(&drv, clk.now_ns + 3 * MS), FH_OK);
+    expect_act(0, FRAMES_STATE_FAULT);
     expect_status(FRAMES_STATE_FAULT, FRAMES_FAULT_SENSOR_TIMEOUT);
 }
 
@@ -425,6 +437,133 @@ static void test_flood_fault(void)
     drain();
 }
 
+/* Frames sent since the last drain: ACTUATIONs with state ENABLED, and the last state. */
+static int enabled_actuations(uint8_t *last_state, bool *zero_stop)
+{
+    int n = 0;
+    struct fh_can_frame f;
+    while (can_fake_take(&fake, &f) == FH_OK) {
+        if (f.id != id_of(FRAMES_MSG_ACTUATION)) {
+            continue;
+        }
+        struct frames_actuation a;
+        CHECK_EQ_INT(frames_unpack_actuation(&f, NODE, &a), FH_OK);
+        *last_state = a.state;
+        if (a.state == FRAMES_STATE_ENABLED) {
+            n++;
+        } else if (a.state == FRAMES_STATE_FAULT && a.i_ref_a == 0.0f) {
+            *zero_stop = true;
+        }
+    }
+    return n;
+}
+
+/* A second node writing SENSOR frames at any offset from the plant's: FAULT with zero
+ * current, and the drive acts on at most DRIVE_REORDER_TICKS + 1 of its frames. */
+static void test_second_sensor_stream(void)
+{
+    static const int offsets[] = { -5000, -40, -31, -10, -1, 0, 1, 2, 4, 5, 6, 10, 19, 25, 5000 };
+    const int64_t pos = 5000000000LL, spoof = pos + 50000000LL;   /* +0.5 mm */
+    for (unsigned c = 0; c < sizeof offsets / sizeof offsets[0]; c++) {
+        setup(0);
+        enable_and_run(10000, 40);   /* ticks 10000..10039 */
+        uint8_t state = FRAMES_STATE_ENABLED;
+        bool stop = false;
+        int acted = 0;
+        int steps = 0;
+        for (uint32_t k = 10040; steps < 40 && drv.state == FRAMES_STATE_ENABLED; k++, steps++) {
+            CHECK_EQ_INT(sensor(k, pos, clk.now_ns), FH_OK);
+            (void)enabled_actuations(&state, &stop);
+            if (drv.state != FRAMES_STATE_ENABLED) {
+                break;
+            }
+            CHECK_EQ_INT(sensor((uint32_t)((int64_t)k + offsets[c]) & FRAMES_TICK_MASK, spoof,
+                                clk.now_ns), FH_OK);
+            acted += enabled_actuations(&state, &stop);
+        }
+        CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+        CHECK(drv.fault == FRAMES_FAULT_SENSOR_CONFLICT || drv.fault == FRAMES_FAULT_SENSOR_GAP);
+        CHECK(acted <= (int)DRIVE_REORDER_TICKS + 1);
+        CHECK(steps <= (int)DRIVE_REORDER_TICKS + 1);
+        CHECK_EQ_INT(state, FRAMES_STATE_FAULT);
+        CHECK_EQ_INT(drv.i_ref_a == 0.0f, 1);
+        CHECK(stop || drv.fault == FRAMES_FAULT_SENSOR_GAP);   /* a GAP answers with FAULT 0 */
+    }
+}
+
+/* One stream through a degraded link: copies, reordered pairs, frames two ticks late,
+ * drops: counted, never a fault. */
+static void test_one_stream_degraded(void)
+{
+    setup(0);
+    enable_and_run(1, 5);
+    const int64_t pos = 5000000000LL;
+    for (uint32_t k = 6; k < 400; k++) {
+        const int64_t p = pos + (int64_t)k * 1000;
+        if (k % 7u == 0u) {
+            continue;   /* dropped */
+        }
+        if (k % 11u == 0u) {   /* reordered: k+1 first */
+            CHECK_EQ_INT(sensor(k + 1u, p + 1000, clk.now_ns), FH_OK);
+            CHECK_EQ_INT(sensor(k, p, clk.now_ns), FH_OK);
+            k++;
+            continue;
+        }
+        if (k % 13u == 0u) {   /* two ticks late */
+            CHECK_EQ_INT(sensor(k + 1u, p + 1000, clk.now_ns), FH_OK);
+            CHECK_EQ_INT(sensor(k + 2u, p + 2000, clk.now_ns), FH_OK);
+            CHECK_EQ_INT(sensor(k, p, clk.now_ns), FH_OK);
+            k += 2u;
+            continue;
+        }
+        CHECK_EQ_INT(sensor(k, p, clk.now_ns), FH_OK);
+        if (k % 3u == 0u) {
+            CHECK_EQ_INT(sensor(k, p, clk.now_ns), FH_OK);   /* a copy */
+        }
+        drain();
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    CHECK(drv.counters.late > 100u);
+    /* the same tick again with another position is a second writer, even once */
+    CHECK_EQ_INT(sensor(398, pos, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(drv.fault, FRAMES_FAULT_SENSOR_CONFLICT);
+    struct frames_actuation a = expect_act(drv.last_tick, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+}
+
+/* A force command beyond force_cmd_max_n is refused: COMMAND_INVALID, zero at once. */
+static void test_force_limit(void)
+{
+    setup(0);
+    CHECK_NEAR(drv.force_cmd_max_n, 10.0, 1e-6);   /* params.toml's default */
+    (void)drive_start(&drv, clk.now_ns);
+    drain();
+    /* from IDLE: not enabled, FAULT */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 10.5f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_COMMAND_INVALID);
+    clear_and_enable();
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, -10.0f, clk.now_ns), FH_OK);   /* at it */
+    CHECK_EQ_INT(sensor(1, 0, clk.now_ns), FH_OK);
+    expect_act(1, FRAMES_STATE_ENABLED);
+    drain();
+    /* while ENABLED: the raw int32 extremes of the wire */
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, -2147.0f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    struct frames_actuation a = expect_act(1, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+    expect_status(FRAMES_STATE_FAULT, FRAMES_FAULT_COMMAND_INVALID);
+    CHECK_NEAR(drv.force_cmd_n, -10.0, 1e-6);   /* the refused force never took effect */
+    CHECK_EQ_INT(sensor(2, 0, clk.now_ns), FH_OK);
+    a = expect_act(2, FRAMES_STATE_FAULT);
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+    /* DISABLE carries no force to check */
+    clear_and_enable();
+    CHECK_EQ_INT(command(FRAMES_MODE_DISABLE, false, 2147.0f, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
+}
+
 int main(void)
 {
     test_boot_idle_status();
@@ -435,5 +574,8 @@ int main(void)
     test_send_failure_counted();
     test_untrusted_sensor_faults();
     test_flood_fault();
+    test_second_sensor_stream();
+    test_one_stream_degraded();
+    test_force_limit();
     return fh_test_done("test_drive");
 }

@@ -17,6 +17,7 @@
 #include "fh_err.h"
 #include "frames.h"
 #include "forcehil_can.h"
+#include "uds_ids.h"
 
 /* A tick burst at 10 kHz must not overflow the queues while the process is descheduled. */
 #define SOCK_BUF_BYTES (1 << 20)
@@ -125,12 +126,14 @@ int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char
         close(fd);
         return FH_ERR_NO_DEVICE;
     }
-    /* Only this node's COMMAND, SENSOR and UDS_REQUEST: standard data frames, exact id. */
+    /* Only this node's COMMAND, SENSOR and UDS_REQUEST, and the functional UDS request:
+     * standard data frames, exact id. */
     const uint32_t uds_id = FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + node_id;
-    const struct can_filter filters[3] = {
+    const struct can_filter filters[4] = {
         { .can_id = cmd_id, .can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG },
         { .can_id = sensor_id, .can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG },
         { .can_id = uds_id, .can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG },
+        { .can_id = UDS_FUNCTIONAL_REQUEST, .can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG },
     };
     const int off = 0;
     const int buf = SOCK_BUF_BYTES;

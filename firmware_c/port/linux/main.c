@@ -324,7 +324,10 @@ int main(int argc, char **argv)
     int rc = 0;
     while (!g_stop) {
         struct fh_can_frame f;
-        err = hal_can_recv(&can, &f, RX_TIMEOUT_US);
+        /* wake at the watchdog's deadline: the fault (and its zero current) is due then */
+        (void)hal_clock_now_ns(&clk, &now);
+        const uint64_t due_us = drive_poll_due_ns(&drive, now) / 1000u;
+        err = hal_can_recv(&can, &f, due_us < RX_TIMEOUT_US ? (uint32_t)due_us : RX_TIMEOUT_US);
         (void)hal_clock_now_ns(&clk, &now);
         if (err == FH_OK) {
             (void)drive_on_frame(&drive, f.id, f.data, f.dlc, now);

@@ -100,6 +100,7 @@ extern "C" {
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_CORRUPT_CHOICE (18u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_IMPLAUSIBLE_CHOICE (19u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_SEQUENCE_CHOICE (20u)
+#define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_CONFLICT_CHOICE (21u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_NUMERIC_CHOICE (32u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_COMMAND_INVALID_CHOICE (48u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_BUS_FLOOD_CHOICE (64u)
@@ -212,7 +213,7 @@ struct forcehil_can_sensor_t {
 /**
  * Signals in message ACTUATION.
  *
- * Drive to plant, one per SENSOR frame: the current reference for the same tick, held by the amplifier until the next one.
+ * Drive to plant, one per SENSOR frame: the current reference for the same tick, held by the amplifier until the next one. On entering FAULT without a SENSOR to answer (timeout, untrusted frames, a conflicting stream, an invalid command) the drive sends one at once with i_ref_a 0, state FAULT and the last accepted tick: an amplifier applies a FAULT frame whatever its tick.
  *
  * All signal values are as on the CAN bus.
  */

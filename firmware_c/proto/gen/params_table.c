@@ -17,4 +17,5 @@ const struct param_def param_table[PARAM_COUNT] = {
     [PARAM_WATCHDOG_TICKS] = {"watchdog_ticks", 0x210Cu, PARAM_KIND_INT, "", 1.0f, 65535.0f, 20.0f},
     [PARAM_TELEMETRY_DECIMATION] = {"telemetry_decimation", 0x210Du, PARAM_KIND_INT, "", 1.0f, 65535.0f, 1.0f},
     [PARAM_STATUS_DECIMATION] = {"status_decimation", 0x210Eu, PARAM_KIND_INT, "", 1.0f, 65535.0f, 100.0f},
+    [PARAM_FORCE_CMD_MAX_N] = {"force_cmd_max_n", 0x210Fu, PARAM_KIND_FLOAT, "N", 0.0f, 2000.0f, 10.0f},
 };

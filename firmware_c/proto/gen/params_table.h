@@ -32,7 +32,8 @@ enum param_id {
     PARAM_WATCHDOG_TICKS = 12,
     PARAM_TELEMETRY_DECIMATION = 13,
     PARAM_STATUS_DECIMATION = 14,
-    PARAM_COUNT = 15
+    PARAM_FORCE_CMD_MAX_N = 15,
+    PARAM_COUNT = 16
 };
 
 extern const struct param_def param_table[PARAM_COUNT];

@@ -3,6 +3,7 @@
 #define FORCEHIL_UDS_IDS_H
 
 #define UDS_PADDING 204u
+#define UDS_FUNCTIONAL_REQUEST 2015u
 #define UDS_P2_MS 50u
 #define UDS_P2_STAR_MS 5000u
 #define UDS_S3_MS 5000u

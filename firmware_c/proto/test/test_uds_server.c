@@ -57,6 +57,13 @@ static uint8_t m_poll(void *c, uint8_t *out, uint16_t cap, uint16_t *len)
     out[0] = 0; *len = 1;
     return 0;
 }
+static uint8_t m_rresults(void *c, uint16_t rid, uint8_t *out, uint16_t cap, uint16_t *len)
+{
+    (void)c; (void)cap;
+    if (rid != 0xFF00u) return UDS_NRC_REQUEST_OUT_OF_RANGE;
+    out[0] = 0x5A; *len = 1;
+    return 0;
+}
 static uint8_t m_dstart(void *c, uint32_t a, uint32_t size) { (void)c; return (a == 0u && size <= 100000u) ? 0 : UDS_NRC_REQUEST_OUT_OF_RANGE; }
 static uint8_t m_dwrite(void *c, uint32_t off, const uint8_t *d, uint16_t len) { (void)c; (void)off; (void)d; writes++; written_bytes += len; return 0; }
 static uint8_t m_dexit(void *c) { (void)c; return 0; }
@@ -65,7 +72,7 @@ static void m_reset(void *c, uint8_t t) { (void)c; (void)t; resets++; }
 static const struct uds_server_ops ops = {
     .session_check = m_session_check, .read_did = m_read, .write_did = m_write,
     .make_seed = m_seed, .compute_key = m_key, .load_attempts = m_load, .store_attempts = m_store,
-    .routine_start = m_rstart, .pending_poll = m_poll, .download_start = m_dstart,
+    .routine_start = m_rstart, .routine_results = m_rresults, .pending_poll = m_poll, .download_start = m_dstart,
     .download_write = m_dwrite, .download_exit = m_dexit, .reset = m_reset,
 };
 
@@ -328,11 +335,113 @@ static void test_pending_and_reset(void)
     NRC(0x12, 0x11, 0x02);
 }
 
+/* Every service with a sub-function echoes it (bit 7 clear) and honours bit 7, the
+ * suppressPosRspMsgIndicationBit (ISO 14229-1 8.2.2); negative responses still go out. */
+static void test_subfunction_echo_and_suppress(void)
+{
+    setup();
+    uint8_t o[64];
+    /* a response with another second byte first: TesterPresent must not reuse it */
+    const uint8_t rd[] = { 0x22, 0xF1, 0x86 };
+    CHECK_EQ_INT(req(rd, sizeof rd, o), 4);
+    const uint8_t tp[] = { 0x3E, 0x00 };
+    CHECK_EQ_INT(req(tp, sizeof tp, o), 2);
+    CHECK(o[0] == 0x7E && o[1] == 0x00);
+    static const uint8_t sessions[] = { 0x01, 0x03, 0x02 };
+    for (unsigned i = 0; i < sizeof sessions; i++) {
+        const uint8_t r[] = { 0x10, sessions[i] };
+        CHECK_EQ_INT(req(r, sizeof r, o), 6);
+        CHECK(o[0] == 0x50 && o[1] == sessions[i]);
+    }
+    const uint8_t seed[] = { 0x27, 0x01 };
+    CHECK_EQ_INT(req(seed, sizeof seed, o), 2 + UDS_SEED_LEN);
+    CHECK(o[0] == 0x67 && o[1] == 0x01);
+    uint8_t key[2 + UDS_KEY_LEN] = { 0x27, 0x82 };   /* sendKey, suppressed */
+    m_key(NULL, &o[2], &key[2]);
+    CHECK_EQ_INT(req(key, sizeof key, o), 0);
+    CHECK_EQ_INT(srv.unlocked, 1);                    /* done, only not answered */
+    const uint8_t rr[] = { 0x31, 0x03, 0xFF, 0x00 };
+    CHECK_EQ_INT(req(rr, sizeof rr, o), 5);
+    CHECK(o[0] == 0x71 && o[1] == 0x03 && o[4] == 0x5A);
+    const uint8_t rr_quiet[] = { 0x31, 0x83, 0xFF, 0x00 };
+    CHECK_EQ_INT(req(rr_quiet, sizeof rr_quiet, o), 0);
+    NRC(0x31, 0x31, 0x83, 0x12, 0x34);               /* an NRC is never suppressed */
+    const uint8_t tp_quiet[] = { 0x3E, 0x80 };
+    CHECK_EQ_INT(req(tp_quiet, sizeof tp_quiet, o), 0);
+    const uint8_t dsc_quiet[] = { 0x10, 0x83 };
+    CHECK_EQ_INT(req(dsc_quiet, sizeof dsc_quiet, o), 0);
+    CHECK_EQ_INT(srv.session, UDS_SESSION_EXTENDED);
+    resets = 0;
+    const uint8_t er_quiet[] = { 0x11, 0x81 };
+    CHECK_EQ_INT(req(er_quiet, sizeof er_quiet, o), 0);
+    CHECK_EQ_INT(resets, 1);
+    const uint8_t er[] = { 0x11, 0x03 };
+    CHECK_EQ_INT(req(er, sizeof er, o), 2);
+    CHECK(o[0] == 0x51 && o[1] == 0x03);
+}
+
+/* A single frame on the functional id; returns the response length (0: none). */
+static uint16_t functional(const uint8_t *r, uint8_t n, uint8_t pci, uint8_t *resp)
+{
+    struct fh_can_frame f = { .id = UDS_FUNCTIONAL_REQUEST, .dlc = 8 };
+    memset(f.data, 0xCC, sizeof f.data);
+    f.data[0] = pci;
+    memcpy(&f.data[1], r, n);
+    CHECK_EQ_INT(uds_server_on_functional(&srv, &f, now_ns), 0);
+    pump();
+    uint16_t len = 0;
+    const uint8_t *m = isotp_rx_message(&cli, &len);
+    if (m == NULL) {
+        return 0;
+    }
+    memcpy(resp, m, len);
+    isotp_rx_release(&cli);
+    return len;
+}
+
+static void test_functional_addressing(void)
+{
+    setup();
+    uint8_t o[64];
+    const uint8_t tp[] = { 0x3E, 0x00 };
+    CHECK_EQ_INT(functional(tp, 2, 2, o), 2);
+    CHECK(o[0] == 0x7E && o[1] == 0x00);
+    const uint8_t tp_quiet[] = { 0x3E, 0x80 };
+    CHECK_EQ_INT(functional(tp_quiet, 2, 2, o), 0);
+    const uint8_t dsc[] = { 0x10, 0x03 };
+    CHECK_EQ_INT(functional(dsc, 2, 2, o), 6);
+    CHECK(o[0] == 0x50 && o[1] == 0x03 && srv.session == UDS_SESSION_EXTENDED);
+    const uint8_t rd[] = { 0x22, 0x12, 0x34 };
+    CHECK_EQ_INT(functional(rd, 3, 3, o), 5);
+    CHECK(o[0] == 0x62 && o[3] == 0xAB);
+    /* silent where ISO 14229-1 7.5 keeps NRCs 0x11, 0x12, 0x31, 0x7E, 0x7F silent */
+    const uint8_t rd_unknown[] = { 0x22, 0x99, 0x99 };
+    CHECK_EQ_INT(functional(rd_unknown, 3, 3, o), 0);
+    const uint8_t tp_bad_sub[] = { 0x3E, 0x05 };
+    CHECK_EQ_INT(functional(tp_bad_sub, 2, 2, o), 0);
+    /* other NRCs are sent */
+    const uint8_t tp_long[] = { 0x3E, 0x00, 0x00 };
+    CHECK_EQ_INT(functional(tp_long, 3, 3, o), 3);
+    CHECK(o[0] == 0x7F && o[1] == 0x3E && o[2] == 0x13);
+    /* services not offered functionally, a first frame, a bad length: no answer */
+    const uint8_t wdbi[] = { 0x2E, 0x12, 0x34, 0x00, 0x01 };
+    CHECK_EQ_INT(functional(wdbi, 5, 5, o), 0);
+    const uint8_t unknown[] = { 0x85, 0x01 };
+    CHECK_EQ_INT(functional(unknown, 2, 2, o), 0);
+    CHECK_EQ_INT(functional(tp, 2, 0x10, o), 0);
+    CHECK_EQ_INT(functional(tp, 2, 0x08, o), 0);
+    CHECK_EQ_INT(functional(tp, 2, 0x00, o), 0);
+    /* physical requests are unaffected afterwards: NRCs answered again */
+    NRC(0x11, 0x85, 0x01);
+}
+
 int main(void)
 {
     test_sessions_and_lengths();
     test_security();
     test_download();
     test_pending_and_reset();
+    test_subfunction_echo_and_suppress();
+    test_functional_addressing();
     return fh_test_done("test_uds_server");
 }
