@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         th.start()
         try:
             time.sleep(1.0)
-            rep = flash_image(BusOptions("socketcan", args.channel, None, args.node_id), image,
+            rep = flash_image(BusOptions.socketcan(args.channel, args.node_id), image,
                               request_timeout_s=10.0, reset=False)
         finally:
             time.sleep(0.3)

@@ -23,6 +23,7 @@ SUBCOMMANDS = [
     "analyze",
     "report",
     "compare",
+    "drives",
 ]
 
 EXIT_BAD_INPUT = 2
@@ -38,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args))
     except (HilError, VcanEnvironmentError) as e:
         print(f"hil {args.command}: error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return int(getattr(e, "exit_code", EXIT_BAD_INPUT))
     except KeyboardInterrupt:
         print(f"hil {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -1,4 +1,5 @@
-"""python-can bus options shared by `hil flash` and `hil param`."""
+"""Bus options shared by the commands that talk to a drive over UDS (`hil flash`, `hil
+param`, `hil drives`): python-can's own flags (hil.rig), the node id, the timeout."""
 
 from __future__ import annotations
 
@@ -6,26 +7,24 @@ import argparse
 import sys
 
 
-def add_uds_bus_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--interface", default="socketcan",
-                   help="python-can interface: socketcan, pcan, kvaser, slcan, ... "
-                        "(default socketcan)")
-    p.add_argument("--channel", default="vcan0", help="channel, e.g. vcan0, can0, PCAN_USBBUS1, "
-                                                       "/dev/ttyACM0 (default vcan0)")
-    p.add_argument("--bitrate", type=int, default=None,
-                   help="bit/s for interfaces that set it (not socketcan)")
-    p.add_argument("--node-id", type=int, default=1, help="drive node id 1..15 (default 1)")
+def add_uds_bus_args(p: argparse.ArgumentParser, node_id: bool = True) -> None:
+    from hil.rig import add_bus_arguments
+    add_bus_arguments(p)
+    if node_id:
+        p.add_argument("--node-id", type=int, default=1, help="drive node id 1..15 (default 1)")
     p.add_argument("--timeout-s", type=float, default=5.0,
                    help="per-request timeout (default 5 s; raise it on a slow machine)")
 
 
 def bus_options(args: argparse.Namespace):  # -> BusOptions (imported lazily)
     from hil.flash.uds import BusOptions
-    return BusOptions(args.interface, args.channel, args.bitrate, args.node_id)
+    from hil.rig import BusConfig
+    return BusOptions(BusConfig.from_namespace(args), args.node_id)
 
 
 def report_flash_error(cmd: str, e: Exception) -> int:
-    from hil.flash.errors import FlashError
-    code = e.exit_code if isinstance(e, FlashError) else 2
+    """One line on stderr; the error's own exit code (README: flashing, a drive on the
+    bench), 2 for any other harness error."""
+    code = int(getattr(e, "exit_code", 2))
     print(f"hil {cmd}: error: {e}", file=sys.stderr)
     return code

@@ -22,6 +22,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     from hil import image as img_mod
+    from hil.errors import HilError
     from hil.flash.client import flash_image, text_progress
     from hil.flash.errors import FlashError
 
@@ -30,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
         rep = flash_image(bus_options(args), image, local_checks=not args.skip_local_checks,
                           progress=None if args.no_progress else text_progress(),
                           request_timeout_s=args.timeout_s, boot_timeout_s=args.boot_timeout_s)
-    except FlashError as e:
+    except (FlashError, HilError) as e:
         return report_flash_error("flash", e)
     print(f"flashed {args.image}: {rep.old.version} -> {rep.new.version} (slot "
           f"{'-AB'[rep.new.running_slot]}), {rep.image_bytes} bytes in {rep.blocks} blocks, "

@@ -23,6 +23,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     import protocols
+    from hil.errors import HilError
     from hil.flash.errors import FlashError
     from hil.flash.params import read_params_on, write_params_on
 
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             names = args.names if args.param_command == "get" else None
             got = read_params_on(bus_options(args), names, args.timeout_s)
-    except FlashError as e:
+    except (FlashError, HilError) as e:
         return report_flash_error("param", e)
     for name, v in got.items():
         unit = defs[name].unit

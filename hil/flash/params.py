@@ -13,6 +13,7 @@ from udsoncan.client import Client
 import protocols
 from hil.flash import errors as fe
 from hil.flash.uds import BusOptions, f32, uds_client
+from hil.rig import BusConfig
 
 
 def _defs(names: list[str]) -> list[protocols.ParamDef]:
@@ -128,7 +129,7 @@ def apply_params(channel: str, node_id: int, values: dict[str, float],
     run never starts on a parameter the drive did not take. Returns (what the drive now
     holds, the names written)."""
     defs = _checked_defs(values)
-    with _extended_session(BusOptions(interface, channel, bitrate, node_id),
+    with _extended_session(BusOptions(BusConfig(interface, channel, bitrate), node_id),
                            request_timeout_s) as c:
         held = _read_all(c, defs)
         todo = [p for p in defs if held[p.name] != f32(float(values[p.name]))]
@@ -150,10 +151,10 @@ def write_params(channel: str, node_id: int, values: dict[str, float],
     naming the parameter on any refusal (drive ENABLED, out of range, no answer).
     Returns the values now in the drive (float32-rounded).
     """
-    return write_params_on(BusOptions(interface, channel, bitrate, node_id), values)
+    return write_params_on(BusOptions(BusConfig(interface, channel, bitrate), node_id), values)
 
 
 def read_params(channel: str, node_id: int, names: list[str] | None = None,
                 interface: str = "socketcan", bitrate: int | None = None) -> dict[str, float]:
     """Read parameters (all when names is None) from the drive over UDS."""
-    return read_params_on(BusOptions(interface, channel, bitrate, node_id), names)
+    return read_params_on(BusOptions(BusConfig(interface, channel, bitrate), node_id), names)

@@ -21,6 +21,8 @@ from udsoncan.client import Client
 from udsoncan.connections import PythonIsoTpConnection
 
 import protocols
+from hil import rig
+from hil.rig import BusConfig
 
 # The drive's SecurityAccess secret. This default is the TEST ONLY one the Linux port
 # is built with (FORCEHIL_SECURITY_SECRET); a real drive has its own.
@@ -30,12 +32,14 @@ SECRET_ENV = "FORCEHIL_SECURITY_SECRET"
 
 @dataclass(frozen=True)
 class BusOptions:
-    """python-can bus options, as the CLI takes them."""
+    """The bus (python-can's terms, hil.rig) and the drive's node id on it."""
 
-    interface: str = "socketcan"
-    channel: str = "vcan0"
-    bitrate: int | None = None
+    bus: BusConfig
     node_id: int = 1
+
+    @classmethod
+    def socketcan(cls, channel: str, node_id: int = 1) -> BusOptions:
+        return cls(BusConfig("socketcan", channel), node_id)
 
 
 def uds_ids(node_id: int) -> tuple[int, int]:
@@ -132,12 +136,11 @@ def isotp_params() -> dict:
 
 
 def open_bus(opts: BusOptions) -> can.BusABC:
+    """The bus, taking in only the drive's UDS responses (hil.rig.BusOpenError if it
+    cannot be opened)."""
     _, resp = uds_ids(opts.node_id)
-    kwargs: dict = {"interface": opts.interface, "channel": opts.channel,
-                    "can_filters": [{"can_id": resp, "can_mask": 0x7FF, "extended": False}]}
-    if opts.bitrate is not None:
-        kwargs["bitrate"] = opts.bitrate
-    return can.Bus(**kwargs)
+    return rig.open_bus(opts.bus, can_filters=[
+        {"can_id": resp, "can_mask": 0x7FF, "extended": False}])
 
 
 @contextlib.contextmanager

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 KEYS = ROOT / "tests" / "data" / "keys"
 CHANNEL = "vcan3"
 NODE = 2
-OPTS = BusOptions("socketcan", CHANNEL, None, NODE)
+OPTS = BusOptions.socketcan(CHANNEL, NODE)
 TIMEOUT_S = 10.0      # per request, for TCG
 BOOT_TIMEOUT_S = 60.0
 
