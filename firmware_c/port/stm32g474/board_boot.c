@@ -1,0 +1,54 @@
+/* forcehil port/stm32g474: the boot configuration both images share (flash map, key). */
+#include "board_boot.h"
+
+#include <string.h>
+
+#include "board.h"
+#include "crypto_sodium.h"
+
+#ifndef FORCEHIL_PUBKEY_BYTES
+#error "FORCEHIL_PUBKEY_BYTES (32 comma-separated bytes) must be set by the build"
+#endif
+#ifndef FORCEHIL_BOARD_ID
+#error "FORCEHIL_BOARD_ID must be set by the build"
+#endif
+
+static const uint8_t g_pubkey[BOOT_PUBKEY_LEN] = { FORCEHIL_PUBKEY_BYTES };
+
+int board_boot_init(struct boot *b, struct hw_flash *hf, struct hal_flash *fl)
+{
+    hw_flash_hal(hf, fl);
+    struct boot_crypto crypto;
+    int rc = crypto_sodium_init(&crypto);
+    if (rc != FH_OK) {
+        return rc;
+    }
+    struct boot_config cfg = {
+        .geo = { .sector_size = BOARD_PAGE_SIZE, .meta_offset = BOARD_META_OFFSET,
+                 .slot_offset = { BOARD_SLOT_A_OFFSET, BOARD_SLOT_B_OFFSET },
+                 .slot_size = BOARD_SLOT_SIZE },
+        .board_id = FORCEHIL_BOARD_ID,
+    };
+    memcpy(cfg.pubkey, g_pubkey, sizeof g_pubkey);
+    return boot_init(b, &cfg, fl, &crypto);
+}
+
+void crypto_mcu_random(uint8_t *out, size_t len)
+{
+    for (size_t i = 0; i < len; i += 4u) {
+        uint32_t r = 0u;
+        while (!hw_rng_u32(&r)) {
+            /* a seed or clock error: the RNG recovers after a restart of the RNG
+             * (RM0440 section 26.3.7); retry rather than hand out a weak seed */
+        }
+        const size_t n = len - i < 4u ? len - i : 4u;
+        memcpy(out + i, &r, n);
+    }
+}
+
+void board_compute_key(const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+{
+    static const char secret[] = FORCEHIL_SECURITY_SECRET;
+    crypto_sodium_key((const uint8_t *)secret, sizeof secret - 1u, seed, UDS_SEED_LEN, key,
+                      UDS_KEY_LEN);
+}

@@ -1,0 +1,45 @@
+# The portable unit tests built for the Cortex-M4F and run under QEMU (mps2-an386, a
+# Cortex-M4 with the FPU) with semihosting: the same objects as the images (mcu_fw, -O2).
+find_program(QEMU_ARM qemu-system-arm REQUIRED)
+set(QEMU_RUN ${QEMU_ARM} -M mps2-an386 -cpu cortex-m4 -nographic -monitor none -serial none
+    -semihosting-config enable=on,target=native -kernel)
+set(TEST_LINK -nostartfiles --specs=nano.specs --specs=rdimon.specs -Wl,--no-warn-rwx-segments
+    -T${CMAKE_BINARY_DIR}/qemu.ld)
+enable_testing()
+function(fh_mcu_test name src)
+  add_executable(${name} ${src} ${PORT}/startup.c ${CMAKE_CURRENT_SOURCE_DIR}/semihost.c)
+  add_dependencies(${name} ld_qemu.ld)
+  target_include_directories(${name} PRIVATE ${FW}/test_support ${FW}/port/fake)
+  target_link_libraries(${name} PRIVATE ${ARGN})
+  target_link_options(${name} PRIVATE ${TEST_LINK})
+  add_test(NAME mcu_${name} COMMAND ${QEMU_RUN} $<TARGET_FILE:${name}>)
+endfunction()
+
+add_library(mcu_fake STATIC ${FW}/port/fake/can_fake.c ${FW}/port/fake/flash_fake.c)
+target_include_directories(mcu_fake PUBLIC ${FW}/port/fake)
+target_link_libraries(mcu_fake PUBLIC mcu_fw)
+
+fh_mcu_test(test_qfilter ${FW}/core/test/test_qfilter.c mcu_fw)
+fh_mcu_test(test_lead_filter ${FW}/core/test/test_lead_filter.c mcu_fw)
+fh_mcu_test(test_dob ${FW}/core/test/test_dob.c mcu_fw)
+fh_mcu_test(test_rfob ${FW}/core/test/test_rfob.c mcu_fw)
+fh_mcu_test(test_closed_loop ${FW}/core/test/test_closed_loop.c mcu_fw)
+fh_mcu_test(test_frames ${FW}/proto/test/test_frames.c mcu_fw)
+target_compile_definitions(test_frames PRIVATE
+  FRAMES_VECTORS_PATH="${REPO}/protocols/vectors/frames.txt")
+fh_mcu_test(test_params ${FW}/proto/test/test_params.c mcu_fw)
+fh_mcu_test(test_isotp ${FW}/proto/test/test_isotp.c mcu_fake)
+fh_mcu_test(test_uds_server ${FW}/proto/test/test_uds_server.c mcu_fake)
+fh_mcu_test(test_drive ${FW}/app/test/test_drive.c mcu_fake)
+
+# the budget check fails the build above a budget: run it on the built application with a
+# flash budget it exceeds and expect exit 1 and the message
+add_test(NAME mcu_budget_exceeded_fails
+  COMMAND sh -c "${FH_PYTHON} ${PORT}/budget.py --elf forcehil-app-a.elf --name app \
+    --ci-dir CMakeFiles/forcehil-app-a.elf.dir --ci-dir CMakeFiles/mcu_fw.dir \
+    --ci-dir CMakeFiles/mcu_port.dir --ci-dir CMakeFiles/mcu_sodium.dir \
+    --size ${CMAKE_SIZE} --objdump ${CMAKE_OBJDUMP} --flash-budget 1024 --ram-budget 16384 \
+    --stack-budget 6144 --stack-reserved 6144 --masked-init > budget_fail.txt 2>&1; \
+    rc=$?; cat budget_fail.txt; [ $rc -eq 1 ] && \
+    grep -q 'BUDGET EXCEEDED (app): flash [0-9]* B over the budget 1024 B' budget_fail.txt"
+  WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
