@@ -6,10 +6,12 @@ FW_BUILD := build/fw
 FW_SAN_BUILD := build/fw-san
 FW_CLANG_BUILD := build/fw-clang
 FUZZ_BUILD := build/fuzz
+MCU_BUILD := build/mcu
+MCU_PORT := firmware_c/port/stm32g474
 FUZZ_SECONDS ?= 600
 
 .PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
-	static fuzz-build fuzz-smoke fuzz bench
+	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu
 
 setup: system-deps venv firmware
 
@@ -32,7 +34,7 @@ firmware: system-deps
 paper: setup
 	$(PY) -m hil.cli suite paper --out runs/paper
 
-test: setup lint static test-c fuzz-smoke test-py test-hil
+test: setup lint static test-c test-mcu fuzz-smoke test-py test-hil
 
 lint:
 	$(PY) -m ruff check .
@@ -48,6 +50,17 @@ test-c: system-deps
 	cmake -S firmware_c -B $(FW_CLANG_BUILD) -DCMAKE_C_COMPILER=clang -DCMAKE_BUILD_TYPE=Debug >/dev/null
 	cmake --build $(FW_CLANG_BUILD) -j2 >/dev/null
 	ctest --test-dir $(FW_CLANG_BUILD) --output-on-failure
+
+# The STM32G474 port (firmware_c/port/stm32g474): bootloader and application images with
+# their size and stack budgets (the build fails above them); its tests under QEMU.
+mcu: system-deps venv
+	cmake -S $(MCU_PORT) -B $(MCU_BUILD) -DCMAKE_BUILD_TYPE=Release \
+	  -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/$(MCU_PORT)/toolchain-arm-none-eabi.cmake \
+	  -DFH_PYTHON=$(CURDIR)/$(PY) >/dev/null
+	cmake --build $(MCU_BUILD) -j2
+
+test-mcu: mcu
+	ctest --test-dir $(MCU_BUILD) --output-on-failure -j2
 
 # cppcheck on the hand-written firmware sources (generated code and tests excluded)
 static: system-deps

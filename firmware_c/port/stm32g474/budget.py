@@ -3,15 +3,16 @@
 
 Sizes come from arm-none-eabi-size. The stack is the call graph of GCC's
 -fcallgraph-info=su (.ci files, with each function's frame from -fstack-usage), walked
-from each entry point; an indirect call (the HAL, UDS and crypto ops) is taken to reach
-the deepest function whose address the image's code stores in data (ops tables), other
-than those already on the call path and those that would call back into it: that bounds every call through a pointer as long as
-no op calls back into its caller, which holds for these ops. A recursive cycle, a dynamically sized frame or a call into code
-without a frame size fails the check, unless it is a C library leaf listed in LIBC_LEAF
-(counted at its stated bound). Interrupts share one priority (they do not nest), so the
-worst case is the main loop's frames plus the deepest interrupt plus a fault, each
-exception with the 104-byte FPU stack frame; main initialises with interrupts masked
-(--masked-init), so its initialisation path counts alone. The image must not contain the C library's allocator.
+from each entry point. A call through a pointer (the HAL, UDS and crypto ops) is taken to
+reach the deepest address-taken function (an ops table entry) that its call site can
+reach (SITE_TARGETS: the HAL wrappers reach the port's drivers, boot.c the crypto ops,
+...), other than those already on the path or calling back into it. A recursive cycle, a
+dynamically sized frame or a call into code without a frame size fails the check, unless
+it is a C library or libgcc leaf (LIBC_LEAF, counted at its stated bound). Interrupts share
+one priority (they do not nest), so the worst case is the main loop's frames plus the
+deepest interrupt plus a fault, each exception with the 104-byte FPU stack frame; main
+initialises with interrupts masked (--masked-init), so its initialisation path counts
+alone. The image must not contain the C library's allocator.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ class BudgetError(Exception):
     pass
 
 
-class Recursion(BudgetError):
+class RecursionFoundError(BudgetError):
     pass
 
 
@@ -153,7 +154,7 @@ def worst(g: Graph, linked: set[str], entry: str) -> tuple[int, list[str]]:
         if t in memo:
             return memo[t]
         if t in onpath:
-            raise Recursion(f"recursion through {t}: the stack is unbounded")
+            raise RecursionFoundError(f"recursion through {t}: the stack is unbounded")
         if g.kind.get(t) == "dynamic":
             raise BudgetError(f"{t}: a dynamically sized frame")
         onpath.add(t)
@@ -195,7 +196,7 @@ def worst(g: Graph, linked: set[str], entry: str) -> tuple[int, list[str]]:
                 continue
             try:
                 sub = visit(t)
-            except Recursion:
+            except RecursionFoundError:
                 continue  # a target that would call back into the path: not an op of it
             w = max(w, sub)
         return (w[0], ["(indirect)"] + w[1])

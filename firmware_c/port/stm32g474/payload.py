@@ -28,7 +28,7 @@ def main() -> int:
     board = a.board_h.read_text()
     pad, stride = board_define(board, "BOARD_APP_PAD"), board_define(board, "BOARD_APP_MAX")
     copies = [a.copy_a.read_bytes(), a.copy_b.read_bytes()]
-    for path, c in zip((a.copy_a, a.copy_b), copies):
+    for path, c in zip((a.copy_a, a.copy_b), copies, strict=False):
         if len(c) > stride:
             print(f"{path}: {len(c)} bytes, more than BOARD_APP_MAX ({stride})", file=sys.stderr)
             return 1
