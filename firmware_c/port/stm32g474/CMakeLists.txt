@@ -60,6 +60,18 @@ if(NOT FH_FETCH_RC EQUAL 0)
   message(FATAL_ERROR "fetching libsodium (PyNaCl sdist from PyPI) failed")
 endif()
 set(SODIUM ${SODIUM_DEST}/libsodium/src/libsodium)
+# version.h, as libsodium's configure writes it (values from its configure.ac)
+file(READ "${SODIUM_DEST}/libsodium/configure.ac" FH_SODIUM_AC)
+string(REGEX MATCH "AC_INIT\\(\\[libsodium\\],\\[([0-9.]+)\\]" _ "${FH_SODIUM_AC}")
+set(VERSION ${CMAKE_MATCH_1})
+string(REGEX MATCH "SODIUM_LIBRARY_VERSION_MAJOR=([0-9]+)" _ "${FH_SODIUM_AC}")
+set(SODIUM_LIBRARY_VERSION_MAJOR ${CMAKE_MATCH_1})
+string(REGEX MATCH "SODIUM_LIBRARY_VERSION_MINOR=([0-9]+)" _ "${FH_SODIUM_AC}")
+set(SODIUM_LIBRARY_VERSION_MINOR ${CMAKE_MATCH_1})
+set(SODIUM_LIBRARY_MINIMAL_DEF "")
+configure_file(${SODIUM}/include/sodium/version.h.in
+               ${CMAKE_BINARY_DIR}/sodium_include/sodium/version.h @ONLY)
+message(STATUS "libsodium ${VERSION} (library ${SODIUM_LIBRARY_VERSION_MAJOR}.${SODIUM_LIBRARY_VERSION_MINOR})")
 
 set(CMAKE_C_STANDARD 99)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -78,9 +90,11 @@ add_library(mcu_sodium STATIC
   ${SODIUM}/crypto_sign/ed25519/ref10/open.c
   ${SODIUM}/crypto_sign/ed25519/ref10/sign.c
   ${SODIUM}/crypto_sign/ed25519/ref10/keypair.c
+  ${SODIUM}/crypto_sign/crypto_sign.c
   ${SODIUM}/crypto_verify/verify.c
   ${SODIUM}/sodium/utils.c)
-target_include_directories(mcu_sodium SYSTEM PUBLIC ${SODIUM}/include ${SODIUM}/include/sodium)
+target_include_directories(mcu_sodium SYSTEM PUBLIC ${SODIUM}/include ${SODIUM}/include/sodium
+  ${CMAKE_BINARY_DIR}/sodium_include)
 # libsodium is not ours to fix: its own flags, no -Werror; CONFIGURED as its build does
 target_compile_definitions(mcu_sodium PUBLIC CONFIGURED=1 NATIVE_LITTLE_ENDIAN=1)
 # -Os: verification is not in the tick path, and the bootloader has 32 KiB

@@ -43,3 +43,10 @@ add_test(NAME mcu_budget_exceeded_fails
     rc=$?; cat budget_fail.txt; [ $rc -eq 1 ] && \
     grep -q 'BUDGET EXCEEDED (app): flash [0-9]* B over the budget 1024 B' budget_fail.txt"
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+
+# crypto and boot on the target: libsodium and crypto_mcu.c as the images have them
+add_library(mcu_test_crypto STATIC ${PORT}/crypto_mcu.c ${CMAKE_CURRENT_SOURCE_DIR}/sodium_test_runtime.c)
+target_link_libraries(mcu_test_crypto PUBLIC mcu_fw mcu_sodium)
+fh_mcu_test(test_crypto_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_crypto_mcu.c mcu_test_crypto mcu_fake)
+# test_boot: header checks, verdicts and the reset-injection sweep, with crypto_mcu.c
+fh_mcu_test(test_boot ${FW}/boot/test/test_boot.c mcu_fake mcu_test_crypto)
