@@ -50,3 +50,19 @@ target_link_libraries(mcu_test_crypto PUBLIC mcu_fw mcu_sodium)
 fh_mcu_test(test_crypto_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_crypto_mcu.c mcu_test_crypto mcu_fake)
 # test_boot: header checks, verdicts and the reset-injection sweep, with crypto_mcu.c
 fh_mcu_test(test_boot ${FW}/boot/test/test_boot.c mcu_fake mcu_test_crypto)
+
+# float32 step responses of the core, target against host (bit for bit)
+fh_mcu_test(step_response ${CMAKE_CURRENT_SOURCE_DIR}/step_response.c mcu_fw)
+set_tests_properties(mcu_step_response PROPERTIES DISABLED ON)   # run by the comparison
+set(CORE_SRCS ${FW}/common/fh_err.c ${FW}/core/qfilter.c ${FW}/core/lead_filter.c
+    ${FW}/core/dob.c ${FW}/core/rfob.c ${FW}/core/force_ctrl.c ${FW}/core/core_step.c)
+string(REPLACE ";" " " CORE_SRCS "${CORE_SRCS}")
+add_test(NAME mcu_step_response_matches_host
+  COMMAND sh -c "cc -std=c99 -O2 -Wall -Wextra -Werror -I${FW}/common -I${FW}/core \
+      ${CMAKE_CURRENT_SOURCE_DIR}/step_response.c ${CORE_SRCS} -lm -o step_host && \
+    ./step_host > step_host.txt && \
+    ${QEMU_ARM} -M mps2-an386 -cpu cortex-m4 -nographic -monitor none -serial none \
+      -semihosting-config enable=on,target=native -kernel $<TARGET_FILE:step_response> \
+      > step_target.txt && \
+    ${FH_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/compare_step.py step_host.txt step_target.txt"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
