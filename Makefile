@@ -11,7 +11,7 @@ MCU_PORT := firmware_c/port/stm32g474
 FUZZ_SECONDS ?= 600
 
 .PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
-	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu
+	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu mcu-tick
 
 setup: system-deps venv firmware
 
@@ -61,6 +61,13 @@ mcu: system-deps venv
 
 test-mcu: mcu
 	ctest --test-dir $(MCU_BUILD) --output-on-failure -j2
+
+# The tick budget: instructions of one control tick on the Cortex-M4 under QEMU (one
+# virtual ns per instruction), and the cycle estimate at 170 MHz against 55.6 and 100 us
+mcu-tick: mcu
+	qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic -monitor none -serial none \
+	  -semihosting-config enable=on,target=native -icount shift=0 \
+	  -kernel $(MCU_BUILD)/test/tick_bench
 
 # cppcheck on the hand-written firmware sources (generated code and tests excluded)
 static: system-deps

@@ -66,3 +66,8 @@ add_test(NAME mcu_step_response_matches_host
       > step_target.txt && \
     ${FH_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/compare_step.py step_host.txt step_target.txt"
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+# the tick budget: `make mcu-tick` runs it with -icount shift=0 and prints the figures
+fh_mcu_test(tick_bench ${CMAKE_CURRENT_SOURCE_DIR}/tick_bench.c mcu_fake)
+set_tests_properties(mcu_tick_bench PROPERTIES DISABLED ON)   # a benchmark, not a test
+target_link_options(tick_bench PRIVATE -u _printf_float)
