@@ -19,6 +19,7 @@ DBC_PATH = HERE / "forcehil.dbc"
 PARAMS_PATH = HERE / "params.toml"
 IMAGE_PATH = HERE / "image.toml"
 UDS_PATH = HERE / "uds.toml"
+BOARDS_PATH = HERE / "boards.toml"
 VECTORS_DIR = HERE / "vectors"
 
 # Identifiers in the DBC are those of node 1; node n uses identifier - 1 + n.
@@ -106,3 +107,9 @@ def drive_states() -> dict[str, int]:
     """The drive's states by name (BOOT, IDLE, ENABLED, FAULT): the DBC's value table."""
     sig = load_db().get_message_by_name("ACTUATION").get_signal_by_name("state")
     return {str(name): int(value) for value, name in (sig.choices or {}).items()}
+
+
+def load_boards() -> dict[str, int]:
+    """protocols/boards.toml: board name -> the board id an image for it carries."""
+    with open(BOARDS_PATH, "rb") as f:
+        return {name: int(b["board_id"]) for name, b in tomllib.load(f)["boards"].items()}

@@ -15,8 +15,12 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     b.add_argument("--version", required=True, help="X.Y.Z (the payload's own version)")
     b.add_argument("--key", type=Path, help="Ed25519 private key file (hil keygen)")
     b.add_argument("--unsigned", action="store_true", help="no signature (drives refuse it)")
-    b.add_argument("--board-id", type=lambda s: int(s, 0), default=None,
-                   help="board/variant id (default 0x46480001)")
+    board = b.add_mutually_exclusive_group()
+    board.add_argument("--board-id", type=lambda s: int(s, 0), default=None,
+                       help="board/variant id (default 0x46480001)")
+    board.add_argument("--board", default=None,
+                       help="a board of protocols/boards.toml, e.g. stm32g474 (its payload: "
+                            "build/mcu/forcehil-app.bin from `make mcu`)")
     b.add_argument("--rollback-counter", type=int, default=0)
     b.set_defaults(func=run_build)
     i = s.add_parser("inspect", help="print an image header and verify it")
@@ -35,9 +39,9 @@ def run_build(args: argparse.Namespace) -> int:
     except OSError as e:
         raise img_mod.ImageError(f"{args.payload}: cannot read payload: {e.strerror}") from e
     key = None if args.unsigned else img_mod.load_signing_key(args.key)
-    img = img_mod.build(payload, args.version, key,
-                        board_id=args.board_id if args.board_id is not None
-                        else img_mod.DEFAULT_BOARD_ID,
+    board_id = (img_mod.board_id_of(args.board) if args.board is not None
+                else args.board_id if args.board_id is not None else img_mod.DEFAULT_BOARD_ID)
+    img = img_mod.build(payload, args.version, key, board_id=board_id,
                         rollback_counter=args.rollback_counter)
     args.output.write_bytes(img.to_bytes())
     print(f"{args.output}: version {img.header.version}, {len(payload)} payload bytes, "

@@ -20,7 +20,7 @@ import nacl.signing
 import protocols
 from hil.errors import HilError
 
-DEFAULT_BOARD_ID = 0x46480001
+DEFAULT_BOARD_ID = protocols.load_boards()["linux"]
 _KIND = {"u8": "B", "u16": "H", "u32": "I"}
 
 
@@ -102,6 +102,15 @@ class Image:
 
     def signed_message(self) -> bytes:
         return self.header.pack()[:signed_size()] + self.payload
+
+
+def board_id_of(board: str) -> int:
+    """The board id of a board named in protocols/boards.toml."""
+    boards = protocols.load_boards()
+    if board not in boards:
+        raise ImageError(f"--board {board!r}: unknown board (protocols/boards.toml has: "
+                         f"{', '.join(sorted(boards))})")
+    return boards[board]
 
 
 def parse_version(text: str) -> tuple[int, int, int]:

@@ -97,3 +97,24 @@ def test_cli_keygen_build_inspect(tmp_path: Path) -> None:
     r = hil("image", "inspect", str(out))
     assert r.returncode == 1 and "FAIL payload_sha256" in r.stdout
     assert hil("image", "build", str(payload), "-o", str(out), "--version", "2.0").returncode == 2
+
+
+def test_cli_build_for_a_board_of_boards_toml(tmp_path: Path) -> None:
+    """`--board NAME` takes the id from protocols/boards.toml; an unknown name is refused
+    with the names there."""
+    def hil(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "hil.cli", *args], capture_output=True,
+                              text=True, cwd=ROOT)
+    payload = tmp_path / "app.bin"
+    payload.write_bytes(bytes(range(256)) * 4)
+    out = tmp_path / "app.img"
+    key = str(KEYS / "TEST_ONLY_ed25519.key")
+    r = hil("image", "build", str(payload), "-o", str(out), "--version", "1.2.3", "--key", key,
+            "--board", "stm32g474")
+    assert r.returncode == 0, r.stderr
+    img = img_mod.read(out)
+    assert img.header.board_id == 0x46480101 != img_mod.DEFAULT_BOARD_ID
+    assert _ok(img_mod.verify(img, PUB, 0x46480101))
+    r = hil("image", "build", str(payload), "-o", str(out), "--version", "1.2.3", "--key", key,
+            "--board", "stm32f999")
+    assert r.returncode == 2 and "stm32f999" in r.stderr and "stm32g474" in r.stderr
