@@ -58,8 +58,6 @@ mcu: system-deps venv
 	  -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/$(MCU_PORT)/toolchain-arm-none-eabi.cmake \
 	  -DFH_PYTHON=$(CURDIR)/$(PY) >/dev/null
 	cmake --build $(MCU_BUILD) -j2
-	$(PY) -m hil.cli image build $(MCU_BUILD)/forcehil-app.bin -o $(MCU_BUILD)/forcehil-app.img \
-	  --version 1.0.0 --board stm32g474 --key tests/data/keys/TEST_ONLY_ed25519.key
 
 test-mcu: mcu
 	ctest --test-dir $(MCU_BUILD) --output-on-failure -j2

@@ -189,7 +189,16 @@ add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/forcehil-app.bin
           forcehil-app-a.bin forcehil-app-b.bin -o forcehil-app.bin
   DEPENDS forcehil-app-a.elf forcehil-app-b.elf ${PORT}/payload.py
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR} VERBATIM)
-add_custom_target(forcehil-app-payload ALL DEPENDS ${CMAKE_BINARY_DIR}/forcehil-app.bin)
+# the image: signed with FORCEHIL_SIGNING_KEY (a TEST key by default) by `hil image build`
+set(FORCEHIL_SIGNING_KEY "${REPO}/tests/data/keys/TEST_ONLY_ed25519.key" CACHE FILEPATH
+    "Ed25519 private key that signs build/mcu/forcehil-app.img (the default is a TEST key)")
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/forcehil-app.img
+  COMMAND ${FH_PYTHON} -m hil.cli image build ${CMAKE_BINARY_DIR}/forcehil-app.bin
+          -o ${CMAKE_BINARY_DIR}/forcehil-app.img --version ${FORCEHIL_FW_VERSION}
+          --board stm32g474 --key ${FORCEHIL_SIGNING_KEY}
+  DEPENDS ${CMAKE_BINARY_DIR}/forcehil-app.bin ${REPO}/protocols/boards.toml
+  WORKING_DIRECTORY ${REPO} VERBATIM)
+add_custom_target(forcehil-app-image ALL DEPENDS ${CMAKE_BINARY_DIR}/forcehil-app.img)
 
 option(FORCEHIL_MCU_TESTS "Build the portable unit tests for QEMU (mps2-an386)" ON)
 if(FORCEHIL_MCU_TESTS)

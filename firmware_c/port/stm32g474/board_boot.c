@@ -15,6 +15,19 @@
 
 static const uint8_t g_pubkey[BOOT_PUBKEY_LEN] = { FORCEHIL_PUBKEY_BYTES };
 
+void board_boot_config(struct boot_config *cfg)
+{
+    const struct boot_config c = {
+        .geo = { .sector_size = BOARD_PAGE_SIZE, .meta_offset = BOARD_META_OFFSET,
+                 .slot_offset = { BOARD_SLOT_A_OFFSET, BOARD_SLOT_B_OFFSET },
+                 .slot_size = BOARD_SLOT_SIZE },
+        .board_id = FORCEHIL_BOARD_ID,
+    };
+    *cfg = c;
+    memcpy(cfg->pubkey, g_pubkey, sizeof g_pubkey);
+}
+
+#ifndef BOARD_CONFIG_ONLY
 int board_boot_init(struct boot *b, struct hw_flash *hf, struct hal_flash *fl)
 {
     hw_flash_hal(hf, fl);
@@ -23,13 +36,8 @@ int board_boot_init(struct boot *b, struct hw_flash *hf, struct hal_flash *fl)
     if (rc != FH_OK) {
         return rc;
     }
-    struct boot_config cfg = {
-        .geo = { .sector_size = BOARD_PAGE_SIZE, .meta_offset = BOARD_META_OFFSET,
-                 .slot_offset = { BOARD_SLOT_A_OFFSET, BOARD_SLOT_B_OFFSET },
-                 .slot_size = BOARD_SLOT_SIZE },
-        .board_id = FORCEHIL_BOARD_ID,
-    };
-    memcpy(cfg.pubkey, g_pubkey, sizeof g_pubkey);
+    struct boot_config cfg;
+    board_boot_config(&cfg);
     return boot_init(b, &cfg, fl, &crypto);
 }
 
@@ -52,3 +60,4 @@ void board_compute_key(const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN
     crypto_sodium_key((const uint8_t *)secret, sizeof secret - 1u, seed, UDS_SEED_LEN, key,
                       UDS_KEY_LEN);
 }
+#endif

@@ -8,6 +8,9 @@
 #include "hw.h"
 #include "uds_server.h"
 
+/** The flash map of board.h, this build's board id and trusted key. */
+void board_boot_config(struct boot_config *cfg);
+
 /** @retval 0 @retval other boot_init's error */
 int board_boot_init(struct boot *b, struct hw_flash *hf, struct hal_flash *fl);
 

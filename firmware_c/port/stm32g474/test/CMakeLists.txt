@@ -71,3 +71,13 @@ add_test(NAME mcu_step_response_matches_host
 fh_mcu_test(tick_bench ${CMAKE_CURRENT_SOURCE_DIR}/tick_bench.c mcu_fake)
 set_tests_properties(mcu_tick_bench PROPERTIES DISABLED ON)   # a benchmark, not a test
 target_link_options(tick_bench PRIVATE -u _printf_float)
+
+# the signed MCU image of `make mcu` through this board's boot code (board_boot.c's map)
+add_library(mcu_test_board STATIC ${PORT}/board_boot.c)
+target_compile_definitions(mcu_test_board PUBLIC BOARD_CONFIG_ONLY FORCEHIL_BOARD_ID=${FH_BOARD_ID}u
+  "FORCEHIL_PUBKEY_BYTES=${FH_PUBKEY_BYTES}" "FORCEHIL_SECURITY_SECRET=${FH_SECRET}")
+target_link_libraries(mcu_test_board PUBLIC mcu_fw)
+fh_mcu_test(test_image_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_image_mcu.c mcu_test_board
+  mcu_fake mcu_test_crypto)
+target_compile_definitions(test_image_mcu PRIVATE
+  MCU_IMAGE_PATH="${CMAKE_BINARY_DIR}/forcehil-app.img")
