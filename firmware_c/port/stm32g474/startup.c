@@ -9,7 +9,8 @@
 #include "regs.h"
 #include "startup.h"
 
-extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+/* linker symbols: addresses only, compared as integers (they are different objects to C) */
+extern uint32_t _sidata[], _sdata[], _edata[], _sbss[], _ebss[], _estack[];
 extern const uint32_t g_vectors[];
 int main(void);
 
@@ -21,12 +22,13 @@ void Reset_Handler(void)
     SCB_VTOR = (uint32_t)(uintptr_t)g_vectors;   /* an application runs from a slot */
     SCB_CPACR |= SCB_CPACR_CP10_CP11_FULL;
     __asm volatile("dsb\n\tisb" ::: "memory");
-    const uint32_t *src = &_sidata;
-    for (uint32_t *dst = &_sdata; dst < &_edata;) {
-        *dst++ = *src++;
+    const uintptr_t n_data = ((uintptr_t)_edata - (uintptr_t)_sdata) / 4u;
+    for (uintptr_t i = 0; i < n_data; i++) {
+        _sdata[i] = _sidata[i];
     }
-    for (uint32_t *dst = &_sbss; dst < &_ebss;) {
-        *dst++ = 0u;
+    const uintptr_t n_bss = ((uintptr_t)_ebss - (uintptr_t)_sbss) / 4u;
+    for (uintptr_t i = 0; i < n_bss; i++) {
+        _sbss[i] = 0u;
     }
     startup_early_init();
     startup_exit(main());
@@ -54,7 +56,7 @@ typedef void (*vector_fn)(void);
 
 __attribute__((section(".isr_vector"), used))
 const uint32_t g_vectors[16u + IRQ_COUNT] = {
-    [0] = (uint32_t)(uintptr_t)&_estack,
+    [0] = (uint32_t)(uintptr_t)_estack,
     [1] = (uint32_t)(uintptr_t)Reset_Handler,
     [2] = (uint32_t)(uintptr_t)NMI_Handler,
     [3] = (uint32_t)(uintptr_t)HardFault_Handler,
