@@ -53,7 +53,8 @@ endif()
 string(REGEX REPLACE "([0-9a-fA-F][0-9a-fA-F])" "0x\\1," FH_PUBKEY_BYTES "${FH_PUBKEY_HEX}")
 
 # libsodium from its source distribution (pinned, hash-checked), the subset used
-set(SODIUM_DEST ${CMAKE_BINARY_DIR}/_deps)
+set(FH_DEPS_DIR "${CMAKE_BINARY_DIR}/_deps" CACHE PATH "where the fetched libsodium sources go")
+set(SODIUM_DEST ${FH_DEPS_DIR})
 execute_process(COMMAND sh ${PORT}/fetch_libsodium.sh ${FH_PYTHON} ${SODIUM_DEST}
                 RESULT_VARIABLE FH_FETCH_RC)
 if(NOT FH_FETCH_RC EQUAL 0)

@@ -81,3 +81,9 @@ fh_mcu_test(test_image_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_image_mcu.c mcu_test
   mcu_fake mcu_test_crypto)
 target_compile_definitions(test_image_mcu PRIVATE
   MCU_IMAGE_PATH="${CMAKE_BINARY_DIR}/forcehil-app.img")
+
+# ... and a build configured with a budget the image exceeds fails (a real cmake build)
+add_test(NAME mcu_budget_fails_the_build
+  COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/budget_fails_build.sh ${PORT}
+          ${CMAKE_CURRENT_BINARY_DIR}/budget_probe ${CMAKE_TOOLCHAIN_FILE} ${FH_PYTHON}
+          ${FH_DEPS_DIR})
