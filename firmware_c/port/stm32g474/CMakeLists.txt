@@ -166,6 +166,9 @@ endfunction()
 fh_image(forcehil-boot boot.ld mcu_port_os -Os ${PORT}/main_boot.c ${PORT}/startup.c)
 fh_image(forcehil-app-a app_a.ld mcu_port -O2 ${PORT}/main_app.c ${PORT}/startup.c)
 fh_image(forcehil-app-b app_b.ld mcu_port -O2 ${PORT}/main_app.c ${PORT}/startup.c)
+# the variant whose control tick is the timer's edge (not in the image; built and checked)
+fh_image(forcehil-app-a-timer app_a.ld mcu_port -O2 ${PORT}/main_app.c ${PORT}/startup.c)
+target_compile_definitions(forcehil-app-a-timer.elf PRIVATE FORCEHIL_MCU_TICK_TIMER=1)
 
 add_custom_command(TARGET forcehil-boot.elf POST_BUILD
   COMMAND ${CMAKE_OBJCOPY} -O binary forcehil-boot.elf forcehil-boot.bin
@@ -174,7 +177,7 @@ add_custom_command(TARGET forcehil-boot.elf POST_BUILD
           --flash-budget ${MCU_BOOT_FLASH_BUDGET} --ram-budget ${MCU_BOOT_RAM_BUDGET}
           --masked-init
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR} VERBATIM)
-foreach(slot a b)
+foreach(slot a b a-timer)
   add_custom_command(TARGET forcehil-app-${slot}.elf POST_BUILD
     COMMAND ${CMAKE_OBJCOPY} -O binary forcehil-app-${slot}.elf forcehil-app-${slot}.bin
     COMMAND ${BUDGET} --elf forcehil-app-${slot}.elf --name application-${slot}
