@@ -73,7 +73,7 @@ endif()
 file(STRINGS "${FORCEHIL_PUBKEY_FILE}" FH_PUBKEY_LINES REGEX "^[0-9a-fA-F]+$")
 list(GET FH_PUBKEY_LINES 0 FH_PUBKEY_HEX)
 add_library(fh_port_linux_boot STATIC port/linux/flash_file.c port/linux/crypto_sodium.c
-  port/linux/boot_stage.c)
+  port/crypto_sodium_common.c port/linux/boot_stage.c)
 target_include_directories(fh_port_linux_boot PUBLIC port/linux ${SODIUM_INCLUDE_DIR})
 target_compile_definitions(fh_port_linux_boot PRIVATE FORCEHIL_BOARD_ID=${FORCEHIL_BOARD_ID}u
   FORCEHIL_PUBKEY_HEX="${FH_PUBKEY_HEX}")

@@ -20,4 +20,9 @@ void crypto_sodium_key(const uint8_t *secret, size_t secret_len, const uint8_t *
 /** SHA-256 of a buffer (for tests and tools). */
 void crypto_sodium_sha256(const uint8_t *data, size_t len, uint8_t out[32]);
 
+/* boot_crypto_ops' streaming SHA-256 (port/crypto_sodium_common.c, one at a time) */
+void crypto_sodium_sha_begin(void *ctx);
+void crypto_sodium_sha_update(void *ctx, const uint8_t *data, uint32_t len);
+void crypto_sodium_sha_end(void *ctx, uint8_t out[BOOT_SHA256_LEN]);
+
 #endif

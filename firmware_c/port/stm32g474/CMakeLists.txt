@@ -119,7 +119,8 @@ function(fh_libs suffix opt)
   target_compile_definitions(mcu_fw${suffix} PUBLIC ${FW_VERSION_DEFS})
   target_compile_options(mcu_fw${suffix} PRIVATE ${opt})
   target_link_libraries(mcu_fw${suffix} PUBLIC m)
-  add_library(mcu_port${suffix} STATIC ${PORT}/hw.c ${PORT}/board_boot.c ${PORT}/crypto_mcu.c)
+  add_library(mcu_port${suffix} STATIC ${PORT}/hw.c ${PORT}/board_boot.c ${PORT}/crypto_mcu.c
+    ${FW}/port/crypto_sodium_common.c)
   target_compile_options(mcu_port${suffix} PRIVATE ${opt})
   target_link_libraries(mcu_port${suffix} PUBLIC mcu_fw${suffix} mcu_sodium)
   target_compile_definitions(mcu_port${suffix} PRIVATE FORCEHIL_BOARD_ID=${FH_BOARD_ID}u

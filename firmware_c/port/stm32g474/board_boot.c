@@ -5,6 +5,7 @@
 
 #include "board.h"
 #include "crypto_sodium.h"
+#include "startup.h"
 
 #ifndef FORCEHIL_PUBKEY_BYTES
 #error "FORCEHIL_PUBKEY_BYTES (32 comma-separated bytes) must be set by the build"
@@ -54,10 +55,40 @@ void crypto_mcu_random(uint8_t *out, size_t len)
     }
 }
 
-void board_compute_key(const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+void board_uds_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
 {
+    (void)ctx;
+    crypto_mcu_random(seed, UDS_SEED_LEN);
+}
+
+void board_uds_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+{
+    (void)ctx;
     static const char secret[] = FORCEHIL_SECURITY_SECRET;
     crypto_sodium_key((const uint8_t *)secret, sizeof secret - 1u, seed, UDS_SEED_LEN, key,
                       UDS_KEY_LEN);
+}
+void board_uds_reset(void *ctx, uint8_t type)
+{
+    (void)ctx;
+    (void)type;   /* hard and soft reset both go through the bootloader */
+    hw_reset();
+}
+
+/* the start-up hooks of both images: nothing before main; a return or a fault resets
+ * (an image on trial that faults is never chosen again) */
+void startup_early_init(void)
+{
+}
+
+void startup_exit(int rc)
+{
+    (void)rc;
+    hw_reset();
+}
+
+void startup_fault(void)
+{
+    hw_reset();
 }
 #endif

@@ -14,7 +14,10 @@ void board_boot_config(struct boot_config *cfg);
 /** @retval 0 @retval other boot_init's error */
 int board_boot_init(struct boot *b, struct hw_flash *hf, struct hal_flash *fl);
 
-/** SecurityAccess key: SHA-256(secret || seed), first UDS_KEY_LEN bytes (as the Linux port). */
-void board_compute_key(const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN]);
+/* boot_uds_app hooks of both images: the seed from the RNG, the key SHA-256(secret ||
+ * seed) as the Linux port, a reset through the bootloader */
+void board_uds_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN]);
+void board_uds_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN]);
+void board_uds_reset(void *ctx, uint8_t type);
 
 #endif

@@ -2,10 +2,10 @@
  * forcehil port/stm32g474: the drive application. Everything that touches the drive
  * runs in three interrupts of one NVIC priority, so they never preempt one another and
  * the drive needs no locks: FDCAN line 0 (RX FIFO 0: this node's SENSOR, the control
- * tick in lockstep), FDCAN line 1 (RX FIFO 1: COMMAND and UDS_REQUEST) and TIM6 every
- * period_s (watchdog, heartbeat, UDS timers; with FORCEHIL_MCU_TICK_TIMER the control
- * tick itself: the newest SENSOR is taken on the timer's edge, as a drive that samples
- * on its own clock). main sleeps between interrupts.
+ * tick in lockstep), FDCAN line 1 (RX FIFO 1: COMMAND, UDS_REQUEST and the functional
+ * UDS request) and TIM6 every period_s (watchdog, heartbeat, UDS timers; with
+ * FORCEHIL_MCU_TICK_TIMER the control tick itself: the newest SENSOR is taken on the
+ * timer's edge, as a drive that samples on its own clock). main sleeps between interrupts.
  */
 #include <stdbool.h>
 #include <string.h>
@@ -107,40 +107,6 @@ static uint8_t app_write_did(void *ctx, uint16_t did, const uint8_t *data, uint1
     return drive_uds_write_did(ctx, did, data, len);
 }
 
-static void app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
-{
-    (void)ctx;
-    crypto_mcu_random(seed, UDS_SEED_LEN);
-}
-
-static void app_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
-{
-    (void)ctx;
-    board_compute_key(seed, key);
-}
-
-static void app_reset(void *ctx, uint8_t type)
-{
-    (void)ctx;
-    (void)type;   /* hard and soft reset both go through the bootloader */
-    hw_reset();
-}
-
-void startup_early_init(void)
-{
-}
-
-void startup_exit(int rc)
-{
-    (void)rc;
-    hw_reset();
-}
-
-void startup_fault(void)
-{
-    hw_reset();   /* an image on trial that faults is never chosen again */
-}
-
 int main(void)
 {
     /* initialise with interrupts masked: the deep paths of start-up (the self-test's
@@ -167,16 +133,16 @@ int main(void)
     (void)frames_id(FRAMES_MSG_SENSOR, FORCEHIL_NODE_ID, &sensor_id);
     (void)frames_id(FRAMES_MSG_COMMAND, FORCEHIL_NODE_ID, &cmd_id);
     const uint32_t uds_rx = FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + FORCEHIL_NODE_ID;
-    const uint32_t others[2] = { cmd_id, uds_rx };
-    if (hw_can_init(&g_hwcan, &g_can, sensor_id, others, 2u, DRIVE_IRQ_PRIORITY) != FH_OK ||
+    const uint32_t others[3] = { cmd_id, uds_rx, UDS_FUNCTIONAL_REQUEST };
+    if (hw_can_init(&g_hwcan, &g_can, sensor_id, others, 3u, DRIVE_IRQ_PRIORITY) != FH_OK ||
         drive_init(&g_drive, &cfg, &g_can, &g_clock) != FH_OK) {
         hw_reset();   /* the self-test failed: on trial, the bootloader rolls back */
     }
     const uint64_t t0 = now_ns();
     const struct boot_uds_app app = {
         .session_check = app_session_check, .read_did = app_read_did,
-        .write_did = app_write_did, .make_seed = app_make_seed,
-        .compute_key = app_compute_key, .reset = app_reset, .ctx = &g_drive,
+        .write_did = app_write_did, .make_seed = board_uds_make_seed,
+        .compute_key = board_uds_compute_key, .reset = board_uds_reset, .ctx = &g_drive,
     };
     boot_uds_init(&g_bu, &g_boot, &app, slot, trial != 0u, FW_VERSION_MAJOR, FW_VERSION_MINOR,
                   FW_VERSION_PATCH);

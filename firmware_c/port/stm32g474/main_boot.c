@@ -31,21 +31,6 @@ static struct boot g_boot;
 static struct boot_uds g_bu;
 static struct uds_server g_uds;
 
-void startup_early_init(void)
-{
-}
-
-void startup_exit(int rc)
-{
-    (void)rc;
-    hw_reset();
-}
-
-void startup_fault(void)
-{
-    hw_reset();
-}
-
 __attribute__((noreturn)) static void jump_to(int slot)
 {
     const uint32_t offset = g_boot.cfg.geo.slot_offset[slot];
@@ -58,25 +43,6 @@ __attribute__((noreturn)) static void jump_to(int slot)
     __asm volatile("dsb\n\tisb\n\tmsr msp, %0\n\tbx %1" ::"r"(vt[0]), "r"(vt[1]) : "memory");
     for (;;) {
     }
-}
-
-static void boot_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
-{
-    (void)ctx;
-    crypto_mcu_random(seed, UDS_SEED_LEN);
-}
-
-static void boot_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
-{
-    (void)ctx;
-    board_compute_key(seed, key);
-}
-
-static void boot_reset(void *ctx, uint8_t type)
-{
-    (void)ctx;
-    (void)type;
-    hw_reset();
 }
 
 int main(void)
@@ -94,11 +60,13 @@ int main(void)
     }
 
     const uint32_t uds_rx = FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + FORCEHIL_NODE_ID;
-    if (hw_can_init(&g_hwcan, &g_can, uds_rx, NULL, 0u, HW_NO_IRQ) != FH_OK) {
+    const uint32_t functional = UDS_FUNCTIONAL_REQUEST;
+    if (hw_can_init(&g_hwcan, &g_can, uds_rx, &functional, 1u, HW_NO_IRQ) != FH_OK) {
         hw_reset();
     }
     const struct boot_uds_app app = {
-        .make_seed = boot_make_seed, .compute_key = boot_compute_key, .reset = boot_reset,
+        .make_seed = board_uds_make_seed, .compute_key = board_uds_compute_key,
+        .reset = board_uds_reset,
     };
     boot_uds_init(&g_bu, &g_boot, &app, BOOT_SLOT_NONE, false, 0u, 0u, 0u);
     const struct isotp_config link = {
@@ -114,7 +82,9 @@ int main(void)
         struct fh_can_frame f;
         const int rc = hal_can_recv(&g_can, &f, RX_POLL_US);
         (void)hal_clock_now_ns(&g_clock, &now);
-        if (rc == FH_OK) {
+        if (rc == FH_OK && f.id == UDS_FUNCTIONAL_REQUEST) {
+            (void)uds_server_on_functional(&g_uds, &f, now);
+        } else if (rc == FH_OK) {
             (void)uds_server_on_frame(&g_uds, &f, now);
         }
         (void)uds_server_poll(&g_uds, now);

@@ -45,7 +45,8 @@ add_test(NAME mcu_budget_exceeded_fails
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 
 # crypto and boot on the target: libsodium and crypto_mcu.c as the images have them
-add_library(mcu_test_crypto STATIC ${PORT}/crypto_mcu.c ${CMAKE_CURRENT_SOURCE_DIR}/sodium_test_runtime.c)
+add_library(mcu_test_crypto STATIC ${PORT}/crypto_mcu.c ${FW}/port/crypto_sodium_common.c
+  ${CMAKE_CURRENT_SOURCE_DIR}/sodium_test_runtime.c)
 target_link_libraries(mcu_test_crypto PUBLIC mcu_fw mcu_sodium)
 fh_mcu_test(test_crypto_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_crypto_mcu.c mcu_test_crypto mcu_fake)
 # test_boot: header checks, verdicts and the reset-injection sweep, with crypto_mcu.c
