@@ -100,7 +100,8 @@ add_library(fh_port_fake STATIC port/fake/can_fake.c port/fake/flash_fake.c)
 target_include_directories(fh_port_fake PUBLIC port port/fake)
 target_link_libraries(fh_port_fake PUBLIC fh_core)
 
-add_executable(forcehil-fw port/linux/main.c port/linux/can_socketcan.c port/linux/clock_linux.c)
+add_executable(forcehil-fw port/linux/main.c port/linux/can_socketcan.c port/linux/clock_linux.c
+  port/drive_uds_hooks.c)
 target_include_directories(forcehil-fw PRIVATE port/linux)
 target_compile_definitions(forcehil-fw PRIVATE
   FW_VERSION_MAJOR=${FW_VERSION_MAJOR} FW_VERSION_MINOR=${FW_VERSION_MINOR}

@@ -18,6 +18,7 @@
 #include "clock_linux.h"
 #include "crypto_sodium.h"
 #include "drive.h"
+#include "drive_uds_hooks.h"
 #include "fh_err.h"
 #include "forcehil_can.h"
 #include "params.h"
@@ -134,21 +135,6 @@ static int apply_set(struct param_set *ps, const char *arg)
         return fail("--set %s: %s", arg, msg);
     }
     return 0;
-}
-
-static uint8_t app_session_check(void *ctx, uint8_t session)
-{
-    return drive_uds_session_check(ctx, session);
-}
-
-static uint8_t app_read_did(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, uint16_t *len)
-{
-    return drive_uds_read_did(ctx, did, out, cap, len);
-}
-
-static uint8_t app_write_did(void *ctx, uint16_t did, const uint8_t *data, uint16_t len)
-{
-    return drive_uds_write_did(ctx, did, data, len);
 }
 
 static void app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
@@ -293,8 +279,8 @@ int main(int argc, char **argv)
     static struct boot_uds bu;
     static struct uds_server uds;
     const struct boot_uds_app app = {
-        .session_check = app_session_check, .read_did = app_read_did,
-        .write_did = app_write_did, .make_seed = app_make_seed, .compute_key = app_compute_key,
+        .session_check = drive_hook_session_check, .read_did = drive_hook_read_did,
+        .write_did = drive_hook_write_did, .make_seed = app_make_seed, .compute_key = app_compute_key,
         .reset = app_reset, .ctx = &drive,
     };
     boot_uds_init(&bu, flash_path != NULL ? &bs.boot : NULL, &app,

@@ -120,7 +120,7 @@ function(fh_libs suffix opt)
   target_compile_options(mcu_fw${suffix} PRIVATE ${opt})
   target_link_libraries(mcu_fw${suffix} PUBLIC m)
   add_library(mcu_port${suffix} STATIC ${PORT}/hw.c ${PORT}/board_boot.c ${PORT}/crypto_mcu.c
-    ${FW}/port/crypto_sodium_common.c)
+    ${FW}/port/crypto_sodium_common.c ${FW}/port/drive_uds_hooks.c)
   target_compile_options(mcu_port${suffix} PRIVATE ${opt})
   target_link_libraries(mcu_port${suffix} PUBLIC mcu_fw${suffix} mcu_sodium)
   target_compile_definitions(mcu_port${suffix} PRIVATE FORCEHIL_BOARD_ID=${FH_BOARD_ID}u

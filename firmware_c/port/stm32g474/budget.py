@@ -51,7 +51,7 @@ SITE_TARGETS = {
     "hal.h": {"hw.c", "can_fake.c", "flash_fake.c"},           # the HAL ops of the port
     "boot.c": {"crypto_mcu.c", "crypto_sodium_common.c"},      # boot_crypto_ops
     "uds_server.c": {"boot_uds.c"},                            # uds_server_ops
-    "boot_uds.c": {"main_app.c", "board_boot.c"},              # boot_uds_app hooks
+    "boot_uds.c": {"drive_uds_hooks.c", "board_boot.c"},       # boot_uds_app hooks
 }
 
 

@@ -14,6 +14,7 @@
 #include "board_boot.h"
 #include "boot_uds.h"
 #include "drive.h"
+#include "drive_uds_hooks.h"
 #include "forcehil_can.h"
 #include "handoff.h"
 #include "hw.h"
@@ -92,21 +93,6 @@ void TIM6_DAC_IRQHandler(void)
     (void)drive_poll(&g_drive, now_ns());
 }
 
-static uint8_t app_session_check(void *ctx, uint8_t session)
-{
-    return drive_uds_session_check(ctx, session);
-}
-
-static uint8_t app_read_did(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, uint16_t *len)
-{
-    return drive_uds_read_did(ctx, did, out, cap, len);
-}
-
-static uint8_t app_write_did(void *ctx, uint16_t did, const uint8_t *data, uint16_t len)
-{
-    return drive_uds_write_did(ctx, did, data, len);
-}
-
 int main(void)
 {
     /* initialise with interrupts masked: the deep paths of start-up (the self-test's
@@ -140,8 +126,8 @@ int main(void)
     }
     const uint64_t t0 = now_ns();
     const struct boot_uds_app app = {
-        .session_check = app_session_check, .read_did = app_read_did,
-        .write_did = app_write_did, .make_seed = board_uds_make_seed,
+        .session_check = drive_hook_session_check, .read_did = drive_hook_read_did,
+        .write_did = drive_hook_write_did, .make_seed = board_uds_make_seed,
         .compute_key = board_uds_compute_key, .reset = board_uds_reset, .ctx = &g_drive,
     };
     boot_uds_init(&g_bu, &g_boot, &app, slot, trial != 0u, FW_VERSION_MAJOR, FW_VERSION_MINOR,
