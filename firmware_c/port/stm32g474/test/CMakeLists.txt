@@ -6,12 +6,17 @@ set(QEMU_RUN ${QEMU_ARM} -M mps2-an386 -cpu cortex-m4 -nographic -monitor none -
 set(TEST_LINK -nostartfiles --specs=nano.specs --specs=rdimon.specs -Wl,--no-warn-rwx-segments
     -T${CMAKE_BINARY_DIR}/qemu.ld)
 enable_testing()
-function(fh_mcu_test name src)
+# a program for QEMU (semihosting start-up, the tests' heap)
+function(fh_mcu_exe name src)
   add_executable(${name} ${src} ${PORT}/startup.c ${CMAKE_CURRENT_SOURCE_DIR}/semihost.c)
   add_dependencies(${name} ld_qemu.ld)
   target_include_directories(${name} PRIVATE ${FW}/test_support ${FW}/port/fake)
   target_link_libraries(${name} PRIVATE ${ARGN})
   target_link_options(${name} PRIVATE ${TEST_LINK})
+endfunction()
+# ... run as a test: its exit code is the verdict
+function(fh_mcu_test name src)
+  fh_mcu_exe(${name} ${src} ${ARGN})
   add_test(NAME mcu_${name} COMMAND ${QEMU_RUN} $<TARGET_FILE:${name}>)
 endfunction()
 
@@ -53,8 +58,7 @@ fh_mcu_test(test_crypto_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_crypto_mcu.c mcu_te
 fh_mcu_test(test_boot ${FW}/boot/test/test_boot.c mcu_fake mcu_test_crypto)
 
 # float32 step responses of the core, target against host (bit for bit)
-fh_mcu_test(step_response ${CMAKE_CURRENT_SOURCE_DIR}/step_response.c mcu_fw)
-set_tests_properties(mcu_step_response PROPERTIES DISABLED ON)   # run by the comparison
+fh_mcu_exe(step_response ${CMAKE_CURRENT_SOURCE_DIR}/step_response.c mcu_fw)
 set(CORE_SRCS ${FW}/common/fh_err.c ${FW}/core/qfilter.c ${FW}/core/lead_filter.c
     ${FW}/core/dob.c ${FW}/core/rfob.c ${FW}/core/force_ctrl.c ${FW}/core/core_step.c)
 string(REPLACE ";" " " CORE_SRCS "${CORE_SRCS}")
@@ -69,8 +73,7 @@ add_test(NAME mcu_step_response_matches_host
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
 # the tick budget: `make mcu-tick` runs it with -icount shift=0 and prints the figures
-fh_mcu_test(tick_bench ${CMAKE_CURRENT_SOURCE_DIR}/tick_bench.c mcu_fake)
-set_tests_properties(mcu_tick_bench PROPERTIES DISABLED ON)   # a benchmark, not a test
+fh_mcu_exe(tick_bench ${CMAKE_CURRENT_SOURCE_DIR}/tick_bench.c mcu_fake)
 target_link_options(tick_bench PRIVATE -u _printf_float)
 
 # the signed MCU image of `make mcu` through this board's boot code (board_boot.c's map)
