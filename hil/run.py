@@ -150,16 +150,36 @@ def _discard_queued(bus: Bus) -> None:
         bus.sock.setblocking(True)
 
 
+def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
+                         alive: Callable[[], str | None]) -> dict[str, float]:
+    """A drive the harness did not start: disabled and its fault cleared, it must then
+    beat STATUS IDLE at the node id."""
+    bus.send_command(0, 0.0, clear_fault=True)
+    try:
+        return bus.wait_status(IDLE, timeout_s, alive=alive)
+    except RigError as e:
+        if "no STATUS frame" not in str(e):
+            raise
+        raise RigError("firmware", f"no drive answers at node id {node_id} on {channel}: no "
+                       f"STATUS within {timeout_s:g} s (powered? on this bus? this node "
+                       "id?)") from None
+
+
 def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  ack_timeout_s: float | None = None, quiet: bool = False,
-                 loop: Callable[..., LockstepResult] | None = None) -> RunOutcome:
+                 loop: Callable[..., LockstepResult] | None = None,
+                 drive: str = "spawn") -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
-    ``loop`` replaces run_lockstep (same signature), e.g. the wall-clock loop."""
+    ``loop`` replaces run_lockstep (same signature), e.g. the wall-clock loop. ``drive``:
+    "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
+    scenario's node id (checked, its parameters set over UDS, left disabled)."""
+    if drive not in ("spawn", "external"):
+        raise ValueError(f"drive must be 'spawn' or 'external', got {drive!r}")
     out_dir.mkdir(parents=True, exist_ok=True)
     in_vm = os.environ.get("FORCEHIL_IN_VM") == "1"
     if ack_timeout_s is None:
         ack_timeout_s = 5.0 if in_vm else 1.0
-    exe = firmware_path()
+    exe = firmware_path() if drive == "spawn" else None
     params_file = out_dir / "firmware_params.txt"
     _write_params(params_file, scn.firmware)
     record = TickRecord()
@@ -175,7 +195,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     t_wall0 = time.monotonic()
     metadata = {
         "scenario": scn.name, "scenario_file": str(scn.path), "plant_version":
-        plant_emulator.__version__, "firmware": str(exe), "channel": channel,
+        plant_emulator.__version__, "firmware": str(exe) if exe else "external",
+        "drive": drive, "channel": channel,
         "node_id": str(scn.node_id), "period_s": repr(scn.period_s),
         "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "host": platform.node(), "in_vm": str(in_vm).lower(),
@@ -191,15 +212,22 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 plant = Plant(scn.plant_params(), scn.period_s)
                 bus = Bus(channel, scn.node_id)
                 watchdog_ms = max(2000, int(ack_timeout_s * 2000))
-                # The drive boots on its defaults; the scenario's parameters go over UDS,
-                # as they would to a real drive (see below).
-                fw = FirmwareProcess(exe, ["--channel", channel, "--node-id", str(scn.node_id),
-                                           "--watchdog-timeout-ms", str(watchdog_ms)],
-                                     out_dir / "firmware.log")
+                wait_s = 30.0 if in_vm else 5.0
+                if exe is not None:
+                    # The drive boots on its defaults; the scenario's parameters go over
+                    # UDS, as they would to a real drive (see below).
+                    fw = FirmwareProcess(exe, ["--channel", channel, "--node-id",
+                                               str(scn.node_id), "--watchdog-timeout-ms",
+                                               str(watchdog_ms)], out_dir / "firmware.log")
                 proc = fw
-                idle = bus.wait_status(
-                    IDLE, 30.0 if in_vm else 5.0,
-                    alive=lambda: f"interrupted by {stop[0]}" if stop else proc.why_dead())
+
+                def why_not() -> str | None:
+                    if stop:
+                        return f"interrupted by {stop[0]}"
+                    return None if proc is None else proc.why_dead()
+
+                idle = (bus.wait_status(IDLE, wait_s, alive=why_not) if proc is not None
+                        else _meet_external_drive(bus, channel, scn.node_id, wait_s, why_not))
                 metadata["firmware_version"] = (
                     f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
@@ -223,7 +251,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 result = (loop or run_lockstep)(bus, plant, scn.n_ticks, timeline, record,
                                                 frames,
                                       ack_timeout_s=ack_timeout_s, on_block=flush,
-                                      alive=fw.why_dead, stop=stop)
+                                      alive=None if fw is None else fw.why_dead, stop=stop)
                 if result.error is not None:
                     raise result.error
                 for w in scn.notes + _plant_warnings(plant):

@@ -26,10 +26,24 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def add_bus_args(p: argparse.ArgumentParser) -> None:
+def add_bus_args(p: argparse.ArgumentParser, drive: bool = True) -> None:
     p.add_argument("--channel", default="vcan0", help="SocketCAN channel (default vcan0)")
+    if drive:
+        p.add_argument("--drive", choices=("spawn", "external"), default="spawn",
+                       help="spawn: the harness starts the Linux firmware (default); external: "
+                       "a drive already on the bus at the node id (it must tick on SENSOR)")
+        p.add_argument("--node-id", type=int, default=None,
+                       help="the drive's node id (default: the scenario's, 1)")
     # set when the host hands the runs to the VM: the host does the rest
     p.add_argument("--runs-only", action="store_true", help=argparse.SUPPRESS)
+
+
+def scenario_sets(args: argparse.Namespace) -> dict[str, Any]:
+    """--set pairs, and --node-id as scenario.node_id (range-checked by the loader)."""
+    sets = parse_sets(getattr(args, "set", []))
+    if getattr(args, "node_id", None) is not None:
+        sets["scenario.node_id"] = args.node_id
+    return sets
 
 
 def run_where_vcan(args: argparse.Namespace, writable: list[Path]) -> int | None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.cli.common import add_bus_args, parse_sets, run_where_vcan
+from hil.cli.common import add_bus_args, run_where_vcan, scenario_sets
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.run import run_scenario
     from hil.scenario import load_scenario
 
-    scn = load_scenario(args.scenario, parse_sets(args.set))  # bad input: exit 2, nothing started
+    scn = load_scenario(args.scenario, scenario_sets(args))  # bad input: exit 2, nothing started
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
     mode = getattr(args, "mode", "lockstep")
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
             from hil.wallclock_run import run_scenario_wallclock
             outcome = run_scenario_wallclock(scn, args.out, channel=args.channel)
         else:
-            outcome = run_scenario(scn, args.out, channel=args.channel)
+            outcome = run_scenario(scn, args.out, channel=args.channel, drive=args.drive)
     print(verdict_table([outcome]))
     for w in outcome.summary.get("warnings", []):
         print(f"warning: {w}")

@@ -8,6 +8,7 @@ VM), the runs happen where vcan is (here, or in the VM), and the host writes the
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -62,7 +63,9 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
         bar = Progress(total, f"suite {suite.name}")
         done = 0
         for scn in suite.scenarios:
-            o = run_scenario(scn, out / scn.name, channel=args.channel)
+            if args.node_id is not None:
+                scn = dataclasses.replace(scn, node_id=args.node_id)
+            o = run_scenario(scn, out / scn.name, channel=args.channel, drive=args.drive)
             outcomes[scn.name] = o
             m = o.summary["metrics"]
             rate = m.get("ticks_per_s")
@@ -84,7 +87,8 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
                 b.update(done, text)
 
             searches.append(run_search(
-                sd, out / sd.name, lambda s, d: run_scenario(s, d, channel=args.channel),
+                sd, out / sd.name, lambda s, d: run_scenario(s, d, channel=args.channel,
+                                                          drive=args.drive),
                 predicted, step))
         bar.close()
         checks = evaluate_checks(suite, outcomes)

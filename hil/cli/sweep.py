@@ -20,7 +20,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--traces", choices=("none", "failed", "all"), default="none",
                    help="sil: write trace.mcap for no case (default), the cases that did "
                    "not pass, or every case")
-    add_bus_args(p)
+    add_bus_args(p, drive=False)  # each worker spawns the drive on its own bus
     p.set_defaults(func=run)
 
 

@@ -1,0 +1,51 @@
+"""`hil run --drive external`: a drive the harness did not start (the Linux firmware, started
+here on its own at another node id) runs Table 1 through the rig and is left disabled; no
+drive at the node id is a rig error that says so."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.hil
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
+CHANNEL = "vcan1"
+NODE = 4
+
+
+def _run(out: Path, node: int) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--out",
+                           str(out), "--channel", CHANNEL, "--drive", "external", "--node-id",
+                           str(node)], cwd=ROOT, capture_output=True, text=True, timeout=1200)
+
+
+def test_table1_on_a_drive_the_harness_did_not_start(tmp_path, firmware_exe):
+    # its own watchdog must outlast a round trip of the emulated machine
+    fw = subprocess.Popen([str(firmware_exe), "--channel", CHANNEL, "--node-id", str(NODE),
+                           "--watchdog-timeout-ms", "60000"], stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(1.0)
+        out = _run(tmp_path / "run", NODE)
+        assert out.returncode == 0, out.stdout + out.stderr
+        summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+        assert summary["verdict"] == "PASS"
+        assert summary["metrics"]["drive_last_state"] == "IDLE"  # left disabled
+        assert fw.poll() is None  # and still running: the harness does not own it
+        again = _run(tmp_path / "again", NODE)  # it can be run again as it was left
+        assert again.returncode == 0, again.stdout + again.stderr
+    finally:
+        fw.terminate()
+        fw.wait(timeout=10)
+
+
+def test_no_drive_at_the_node_id_is_named(tmp_path):
+    out = _run(tmp_path / "run", 7)
+    assert out.returncode == 2
+    assert "no drive answers at node id 7 on vcan1" in out.stdout
