@@ -104,6 +104,7 @@ def eq19_l3(p: ModelParams, s: Array) -> Array:
 TABLE2 = {
     "mass_static_kg": 0.8, "kt_n_per_a": 4.3, "cf": 2.5, "g_dob": 1500.0, "g_rfob": 1000.0,
     "period_s": 55.6e-6, "amp_bandwidth_hz": 5000.0, "lead_gain": 1.25, "lead_corner": 30.14,
+    "mass_rfob_ratio": 0.85,  # Mn_rfob = 0.85 Mv: the lower limit of the mass fluctuation
     "resonance_rad_s": 26.38, "virtual_masses_kg": (0.94, 0.80, 0.70), "force_cmd_n": 0.3,
 }
 TABLE2_DAMPING_N_S_PER_M = 10.8
@@ -123,7 +124,7 @@ def table2_params(mv: float, compensated: bool, stiffness: float | None = None,
         mass_kg=t["mass_static_kg"], kt_n_per_a=t["kt_n_per_a"],
         amp_bandwidth_hz=t["amp_bandwidth_hz"], stiffness_n_per_m=stiffness,
         damping_n_s_per_m=damping, period_s=t["period_s"], kt_dob=t["kt_n_per_a"],
-        mass_dob=mv, kt_rfob=t["kt_n_per_a"], mass_rfob=0.85 * mv if compensated else mv,
+        mass_dob=mv, kt_rfob=t["kt_n_per_a"], mass_rfob=t["mass_rfob_ratio"] * mv if compensated else mv,
         g_dob=t["g_dob"], g_rfob=t["g_rfob"], cf=t["cf"],
         lead_gain=t["lead_gain"] if compensated else None,
         lead_corner=t["lead_corner"] if compensated else None, force_cmd_n=t["force_cmd_n"])

@@ -84,17 +84,42 @@ class Batch:
         return ModelParams(**kw)
 
 
+_ZOH_CACHE: dict[tuple[float, ...], tuple[np.ndarray, np.ndarray]] = {}
+
+
 def _plant_zoh(b: Batch) -> tuple[np.ndarray, np.ndarray]:
-    """(Ad (N,3,3), Bd (N,3)): the plant with its first-order amplifier, ZOH over Ts."""
-    n, ts = len(b), b.ts
-    m, k, d, kt = b.mass_kg, b.stiffness_n_per_m, b.damping_n_s_per_m, b.kt_n_per_a
-    wa = 2 * np.pi * b.amp_bandwidth_hz
-    aug = np.zeros((n, 4, 4))
-    aug[:, 0, 1] = 1.0
-    aug[:, 1, 0], aug[:, 1, 1], aug[:, 1, 2] = -k / m, -d / m, kt / m
-    aug[:, 2, 2], aug[:, 2, 3] = -wa, wa
-    e = scipy.linalg.expm(aug * ts)
-    return e[:, :3, :3], e[:, :3, 3]
+    """(Ad (N,3,3), Bd (N,3)): the plant with its first-order amplifier, ZOH over Ts.
+
+    A design search sees the same few plants with many controllers: each distinct plant
+    is discretized once (scipy's expm costs milliseconds a matrix)."""
+    ts = b.ts
+    keys = np.stack([b.mass_kg, b.stiffness_n_per_m, b.damping_n_s_per_m, b.kt_n_per_a,
+                     b.amp_bandwidth_hz], axis=1)
+    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+    ad = np.empty((len(uniq), 3, 3))
+    bd = np.empty((len(uniq), 3))
+    todo = []
+    for i, row in enumerate(uniq):
+        hit = _ZOH_CACHE.get((*row.tolist(), ts))
+        if hit is None:
+            todo.append(i)
+        else:
+            ad[i], bd[i] = hit
+    if todo:
+        m, k, d, kt, amp = (uniq[todo, j] for j in range(5))
+        wa = 2 * np.pi * amp
+        aug = np.zeros((len(todo), 4, 4))
+        aug[:, 0, 1] = 1.0
+        aug[:, 1, 0], aug[:, 1, 1], aug[:, 1, 2] = -k / m, -d / m, kt / m
+        aug[:, 2, 2], aug[:, 2, 3] = -wa, wa
+        e = scipy.linalg.expm(aug * ts)
+        if len(_ZOH_CACHE) > 100_000:
+            _ZOH_CACHE.clear()
+        for j, i in enumerate(todo):
+            ad[i], bd[i] = e[j, :3, :3], e[j, :3, 3]
+            _ZOH_CACHE[(*uniq[i].tolist(), ts)] = (ad[i].copy(), bd[i].copy())
+    inv = inv.reshape(-1)
+    return ad[inv], bd[inv]
 
 
 def _filters(b: Batch) -> dict[str, tuple[np.ndarray, np.ndarray]]:
