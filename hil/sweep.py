@@ -15,6 +15,10 @@ and collects a pass matrix (case x spec).
     [[sweep.params]]          # grid: a list of values per key, the cases are their product
     key = "firmware.mass_rfob_kg"
     values = [0.8, 1.0, 1.2]
+    [[sweep.params]]          # either kind: a fixed multiple of another key's value per case
+    key = "firmware.mass_rfob_kg"
+    follows = "firmware.mass_dob_kg"
+    ratio = 0.85
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from hil.errors import ScenarioError
 from hil.scenario import Scenario, load_scenario
 
 SWEEP_KEYS = {"kind", "cases", "seed", "params", "parallel"}
-PARAM_KEYS = {"key", "low", "high", "mean", "sd", "values"}
+PARAM_KEYS = {"key", "low", "high", "mean", "sd", "values", "follows", "ratio"}
 
 
 @dataclass
@@ -75,6 +79,7 @@ def parse_sweep(path: Path, raw: Any) -> SweepDef:
     rng = random.Random(seed)
     axes: list[tuple[str, list[float]]] = []
     draws: list[tuple[str, Callable[[], float]]] = []
+    follows: list[tuple[str, str, float]] = []
     for i, p in enumerate(params):
         key = f"sweep.params[{i}]"
         if not isinstance(p, dict) or "key" not in p:
@@ -86,6 +91,14 @@ def parse_sweep(path: Path, raw: Any) -> SweepDef:
         if "." not in name:
             raise ScenarioError(path, f"{key}.key", f"must be a dotted key like "
                                 f"plant.mass_kg, got {name!r}")
+        if "follows" in p:
+            if "ratio" not in p:
+                raise ScenarioError(path, f"{key}.ratio", "missing value (follows needs it)")
+            ratio = p["ratio"]
+            if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
+                raise ScenarioError(path, f"{key}.ratio", f"must be a number, got {ratio!r}")
+            follows.append((name, str(p["follows"]), float(ratio)))
+            continue
         if kind == "grid":
             vals = p.get("values")
             if not isinstance(vals, list) or not vals:
@@ -110,6 +123,13 @@ def parse_sweep(path: Path, raw: Any) -> SweepDef:
         if not isinstance(n, int) or n < 1:
             raise ScenarioError(path, "sweep.cases", f"must be a whole number >= 1, got {n!r}")
         cases = [Case(i, {k: d() for k, d in draws}) for i in range(n)]
+    for name, leader, ratio in follows:
+        i = [k for k, _ in axes] + [k for k, _ in draws]
+        if leader not in i:
+            raise ScenarioError(path, "sweep.params", f"{name} follows {leader!r}, which no "
+                                f"other [[sweep.params]] key sets (known: {', '.join(i)})")
+        for c in cases:
+            c.values[name] = ratio * c.values[leader]
     sd_ = SweepDef(path, kind, cases, int(seed), parallel)
     for c in cases:  # every case must be a valid scenario before anything starts
         case_scenario(sd_, c)

@@ -24,6 +24,7 @@ SUBCOMMANDS = [
     "report",
     "compare",
     "drives",
+    "design",
 ]
 
 EXIT_BAD_INPUT = 2

@@ -214,7 +214,7 @@ def range_bounds(spec: DesignSpec) -> np.ndarray:
     return np.array([spec.ranges[k] for k in range_names(spec)]).reshape(-1, 2)
 
 
-def range_sample(spec: DesignSpec, n_sobol: int, seed: int = 0) -> np.ndarray:
+def range_sample(spec: DesignSpec, n_sobol: int, seed: int = 0, grid: int = 33) -> np.ndarray:
     """Corners, centre and a scrambled Sobol sample of the range (P, u)."""
     b = range_bounds(spec)
     u = len(b)
@@ -226,7 +226,7 @@ def range_sample(spec: DesignSpec, n_sobol: int, seed: int = 0) -> np.ndarray:
         m = max(1, int(math.ceil(math.log2(n_sobol))))
         unit.append(qmc.Sobol(u, scramble=True, seed=seed).random_base2(m))
     if u == 1:  # one axis: an even grid sees the whole of it
-        unit.append(np.linspace(0, 1, 33)[:, None])
+        unit.append(np.linspace(0, 1, grid)[:, None])
     pts = np.concatenate(unit)
     return b[:, 0] + pts * (b[:, 1] - b[:, 0])
 
@@ -294,11 +294,11 @@ def _free_vector(spec: DesignSpec, u: np.ndarray) -> dict[str, float]:
     return full_design(spec, out)
 
 
-def optimize(spec: DesignSpec, n_designs: int = 256, starts: int = 2, maxfev: int = 80,
+def optimize(spec: DesignSpec, n_designs: int = 128, starts: int = 2, maxfev: int = 80,
              rounds: int = 3) -> DesignResult:
     names = range_names(spec)
     k = len(spec.free)
-    pts = range_sample(spec, 8 if len(names) > 1 else 0, spec.seed)
+    pts = range_sample(spec, 8 if len(names) > 1 else 0, spec.seed, grid=9)
     sob = qmc.Sobol(k, scramble=True, seed=spec.seed).random_base2(
         int(math.ceil(math.log2(n_designs))))
     cands = [_free_vector(spec, u) for u in sob]
@@ -339,7 +339,8 @@ def optimize(spec: DesignSpec, n_designs: int = 256, starts: int = 2, maxfev: in
         if cost(spec, w_all) <= cost(spec, w_set) + 1e-6 or rnd == rounds - 1:
             break
         pts = np.unique(np.concatenate([pts, worst_pts]), axis=0)
-    design = _free_vector(spec, best_u)
+    # what the drive gets: the table's six significant digits, and everything after is of it
+    design = {k: float(f"{v:.6g}") for k, v in _free_vector(spec, best_u).items()}
     worst, _ = worst_case(spec, design, seed=spec.seed + 100)
     bworst, _ = worst_case(spec, base, seed=spec.seed + 100)
     viol = violations(spec, worst)
