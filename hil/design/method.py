@@ -223,7 +223,7 @@ def range_sample(spec: DesignSpec, n_sobol: int, seed: int = 0, grid: int = 33) 
     corners = np.array(np.meshgrid(*[[0.0, 1.0]] * u, indexing="ij")).reshape(u, -1).T
     unit = [corners, np.full((1, u), 0.5)]
     if n_sobol:
-        m = max(1, int(math.ceil(math.log2(n_sobol))))
+        m = max(1, math.ceil(math.log2(n_sobol)))
         unit.append(qmc.Sobol(u, scramble=True, seed=seed).random_base2(m))
     if u == 1:  # one axis: an even grid sees the whole of it
         unit.append(np.linspace(0, 1, grid)[:, None])
@@ -300,7 +300,7 @@ def optimize(spec: DesignSpec, n_designs: int = 128, starts: int = 2, maxfev: in
     k = len(spec.free)
     pts = range_sample(spec, 8 if len(names) > 1 else 0, spec.seed, grid=9)
     sob = qmc.Sobol(k, scramble=True, seed=spec.seed).random_base2(
-        int(math.ceil(math.log2(n_designs))))
+        math.ceil(math.log2(n_designs)))
     cands = [_free_vector(spec, u) for u in sob]
     base = paper_rule(spec)
     base_in = all(lo <= base[n] <= hi for n, (lo, hi) in spec.free.items())
@@ -322,7 +322,7 @@ def optimize(spec: DesignSpec, n_designs: int = 128, starts: int = 2, maxfev: in
             tops.insert(0, best_u)
         best, best_c = None, math.inf
         for u0 in tops:
-            def fun(u: np.ndarray) -> float:
+            def fun(u: np.ndarray, pts: np.ndarray = pts) -> float:
                 nonlocal evals
                 evals += len(pts)
                 return cost(spec, evaluate_designs(spec, [_free_vector(spec, u)], pts,
