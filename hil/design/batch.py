@@ -287,8 +287,9 @@ def frequency_grid(ts: float, n: int = 3000) -> np.ndarray:
 
 
 def phase_margins(h: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per row: the smallest phase margin over the gain crossings (degrees, in (-180, 180];
-    inf when |L| never crosses 1) and its crossover frequency; crossings located by linear
+    """Per row: the phase margin of the gain crossing nearest -1 in phase (the smallest in
+    magnitude, as hil.analysis.metrics.loop_margins; degrees in (-180, 180]; inf when |L|
+    never crosses 1) and its crossover frequency; crossings located by linear
     interpolation of ln|L| in ln w."""
     lg = np.log(np.maximum(np.abs(h), 1e-300))
     s = np.sign(lg)
@@ -305,7 +306,7 @@ def phase_margins(h: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         m = np.degrees(np.angle(hx)) + 180.0
         m = (m + 180.0) % 360.0 - 180.0
         m = np.where(m == -180.0, 180.0, m)
-        order = np.lexsort((m, rows))  # per row, the smallest margin first
+        order = np.lexsort((np.abs(m), rows))  # per row, the smallest in magnitude first
         first = np.ones(len(order), bool)
         first[1:] = rows[order][1:] != rows[order][:-1]
         sel = order[first]

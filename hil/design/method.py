@@ -238,8 +238,10 @@ def worst_case(spec: DesignSpec, design: dict[str, float], n_sobol: int = 128,
     names = range_names(spec)
     pts = range_sample(spec, n_sobol, seed)
     w = evaluate_designs(spec, [design], pts, names)[0]
-    if not names or not refine:
-        return w, np.array([[w.at[k][n] for n in names] for k in w.at]).reshape(-1, len(names))
+    if not names:
+        return w, np.zeros((1, 0))
+    if not refine:
+        return w, np.array([[w.at[k][n] for n in names] for k in w.at])
     b = range_bounds(spec)
     span = b[:, 1] - b[:, 0]
     loops = spec.requirement.loops
