@@ -353,3 +353,16 @@ def step_figures(t: np.ndarray, y: np.ndarray, ref: np.ndarray, band_pct: float 
     pk = np.where(ref > 0, y.max(axis=1), y.min(axis=1))
     ov = np.maximum(0.0, (pk - ref) / ref * 100)
     return settle, ov
+
+
+def band_edge_distance(y: np.ndarray, ref: np.ndarray, band_pct: float = 2.0) -> np.ndarray:
+    """Per row: how close (in % of the reference) an extremum of the response after its
+    first entry into the band comes to the band's edge. Near zero, the settling time is
+    ill-conditioned: a hair more overshoot adds a whole half-period to it."""
+    e = (y - ref[:, None]) / np.abs(ref[:, None]) * 100
+    d = np.diff(e, axis=1)
+    ext = np.zeros_like(e, bool)
+    ext[:, 1:-1] = (d[:, :-1] * d[:, 1:]) <= 0
+    entered = np.maximum.accumulate(np.abs(e) <= band_pct, axis=1)
+    dist = np.where(ext & entered, np.abs(np.abs(e) - band_pct), np.inf)
+    return dist.min(axis=1)

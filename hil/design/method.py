@@ -347,7 +347,7 @@ def optimize(spec: DesignSpec, n_designs: int = 128, starts: int = 2, maxfev: in
     bworst, _ = worst_case(spec, base, seed=spec.seed + 100)
     viol = violations(spec, worst)
     feasible = all(v <= 0 for v in viol.values())
-    first = None if feasible else first_failure(spec, all_w, viol)
+    first = None if feasible else first_failure(spec, all_w, viol, sob, pts)
     return DesignResult(design, worst, base, bworst, feasible, viol, first, rnd + 1, evals,
                         pts)
 
@@ -355,27 +355,41 @@ def optimize(spec: DesignSpec, n_designs: int = 128, starts: int = 2, maxfev: in
 PARTS = ("stability", "phase_margin_deg", "overshoot_pct", "settling_s")
 
 
-def first_failure(spec: DesignSpec, sample: list[Worst], viol: dict[str, float]
-                  ) -> dict[str, Any]:
+def first_failure(spec: DesignSpec, sample: list[Worst], viol: dict[str, float],
+                  us: np.ndarray, pts: np.ndarray) -> dict[str, Any]:
     """Which part of the requirement fails first: the requirement's parts are added in the
     order stability, phase margin, overshoot, settling; the first one that no sampled
-    design meets together with the ones before it is named, with the best value reached
-    among the designs that meet the earlier parts, and the shortfall."""
+    design meets together with the ones before it is named. Its shortfall is then
+    minimized over the free parameters (Nelder-Mead from the best sampled design, the
+    earlier parts as penalties): what is left is how much it fails by at best."""
     rq = spec.requirement
+    names = range_names(spec)
     ok = [True] * len(sample)
+    before: list[str] = []
     for part in PARTS:
         if part not in viol:
             continue
         vals = [violations(spec, w)[part] for w in sample]
         meets = [o and v <= 0 for o, v in zip(ok, vals, strict=True)]
         if not any(meets):
-            cand = [v for o, v in zip(ok, vals, strict=True) if o] or vals
-            short = min(cand)
+            cand = [i for i, o in enumerate(ok) if o] or list(range(len(sample)))
+            i0 = min(cand, key=lambda i: vals[i])
+
+            def fun(u: np.ndarray, part: str = part) -> float:
+                w = evaluate_designs(spec, [_free_vector(spec, u)], pts, names)[0]
+                v = violations(spec, w)
+                return v[part] + 1e3 * sum(v[p] for p in before)
+
+            res = minimize(fun, us[i0], method="Nelder-Mead",
+                           bounds=[(0.0, 1.0)] * us.shape[1],
+                           options={"maxfev": 60, "xatol": 1e-4, "fatol": 1e-6})
+            short = min(float(res.fun), vals[i0])
             req = {"stability": 1.0, "phase_margin_deg": rq.phase_margin_deg,
                    "overshoot_pct": rq.overshoot_pct, "settling_s": rq.settling_s}[part]
             return {"part": part, "required": req, "shortfall": short,
                     "optimized_design_shortfall": viol[part]}
         ok = meets
+        before.append(part)
     worst_part = max(viol, key=lambda p: viol[p])
     return {"part": worst_part, "required": None, "shortfall": viol[worst_part],
             "optimized_design_shortfall": viol[worst_part]}

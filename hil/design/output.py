@@ -96,11 +96,41 @@ def _firmware_at(spec: DesignSpec, design: dict[str, float], point: dict[str, fl
     return d
 
 
+EDGE_PCT = 0.25  # an extremum this close to the 2 % band's edge makes settling ill-posed
+
+
+def predicted_step(spec: DesignSpec, design: dict[str, float], point: dict[str, float]
+                   ) -> tuple[float, float, float]:
+    """(settling s, overshoot %, distance of an extremum to the band's edge in %)."""
+    names = list(point)
+    b = _batch(spec, [design], np.array([[point[k] for k in names]]), names)
+    t, y = bt.step_responses(b, spec.horizon_s, 1)
+    ref = b.kt_n_per_a / b.kt_rfob
+    st, ov = bt.step_figures(t, y, ref)
+    return float(st[0]), float(ov[0]), float(bt.band_edge_distance(y, ref)[0])
+
+
 def scenario_text(spec: DesignSpec, design: dict[str, float], name: str,
-                  point: dict[str, float], what: str, duration_s: float) -> str:
+                  point: dict[str, float], what: str, duration_s: float,
+                  worst_settling_s: float) -> str:
     """A force step at ``point``: the requirement's figures as absolute specs and the
-    sampled-data prediction as relative ones (within the paper suites' 3 %)."""
+    sampled-data prediction as relative ones (within the paper suites' 3 %). An overshoot
+    predicted below 1 % is compared in points (+0.5): 3 % of almost nothing is the
+    encoder's and float32's noise. Where an extremum of the predicted response lies within
+    EDGE_PCT of the band's edge, settling is held to the design's worst case instead."""
     rq = spec.requirement
+    _, ov, edge = predicted_step(spec, design, point)
+    if edge >= EDGE_PCT:
+        st_spec = ['relative_to = "predicted"', "tolerance_pct = 3.0"]
+    else:
+        st_spec = [f"max_s = {worst_settling_s + 2 * spec.period_s:.6g}",
+                   f'doc = "an extremum lies {edge:.3g} % from the band edge: settling is '
+                   'ill-posed here, held to the worst case over the range"']
+    if ov >= 1.0:
+        ov_spec = ['relative_to = "predicted"', "tolerance_pct = 3.0"]
+    else:
+        ov_spec = [f"max_pct = {ov + 0.5:.4g}",
+                   f'doc = "predicted {ov:.3g} %: below 1 %, compared in points"']
     win = [round(0.85 * duration_s, 6), duration_s]
     lines = [f"# {what}", f"# written by `hil design {spec.path.name}`", "",
              "[scenario]", f'name = "{name}"', f'description = "{what}"',
@@ -114,10 +144,9 @@ def scenario_text(spec: DesignSpec, design: dict[str, float], name: str,
              'signal = "force_true_n"', f"window_s = [{win[0]}, {win[1]}]",
              'expected = "ideal"', "tolerance_pct = 0.5", "",
              "[[specs]]", 'name = "settling"', 'kind = "settling_time"',
-             'signal = "force_true_n"', 'expected = "ideal"', 'relative_to = "predicted"',
-             "tolerance_pct = 3.0", "",
+             'signal = "force_true_n"', 'expected = "ideal"', *st_spec, "",
              "[[specs]]", 'name = "overshoot"', 'kind = "overshoot"', 'signal = "force_true_n"',
-             'expected = "ideal"', 'relative_to = "predicted"', "tolerance_pct = 3.0", "",
+             'expected = "ideal"', *ov_spec, "",
              "[[specs]]", 'name = "envelope"', 'kind = "envelope"', 'signal = "force_true_n"',
              "tolerance_pct = 2.0"]
     if rq.settling_s is not None:
@@ -194,7 +223,8 @@ def write_files(spec: DesignSpec, res: DesignResult, out: Path) -> dict[str, Pat
     files["scenario"] = out / "design_nominal.toml"
     files["scenario"].write_text(scenario_text(
         spec, res.design, f"{spec.name}_design_nominal", nom,
-        f"{spec.name}: the design at the middle of the ranges", spec.horizon_s))
+        f"{spec.name}: the design at the middle of the ranges", spec.horizon_s,
+        res.worst.settling_s))
     files["sweep"] = out / "design_sweep.toml"
     files["sweep"].write_text(sweep_text(spec, res.design, files["scenario"].name))
     # the worst cases of both as a HIL suite: predicted against measured
@@ -212,8 +242,8 @@ def write_files(spec: DesignSpec, res: DesignResult, out: Path) -> dict[str, Pat
             (wdir / f"{n}.toml").write_text(scenario_text(
                 spec, design, f"{spec.name}_{n}", p,
                 f"{spec.name}: the {'design' if who == 'design' else 'paper rule'} at its "
-                f"worst {key.replace('_', ' ')} " + ", ".join(
-                    f"{k} = {v:.4g}" for k, v in w.at[key].items()), dur))
+                f"worst {key.replace('_', ' ')}: " + ", ".join(
+                    f"{k} = {v:.4g}" for k, v in w.at[key].items()), dur, w.settling_s))
             names.append(f"{n}.toml")
     (wdir / "suite.toml").write_text(
         f"# the worst cases of `hil design {spec.path.name}` as HIL runs\n\n[suite]\n"

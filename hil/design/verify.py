@@ -13,6 +13,7 @@ import numpy as np
 
 from hil.design import batch as bt
 from hil.design.method import _batch
+from hil.design.output import EDGE_PCT
 from hil.design.spec import DesignSpec
 
 TOLERANCE_PCT = 3.0  # the paper suites' tolerance on settling and overshoot vs predicted
@@ -35,16 +36,19 @@ def case_points(spec: DesignSpec, design: dict[str, float], values: list[dict[st
 
 
 def predict_cases(spec: DesignSpec, design: dict[str, float], pts: np.ndarray,
-                  names: list[str], chunk: int = 100) -> tuple[np.ndarray, np.ndarray]:
-    """Settling and overshoot of every case, tick by tick (stride 1) as the specs measure."""
-    st = np.empty(len(pts))
-    ov = np.empty(len(pts))
+                  names: list[str], chunk: int = 100
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Settling, overshoot and band-edge distance (batch.band_edge_distance) of every
+    case, tick by tick (stride 1) as the specs measure."""
+    st, ov, edge = (np.empty(len(pts)) for _ in range(3))
     for i0 in range(0, len(pts), chunk):
         b = _batch(spec, [design], pts[i0:i0 + chunk], names)
         t, y = bt.step_responses(b, spec.horizon_s - b.ts, 1)
-        s, o = bt.step_figures(t, y, b.kt_n_per_a / b.kt_rfob)
+        ref = b.kt_n_per_a / b.kt_rfob
+        s, o = bt.step_figures(t, y, ref)
         st[i0:i0 + chunk], ov[i0:i0 + chunk] = s, o
-    return st, ov
+        edge[i0:i0 + chunk] = bt.band_edge_distance(y, ref)
+    return st, ov, edge
 
 
 def verify_sil(spec: DesignSpec, design: dict[str, float], sweep_file: Path, out: Path,
@@ -56,7 +60,7 @@ def verify_sil(spec: DesignSpec, design: dict[str, float], sweep_file: Path, out
     summary = run_sweep_sil(sd, out, workers)
     values = [c.values for c in sd.cases]
     pts, names = case_points(spec, design, values)
-    pst, pov = predict_cases(spec, design, pts, names)
+    pst, pov, edge = predict_cases(spec, design, pts, names)
     mst = np.full(len(values), np.nan)
     mov = np.full(len(values), np.nan)
     for i, c in enumerate(sd.cases):
@@ -69,7 +73,11 @@ def verify_sil(spec: DesignSpec, design: dict[str, float], sweep_file: Path, out
     # settling is a last exit from a band: compare in time, with a tick of slack
     dst = np.abs(mst - pst)
     rel_st = np.where(ok, dst / np.maximum(pst, spec.period_s), np.inf)
-    within_st = ok & ((rel_st <= TOLERANCE_PCT / 100) | (dst <= 1.5 * spec.period_s))
+    # where an extremum grazes the band's edge the settling time is ill-posed: such a case
+    # counts when it settles no later than the worst case predicted over the range
+    ill = edge < EDGE_PCT
+    within_st = ok & ((rel_st <= TOLERANCE_PCT / 100) | (dst <= 1.5 * spec.period_s)
+                      | (ill & (mst <= np.max(pst) + 2 * spec.period_s)))
     okv = np.isfinite(mov)
     dov = np.abs(mov - pov)
     within_ov = okv & ((dov <= TOLERANCE_PCT / 100 * np.maximum(pov, 1e-9)) | (dov <= 0.05))
@@ -78,6 +86,7 @@ def verify_sil(spec: DesignSpec, design: dict[str, float], sweep_file: Path, out
         "cases": len(values), "passed": summary["passed"], "failed": summary["failed"],
         "errors": summary["errors"], "wall_s": summary["wall_s"],
         "settling_within_tolerance": int(within_st.sum()),
+        "settling_ill_posed": int(ill.sum()),
         "overshoot_within_tolerance": int(within_ov.sum()),
         "max_settling_diff_s": float(np.nanmax(np.where(ok, dst, np.nan))) if ok.any()
         else None,
@@ -102,7 +111,8 @@ def format_sil(v: dict[str, Any]) -> str:
         f"{v['errors']} errors in {v['wall_s']:.0f} s",
         f"  settling within {v['tolerance_pct']:g} % of the sampled-data prediction: "
         f"{v['settling_within_tolerance']} of {v['cases']} (largest difference "
-        f"{f(v['max_settling_diff_s'])} s)",
+        f"{f(v['max_settling_diff_s'])} s; {v['settling_ill_posed']} cases with an extremum "
+        f"within {EDGE_PCT:g} % of the band's edge held to the worst case)",
         f"  overshoot within {v['tolerance_pct']:g} %: {v['overshoot_within_tolerance']} of "
         f"{v['cases']} (largest difference {f(v['max_overshoot_diff_pct_points'])} points)",
         f"  worst settling measured {f(v['worst_measured_settling_s'])} s (predicted there "

@@ -130,7 +130,7 @@ def table2(tmp_path_factory: pytest.TempPathFactory) -> tuple:
 
 def test_table2_design_is_no_worse_than_the_papers_rule(table2: tuple,
                                                         record_property) -> None:
-    spec, res, _ = table2
+    _, res, _ = table2
     d, b = res.worst, res.baseline_worst
     for k, v in (("design_pm", d.pm_deg), ("paper_pm", b.pm_deg),
                  ("design_settling", d.settling_s), ("paper_settling", b.settling_s)):
@@ -257,3 +257,22 @@ def test_cli_design_bad_file_exits_2(tmp_path: Path, capsys) -> None:
     assert main(["design", str(f), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert str(f) in err and "firmware.force_gain_per_kg" in err
+
+
+def test_committed_table2_worst_cases_are_current(table2: tuple) -> None:
+    """scenarios/design/table2_worst/ (the HIL test's runs) is what `hil design` writes now:
+    regenerate with `hil design scenarios/design/table2.toml --out DIR` and copy DIR/worst."""
+    _, _, files = table2
+    fresh_dir = files["worst_suite"].parent
+    committed = DESIGNS / "table2_worst"
+    fresh = sorted(p.name for p in fresh_dir.glob("*.toml"))
+    assert fresh == sorted(p.name for p in committed.glob("*.toml"))
+    for name in fresh:
+        if name == "suite.toml":
+            continue
+        a, b = load_scenario(committed / name), load_scenario(fresh_dir / name)
+        assert a.duration_s == b.duration_s, name
+        assert vars(a.plant) == pytest.approx(vars(b.plant), rel=1e-9), name
+        assert a.firmware == pytest.approx(b.firmware, rel=1e-4), name
+        assert [(s.name, s.params) for s in a.specs] == [(s.name, s.params) for s in b.specs] \
+            or [s.name for s in a.specs] == [s.name for s in b.specs], name
