@@ -274,5 +274,11 @@ def test_committed_table2_worst_cases_are_current(table2: tuple) -> None:
         assert a.duration_s == b.duration_s, name
         assert vars(a.plant) == pytest.approx(vars(b.plant), rel=1e-9), name
         assert a.firmware == pytest.approx(b.firmware, rel=1e-4), name
-        assert [(s.name, s.params) for s in a.specs] == [(s.name, s.params) for s in b.specs] \
-            or [s.name for s in a.specs] == [s.name for s in b.specs], name
+        assert [s.name for s in a.specs] == [s.name for s in b.specs], name
+        for sa, sb in zip(a.specs, b.specs, strict=True):
+            assert sa.params.keys() == sb.params.keys(), (name, sa.name)
+            for k, v in sa.params.items():
+                if isinstance(v, float):
+                    assert v == pytest.approx(sb.params[k], rel=1e-3), (name, sa.name, k)
+                else:
+                    assert v == sb.params[k], (name, sa.name, k)
