@@ -44,6 +44,10 @@ def run(args: argparse.Namespace) -> int:
     spec = load_design(args.spec)  # bad input: exit 2, naming the file and key
     if args.hil and not args.verify:
         raise ScenarioError("--hil", "", "needs --verify")
+    if args.verify and not spec.uncertain:
+        raise ScenarioError(args.spec, "plant", "--verify: nothing varies, no Monte Carlo to "
+                            "run (run the design_nominal.toml it writes with `hil run --mode "
+                            "sil`)")
     t0 = time.monotonic()
     res = optimize(spec)
     t_opt = time.monotonic() - t0
@@ -81,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
             code = max(code, rc)
     write_html(spec, res, summary, args.out, pngs, text)
     dump(summary, args.out / "design.json")
-    print(f"\nwrote {args.out / 'design.params'}, {files['scenario'].name}, "
-          f"{files['sweep'].name}, worst/suite.toml, report.html, design.json", file=sys.stdout)
+    print(f"\nwrote {args.out / 'design.params'}, " + ", ".join(
+        p.name for k, p in files.items() if k in ("scenario", "sweep"))
+        + ", worst/suite.toml, report.html, design.json", file=sys.stdout)
     return code

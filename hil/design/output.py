@@ -225,8 +225,9 @@ def write_files(spec: DesignSpec, res: DesignResult, out: Path) -> dict[str, Pat
         spec, res.design, f"{spec.name}_design_nominal", nom,
         f"{spec.name}: the design at the middle of the ranges", spec.horizon_s,
         res.worst.settling_s))
-    files["sweep"] = out / "design_sweep.toml"
-    files["sweep"].write_text(sweep_text(spec, res.design, files["scenario"].name))
+    if range_names(spec):  # a fixed plant has nothing to sweep: the scenario is the check
+        files["sweep"] = out / "design_sweep.toml"
+        files["sweep"].write_text(sweep_text(spec, res.design, files["scenario"].name))
     # the worst cases of both as a HIL suite: predicted against measured
     wdir = out / "worst"
     wdir.mkdir(exist_ok=True)
