@@ -11,7 +11,7 @@ MCU_PORT := firmware_c/port/stm32g474
 FUZZ_SECONDS ?= 600
 
 .PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
-	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu mcu-tick
+	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu mcu-tick design-figures
 
 setup: system-deps venv firmware
 
@@ -109,3 +109,9 @@ bench: setup
 
 clean:
 	rm -rf build runs $(VENV)
+
+# The figures of docs/design.md, drawn by `hil design` itself
+design-figures: venv firmware
+	$(PY) -m hil.cli design scenarios/design/table2.toml --out build/design_table2
+	cp build/design_table2/stability_map.png build/design_table2/margins.png \
+	  build/design_table2/envelopes.png docs/design/
