@@ -282,3 +282,27 @@ def test_committed_table2_worst_cases_are_current(table2: tuple) -> None:
                     assert v == pytest.approx(sb.params[k], rel=1e-3), (name, sa.name, k)
                 else:
                     assert v == sb.params[k], (name, sa.name, k)
+
+
+def test_sweep_param_follows_another(tmp_path: Path) -> None:
+    """The sweep files of a virtual-mass design move Mn_rfob with Mn_dob (hil/sweep.py)."""
+    base = (ROOT / "scenarios" / "sweeps" / "table2_mass_mc.toml").read_text()
+    head = base[:base.index("[sweep]")]
+    text = head + ('[sweep]\nkind = "monte_carlo"\ncases = 5\nseed = 3\n\n[[sweep.params]]\n'
+                   'key = "firmware.mass_dob_kg"\nlow = 0.7\nhigh = 0.94\n\n[[sweep.params]]\n'
+                   'key = "firmware.mass_rfob_kg"\nfollows = "firmware.mass_dob_kg"\n'
+                   "ratio = 0.85\n")
+    f = tmp_path / "s.toml"
+    f.write_text(text.replace('base = "../paper/table2/base.toml"', 'base = "'
+                              + str(ROOT / "scenarios/paper/table2/base.toml") + '"'))
+    sd = load_sweep(f)
+    for c in sd.cases:
+        assert 0.7 <= c.values["firmware.mass_dob_kg"] <= 0.94
+        assert c.values["firmware.mass_rfob_kg"] == pytest.approx(
+            0.85 * c.values["firmware.mass_dob_kg"])
+        assert load_scenario(f, c.values).firmware["mass_rfob_kg"] == pytest.approx(
+            c.values["firmware.mass_rfob_kg"])
+    f.write_text(f.read_text().replace('follows = "firmware.mass_dob_kg"',
+                                       'follows = "plant.mass_kg"'))
+    with pytest.raises(ScenarioError, match="which no other"):
+        load_sweep(f)
