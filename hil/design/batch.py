@@ -329,7 +329,8 @@ def step_responses(b: Batch, horizon_s: float, stride: int) -> tuple[np.ndarray,
     for _ in range(stride):
         bstep += v
         v = np.einsum("nij,nj->ni", a, v)
-    n_out = int(horizon_s / (b.ts * stride)) + 1
+    # as many ticks as a run of horizon_s has (hil.analysis.predict.step_response too)
+    n_out = max(2, round(horizon_s / (b.ts * stride)))
     x = bvec.copy()  # X_1 = B (X_0 = 0): the value stored at tick 0
     # start at X_1, then tick index j*stride -> state X_{j*stride + 1}
     y = np.empty((len(b), n_out))

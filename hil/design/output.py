@@ -234,9 +234,9 @@ def write_files(spec: DesignSpec, res: DesignResult, out: Path) -> dict[str, Pat
     names = []
     for who, design, w in (("design", res.design, res.worst),
                            ("paper", res.baseline, res.baseline_worst)):
-        # three times the worst settling: the step and its steady state, no more (HIL in
+        # 2.5 times the worst settling: the step and its steady state, no more (HIL in
         # the VM runs 15-30 times slower than real time)
-        dur = min(spec.horizon_s, max(0.5, round(3.0 * w.settling_s, 1))) \
+        dur = min(spec.horizon_s, max(0.5, round(2.5 * w.settling_s, 1))) \
             if math.isfinite(w.settling_s) else spec.horizon_s
         for key, p in worst_points(spec, w).items():
             n = f"{who}_worst_{key}"

@@ -43,7 +43,7 @@ def predict_cases(spec: DesignSpec, design: dict[str, float], pts: np.ndarray,
     st, ov, edge = (np.empty(len(pts)) for _ in range(3))
     for i0 in range(0, len(pts), chunk):
         b = _batch(spec, [design], pts[i0:i0 + chunk], names)
-        t, y = bt.step_responses(b, spec.horizon_s - b.ts, 1)
+        t, y = bt.step_responses(b, spec.horizon_s, 1)
         ref = b.kt_n_per_a / b.kt_rfob
         s, o = bt.step_figures(t, y, ref)
         st[i0:i0 + chunk], ov[i0:i0 + chunk] = s, o

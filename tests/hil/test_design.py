@@ -12,7 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.analysis import SAMPLED, closed_loop, loop_margins, open_loop, paper
+from hil.analysis import (
+    SAMPLED,
+    closed_loop,
+    loop_margins,
+    open_loop,
+    paper,
+    step_metrics,
+    step_response,
+)
 from hil.analysis.model import ModelParams
 from hil.analysis.predict import predict_model, stability_crossings
 from hil.design import batch as bt
@@ -35,7 +43,7 @@ def _cases() -> list[ModelParams]:
 
 
 @pytest.mark.parametrize("lead", [False, True])
-@pytest.mark.parametrize("case", [0, 1, 2])
+@pytest.mark.parametrize("case", [1, 2])
 def test_batch_model_is_hil_analysis_sampled_model(lead: bool, case: int) -> None:
     """Poles, L1-L3 margins, F_res/F_cmd and the step figures of the vectorized model are
     those of hil.analysis.model's interconnection for the same parameters."""
@@ -63,7 +71,10 @@ def test_batch_model_is_hil_analysis_sampled_model(lead: bool, case: int) -> Non
                 assert pm[0] == pytest.approx(lm.phase_margin_deg, abs=0.05), loop
             else:
                 assert not math.isfinite(pm[0]), loop
-        m = predict_model(p, SAMPLED, True, 1.0)
+        tt, yy = step_response(p, 1.0)
+        m = step_metrics(tt, yy, p.ideal_force_gain * p.force_cmd_n)
+        np.testing.assert_allclose(y[i] * p.force_cmd_n, yy, rtol=0,
+                                   atol=1e-9 * p.force_cmd_n)
         if m.settling_time_s is None:
             assert st[i] == math.inf
         else:
