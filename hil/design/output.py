@@ -275,6 +275,13 @@ def envelope(spec: DesignSpec, design: dict[str, float], n: int = 48, stride: in
             "unstable": np.count_nonzero(~ok), "n": len(pts)}
 
 
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
 def _plt():  # type: ignore[no-untyped-def]
     import matplotlib
 
@@ -316,10 +323,7 @@ def stability_map(spec: DesignSpec, res: DesignResult, path: Path, n: int = 70) 
            ylabel="Mn_rfob at the nominal mass [kg]" if spec.virtual else "Mn_rfob [kg]",
            title=f"{spec.name}: stability in Mn_rfob (other parameters as designed)")
     ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def margins_plot(spec: DesignSpec, res: DesignResult, path: Path) -> Path:
@@ -346,10 +350,7 @@ def margins_plot(spec: DesignSpec, res: DesignResult, path: Path) -> Path:
         ax.grid(True, alpha=0.3)
     axs[0].legend(fontsize=7)
     fig.suptitle(f"{spec.name}: figures over a sample of the range (other axes spread)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def envelope_plot(spec: DesignSpec, res: DesignResult, path: Path) -> Path:
@@ -370,10 +371,7 @@ def envelope_plot(spec: DesignSpec, res: DesignResult, path: Path) -> Path:
            title=f"{spec.name}: step responses over the range (sampled-data model)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 # -- the report ----------------------------------------------------------------------------

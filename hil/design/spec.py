@@ -40,13 +40,13 @@ Mn_dob = Mv and Mn_rfob = 0.85 Mv. The table written is the one at Mv = nominal_
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from hil.errors import ScenarioError
+from hil.scenario import _num  # the scenario files' number check, the same messages
 
 RANGE_KEYS = ("mass_kg", "virtual_mass_kg", "kt_n_per_a", "env_stiffness_n_per_m",
               "env_damping_n_s_per_m")
@@ -112,16 +112,6 @@ class DesignSpec:
         if self.virtual:
             out["virtual_mass_kg"] = self.nominal_mass_kg
         return out
-
-
-def _num(path: Path, key: str, v: Any, *, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ScenarioError(path, key, f"must be a number, got {type(v).__name__} {v!r}")
-    if not math.isfinite(v):
-        raise ScenarioError(path, key, f"must be finite, got {v!r}")
-    if positive and v <= 0:
-        raise ScenarioError(path, key, f"must be > 0, got {v!r}")
-    return float(v)
 
 
 def _value_or_range(path: Path, key: str, v: Any, positive: bool = True
