@@ -405,8 +405,13 @@ def report_rows(spec: DesignSpec, res: DesignResult) -> list[tuple[str, str, str
               *[n for n in spec.free if n not in ("mass_dob_kg", "mass_rfob_kg", "lead_gain",
                                                   "lead_corner_rad_per_s")]):
         if k in res.design:
-            rows.append((k, _f(res.design[k], ".5g"), _f(res.baseline.get(k), ".5g"),
-                         "free" if k in spec.free else "fixed"))
+            how = "fixed"
+            if k in spec.free:  # a bound the design sits on is one to widen, if allowed
+                lo, hi = spec.free[k]
+                tol = 1e-4 * (hi - lo)
+                how = "free, at its low bound" if res.design[k] <= lo + tol else (
+                    "free, at its high bound" if res.design[k] >= hi - tol else "free")
+            rows.append((k, _f(res.design[k], ".5g"), _f(res.baseline.get(k), ".5g"), how))
     return rows
 
 
