@@ -76,11 +76,14 @@ def run(args: argparse.Namespace) -> int:
         if v["failed"] or v["errors"] or v["settling_within_tolerance"] < v["cases"]:
             code = max(code, 1)
         if args.hil:
-            from hil.cli import main as hil_main
+            import subprocess
 
             print(f"\nHIL at the worst cases: hil suite {files['worst_suite']}", flush=True)
-            rc = hil_main(["suite", str(files["worst_suite"]), "--out",
-                           str(args.out / "verify" / "hil")])
+            # its own process: `hil suite` re-runs its command line inside the VM when the
+            # kernel has no vcan, which must be the suite's, not this one
+            rc = subprocess.run([sys.executable, "-m", "hil.cli", "suite",
+                                 str(files["worst_suite"]), "--out",
+                                 str(args.out / "verify" / "hil")]).returncode
             summary["verify_hil_exit"] = rc
             code = max(code, rc)
     write_html(spec, res, summary, args.out, pngs, text)
