@@ -22,7 +22,6 @@ import queue
 import signal
 import struct
 import subprocess
-import tempfile
 import threading
 import time
 from collections.abc import Sequence
@@ -34,6 +33,7 @@ from typing import IO, Any
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from hil.journal import JournalWriter, journal_path, read_journal, spool_path
 from hil.signals import SIGNALS, RunSignals
 from plant_emulator.errors import RigError
 from plant_emulator.lockstep import (
@@ -169,6 +169,7 @@ class RunRecorder:
         self._decoded_ids = {i for i, c in self._codecs.items() if c.name not in
                              ("SENSOR", "ACTUATION")}
         self.last_s = 0.0
+        self.last_log_s = 0.0
         self._tel: dict[int, dict[str, float]] = {}
         self.status: list[tuple[int, dict[str, float]]] = []
         self.counters: dict[str, float] = {}
@@ -281,13 +282,21 @@ class RunRecorder:
         self._put("events", round(t_s * 1e9), {"t_s": t_s, "kind": kind, "label": label})
 
     def log(self, t_s: float, level: str, message: str, name: str = "hil") -> None:
+        self.last_log_s = max(self.last_log_s, t_s)
         ns = round(t_s * 1e9)
         self._put("log", ns, {"timestamp": _stamp(ns), "level": LOG_LEVELS[level],
                               "message": message, "name": name, "file": "", "line": 0})
 
+    def log_last(self, level: str, message: str) -> None:
+        """A log line at the latest time written so far (log times never go back)."""
+        self.log(max(self.last_s, self.last_log_s), level, message)
+
     def verdicts(self, t_s: float, rows: list[dict[str, Any]]) -> None:
         for row in rows:
             self._put("verdicts", round(t_s * 1e9), row)
+
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        self._w.add_metadata(name, values)
 
     def finish(self) -> RecorderResult:
         if self._open:
@@ -312,23 +321,85 @@ def spool_tool() -> Path:
     return BUILD_DIR / "can_spool"
 
 
+class SpoolReader:
+    """The records can_spool writes to its file, read as they come (or all at once)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._f = path.open("rb")
+        head = self._f.read(SPOOL_HEAD.size)
+        if len(head) < SPOOL_HEAD.size:
+            self._f.close()
+            raise RigError("recorder", f"{path}: not a can_spool file ({len(head)} bytes)")
+        magic, self.start_ns = SPOOL_HEAD.unpack(head)
+        if magic != SPOOL_MAGIC:
+            self._f.close()
+            raise RigError("recorder", f"{path}: not a can_spool file (magic {magic!r})")
+        self._buf = b""
+        self.frames = 0
+        self.drops = 0
+        self.ended = False
+        self.last_ns = 0  # kernel receive time of the last frame read
+
+    def read(self, max_records: int | None = None) -> np.ndarray:
+        """The frame records spooled since the last call (the end record is noted)."""
+        size = SPOOL_REC.itemsize
+        if self.ended:
+            return np.zeros(0, SPOOL_REC)
+        self._buf += self._f.read(-1 if max_records is None
+                                  else max(0, max_records * size - len(self._buf)))
+        n = len(self._buf) // size
+        if max_records is not None:
+            n = min(n, max_records)
+        if n == 0:
+            return np.zeros(0, SPOOL_REC)
+        recs = np.frombuffer(self._buf[:n * size], SPOOL_REC)
+        self._buf = self._buf[n * size:]
+        end = recs["kind"] == SPOOL_END
+        if end.any():
+            self.ended = True
+            first = int(np.argmax(end))
+            last = recs[first]
+            recs = recs[:first]
+            self.drops = max(self.drops, int(last["drops"]))
+            if int(last["can_id"]) != (self.frames + len(recs)) & 0xFFFFFFFF:
+                raise RigError("recorder", f"{self.path}: the listener wrote "
+                               f"{int(last['can_id'])} frames, the file holds fewer")
+        if len(recs):
+            self.drops = max(self.drops, int(recs["drops"].max()))
+            self.last_ns = int(recs["ts"][-1])
+        self.frames += len(recs)
+        return recs
+
+    def close(self) -> None:
+        self._f.close()
+
+
 class BusListener:
-    """can_spool on the run's bus, and the reader of the file it spools to."""
+    """can_spool on the run's bus, started by the harness in a session of its own.
+
+    A terminal's Ctrl-C goes to its whole process group; the listener is not in it, so it
+    records the loop's last frames and the harness stops it after them (stop()). A thread
+    waits on it, so that a listener that dies during the run is noticed at once (failure()).
+    """
 
     def __init__(self, channel: str, spool: Path, ready_timeout_s: float = 30.0) -> None:
         exe = spool_tool()
         if not exe.exists():
             raise RigError("recorder", f"bus listener not built: {exe} is missing "
                            "(run `make firmware`)")
+        self.channel = channel
         self.spool = spool
         self._proc = subprocess.Popen([str(exe), "listen", "--channel", channel,
                                        "--out", str(spool)],
-                                      stdin=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        self._buf = b""
-        self.frames = 0
-        self.drops = 0
-        self.ended = False
-        self.start_ns = 0
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.PIPE, start_new_session=True)
+        self.pid = self._proc.pid
+        self.exit_code: int | None = None  # set by the watcher once it has ended
+        self.ended_ns: int | None = None  # CLOCK_REALTIME when it was seen to end
+        self.err = ""
+        self._asked = False  # stop() was called: an end is no failure
+        self._watcher: threading.Thread | None = None
         deadline = time.monotonic() + ready_timeout_s
         while True:  # the header is written once the socket is bound
             with contextlib.suppress(FileNotFoundError):
@@ -340,57 +411,59 @@ class BusListener:
                 raise RigError("recorder", f"bus listener on {channel} did not start: "
                                f"{err or f'exit code {self._proc.returncode}'}")
             time.sleep(0.005)
-        self._f = spool.open("rb")
-        magic, self.start_ns = SPOOL_HEAD.unpack(self._f.read(SPOOL_HEAD.size))
-        if magic != SPOOL_MAGIC:
-            raise RigError("recorder", f"{spool}: not a can_spool file (magic {magic!r})")
 
-    def read(self) -> np.ndarray:
-        """The records spooled since the last call (frames only; the end record is noted)."""
-        self._buf += self._f.read()
-        n = len(self._buf) // SPOOL_REC.itemsize
-        if n == 0:
-            return np.zeros(0, SPOOL_REC)
-        cut = n * SPOOL_REC.itemsize
-        recs = np.frombuffer(self._buf[:cut], SPOOL_REC)
-        self._buf = self._buf[cut:]
-        end = recs["kind"] == SPOOL_END
-        if end.any():
-            self.ended = True
-            last = recs[end][-1]
-            self.drops = max(self.drops, int(last["drops"]))
-            if int(last["can_id"]) != (self.frames + int((~end).sum())) & 0xFFFFFFFF:
-                raise RigError("recorder", f"{self.spool}: the listener wrote "
-                               f"{int(last['can_id'])} frames, the file holds fewer")
-            recs = recs[~end]
-        if len(recs):
-            self.drops = max(self.drops, int(recs["drops"].max()))
-        self.frames += len(recs)
-        return recs
+    def watch(self) -> None:
+        """Start waiting on it (after any fork: a forked thread would be a dead copy)."""
+        self._watcher = threading.Thread(target=self._wait, name="forcehil-listener-watch",
+                                         daemon=True)
+        self._watcher.start()
 
-    def stop(self, timeout_s: float = 60.0) -> np.ndarray:
-        """Stop listening (what is queued in the socket is still written); the rest."""
+    def _wait(self) -> None:
+        assert self._proc.stderr is not None
+        err = self._proc.stderr.read()  # until it exits
+        self._proc.wait()
+        self.err = err.decode(errors="replace").strip()
+        self.ended_ns = time.time_ns()
+        self.exit_code = self._proc.returncode
+
+    def how_ended(self) -> str:
+        code = self.exit_code
+        if code is None:
+            return "running"
+        if code < 0:
+            with contextlib.suppress(ValueError):
+                return f"killed by {signal.Signals(-code).name}"
+            return f"killed by signal {-code}"
+        return f"exit code {code}" + (f": {self.err}" if self.err else "")
+
+    def failure(self) -> str | None:
+        """Why it ended before the harness stopped it; None while it listens."""
+        if self._asked or self.exit_code is None:
+            return None
+        return (f"can_spool (pid {self.pid}) on {self.channel} ended during the run "
+                f"({self.how_ended()}): the trace has no frames after it")
+
+    def stop(self, timeout_s: float = 60.0) -> dict[str, Any]:
+        """Stop it (it spools what its socket still holds, then an end record); how it
+        ended, for the recorder."""
+        failed = self.failure()
+        self._asked = True
         if self._proc.poll() is None:
             self._proc.send_signal(signal.SIGTERM)
-        try:
-            _, err = self._proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
+        if self._watcher is None:
+            self.watch()
+        assert self._watcher is not None
+        self._watcher.join(timeout_s)
+        if self._watcher.is_alive():
             self._proc.kill()
-            _, err = self._proc.communicate()
-        out = self.read()
-        if self._proc.returncode != 0 or not self.ended:
-            msg = (err or b"").decode(errors="replace").strip()
-            raise RigError("recorder", f"bus listener failed (exit code "
-                           f"{self._proc.returncode}): {msg or 'no end record'}")
-        return out
+            self._watcher.join()
+        return {"pid": self.pid, "exit": self.how_ended(), "failure": failed,
+                "ended_ns": self.ended_ns}
 
     def close(self) -> None:
         if self._proc.poll() is None:
             self._proc.kill()
             self._proc.wait()
-        self._f.close()
-        with contextlib.suppress(OSError):
-            self.spool.unlink()
 
 
 class BusTimeline:
@@ -481,6 +554,11 @@ class BusTimeline:
         self.rows_done = upto_row
         self.rec.write_block(out, rows)
 
+    def tick_of(self, ns: int) -> int:
+        """The tick that was running at CLOCK_REALTIME ``ns`` (0 before the first)."""
+        i = bisect.bisect_right(self.stamps, ns) - 1
+        return self.ticks[i] if i >= 0 else 0
+
     def summary(self, drops: int, frames: int) -> dict[str, Any]:
         lo, hi = self.window
         return {"listener": "can_spool", "frames_recorded": frames, "kernel_drops": drops,
@@ -534,18 +612,39 @@ class RecorderProcess:
     MCAP, the slowest part) works on the other. It ignores SIGINT and SIGTERM and
     finishes the file when the harness says so or when the pipe closes because the
     harness died, so a trace is finished whatever happens to the run.
+
+    On a bus (``listen``) the harness starts the listener itself and keeps a journal of
+    everything it sends (hil/journal.py) beside the trace: a recorder that dies, at any
+    time, costs nothing, since finish() then writes the trace anew from the journal and
+    the listener's spool (rebuild()).
     """
 
     def __init__(self, path: Path, *, listen: str | None = None, **kwargs: Any) -> None:
         """``listen``: a SocketCAN channel to record every frame of from its own socket
         (the frames passed to feed() are then not used); returns once it listens."""
+        self.path = path
+        self.listener: BusListener | None = None
+        self._journal: JournalWriter | None = None
+        self._journal_error: OSError | None = None
+        self._bus_ended = False
+        spool: Path | None = None
+        if listen is not None:
+            spool = spool_path(path)
+            self.listener = BusListener(listen, spool)
+            try:
+                self._journal = JournalWriter(journal_path(path), kwargs)
+            except OSError as e:
+                self.listener.close()
+                raise RigError("recorder", f"cannot write the run's journal: {e}") from e
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, listen, kwargs),
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, spool, kwargs),
                                  daemon=False,
                                  name="forcehil-recorder")
         self._proc.start()
         child.close()
+        if self.listener is not None:
+            self.listener.watch()
         # A writer that lags (MCAP in a loaded VM) must never hold up the tick loop: a
         # blocking pipe write of a block stalled the loop past the drive's SENSOR watchdog.
         # So messages go through an unbounded queue to a thread that does the writes.
@@ -559,15 +658,24 @@ class RecorderProcess:
         self._events_done = 0
         self.listening = listen is not None
         self.result: RecorderResult | None = None
+        self.rebuilt: str | None = None  # why the trace was written anew, if it was
         if self.listening:
             try:
                 self._reply(60.0)
             except RigError:
                 self._proc.join(30)
+                if self.listener is not None:
+                    self.listener.close()
                 raise
 
     def _pump(self) -> None:
         while (msg := self._outbox.get()) is not None:
+            if self._journal is not None and msg[0] != "snapshot":
+                try:
+                    self._journal.write(msg)
+                except OSError as e:  # the run goes on; finish() says so
+                    self._journal_error = e
+                    self._journal = None
             if self._send_error is not None:
                 continue  # the pipe is gone: drop the rest, _send says why
             try:
@@ -576,12 +684,13 @@ class RecorderProcess:
                 self._send_error = e
 
     def _send(self, msg: tuple[Any, ...]) -> None:
-        if self._send_error is not None:
+        # with a journal a dead recorder loses nothing: finish() rebuilds from it
+        if self._send_error is not None and self._journal is None:
             raise RigError("recorder", f"recorder process {self.why_dead() or 'stopped'}"
                            ) from self._send_error
         self._outbox.put(msg)
 
-    def _flush_outbox(self, timeout_s: float) -> None:
+    def _flush_outbox(self, timeout_s: float, check: bool = True) -> None:
         """Wait until the sender thread has handed everything queued to the pipe."""
         self._outbox.put(None)
         self._sender.join(timeout_s)
@@ -591,14 +700,31 @@ class RecorderProcess:
         self._sender = threading.Thread(target=self._pump, name="forcehil-recorder-feed",
                                         daemon=True)
         self._sender.start()
-        if self._send_error is not None:
+        if check and self._send_error is not None:
             raise RigError("recorder", f"recorder process {self.why_dead() or 'stopped'}"
                            ) from self._send_error
 
     def why_dead(self) -> str | None:
         if self._proc.is_alive():
             return None
-        return f"exited with code {self._proc.exitcode}"
+        code = self._proc.exitcode
+        if code is not None and code < 0:
+            with contextlib.suppress(ValueError):
+                return f"was killed by {signal.Signals(-code).name}"
+        return f"exited with code {code}"
+
+    def broken(self) -> tuple[str, str, int] | None:
+        """A part of the recorder that died during the run: (part, why, CLOCK_REALTIME ns
+        when it was seen dead), for the harness to stop the run; None while all is well."""
+        if self.listener is not None:
+            why = self.listener.failure()
+            if why is not None:
+                return "bus listener", why, self.listener.ended_ns or time.time_ns()
+        if self.result is None and (why := self.why_dead()) is not None:
+            lost = "the trace is rebuilt from the run's journal" if self._journal else \
+                "the trace is lost from here on"
+            return "recorder", f"recorder process {why} during the run ({lost})", time.time_ns()
+        return None
 
     def feed(self, frames: list[Frame], record: TickRecord) -> None:
         """Send what arrived since the last call."""
@@ -615,9 +741,16 @@ class RecorderProcess:
         """The tick loop's own counts (frames, stale ACTUATIONs), kept in the trace."""
         self._send(("loop", counters))
 
+    def _stop_listener(self) -> None:
+        if not self._bus_ended:
+            self._bus_ended = True
+            info = self.listener.stop() if self.listener is not None else None
+            self._send(("end_of_bus", info))
+
     def end_of_bus(self, timeout_s: float = 600.0) -> RecorderResult:
-        """The run is over: record what is still queued, stop listening, write it all."""
-        self._send(("end_of_bus",))
+        """The run is over: stop the listener (after the last frame), record what is still
+        queued, write it all."""
+        self._stop_listener()
         return self._reply(timeout_s)
 
     def events(self, fired: list[tuple[int, str, str]], period_s: float) -> None:
@@ -639,11 +772,44 @@ class RecorderProcess:
         return self._reply(timeout_s)
 
     def finish(self, timeout_s: float = 600.0) -> RecorderResult:
-        if self.result is None:
+        """The finished trace; when the recorder died, it is written anew (rebuild())."""
+        if self.result is not None:
+            return self.result
+        self._stop_listener()
+        try:
             self._send(("finish",))
             self.result = self._reply(timeout_s)
             self._proc.join(30)
+        except RigError as e:
+            if self.listener is None:
+                raise
+            self.result = self._rebuild(str(e))
+        self._discard_journal()
         return self.result
+
+    def _rebuild(self, why: str) -> RecorderResult:
+        if self._proc.is_alive():  # it failed but lives on: it must not write the file too
+            self._proc.kill()
+        self._proc.join(30)
+        self._flush_outbox(60.0, check=False)  # the journal holds all that was sent
+        if self._journal is None:
+            raise RigError("recorder", f"{why}; the run's journal could not be written "
+                           f"({self._journal_error}): the trace is lost")
+        self._journal.close()
+        self.rebuilt = (f"the recorder {why}: the trace was written anew from the run's "
+                        f"journal and the bus listener's spool")
+        return rebuild(self.path, note=self.rebuilt)
+
+    def _discard_journal(self) -> None:
+        """The trace holds everything: the journal and the spool are no longer needed."""
+        if self._journal is not None:
+            self._outbox.put(None)
+            self._sender.join(60)
+            self._journal.close()
+        for p in (journal_path(self.path), spool_path(self.path)):
+            if self.listener is not None:
+                with contextlib.suppress(OSError):
+                    p.unlink()
 
     def _reply(self, timeout_s: float) -> RecorderResult:
         t0 = time.monotonic()
@@ -659,88 +825,136 @@ class RecorderProcess:
             raise RigError("recorder", f"recorder failed: {payload}")
         return payload
 
-    def abandon(self) -> None:
-        """Close the pipe; the recorder finishes the file on its own."""
-        self._outbox.put(None)
-        self._sender.join(600)
-        self._conn.close()
-        self._proc.join(600)
+
+class _Recording:
+    """What the recorder does with the harness's messages: the recorder process and
+    rebuild() (a replay of the journal) share it."""
+
+    def __init__(self, rec: RunRecorder, spool: SpoolReader | None, node_id: int,
+                 replay: bool = False) -> None:
+        self.rec = rec
+        self.spool = spool
+        self.bt = BusTimeline(rec, node_id) if spool is not None else None
+        self.replay = replay  # the spool is complete: read it as far as the truth goes
+
+    @property
+    def listening(self) -> bool:
+        return self.bt is not None and self.rec.bus is None
+
+    def drain(self) -> None:
+        assert self.bt is not None and self.spool is not None
+        self.bt.add_frames(self.spool.read())
+        self.bt.flush()
+
+    def _read_frames(self) -> None:
+        bt, spool = self.bt, self.spool
+        assert bt is not None and spool is not None
+        if not self.replay:
+            bt.add_frames(spool.read())
+            return
+        last = bt.stamps[-1] if bt.stamps else 0
+        while bt.max_ts <= last and len(recs := spool.read(8192)):
+            bt.add_frames(recs)
+
+    def handle(self, msg: tuple[Any, ...]) -> RecorderResult | None:
+        """One message; returns the result for those that ask for one."""
+        kind, rec, bt = msg[0], self.rec, self.bt
+        if kind == "block" and bt is not None:
+            bt.add_truth(msg[2])
+            if self.listening:
+                self._read_frames()
+            bt.flush()
+        elif kind == "block":
+            rec.write_block(msg[1], msg[2])
+        elif kind == "window" and bt is not None:
+            lo, hi = msg[1:]
+            bt.window = [lo if lo is not None else bt.window[0],
+                         hi if hi is not None else bt.window[1]]
+        elif kind == "loop":
+            rec.loop = dict(msg[1])
+        elif kind == "end_of_bus":
+            self.end_of_bus(msg[1])
+            return rec.result()
+        elif kind == "event":
+            rec.event(*msg[1:])
+        elif kind == "log":
+            rec.log(*msg[1:])
+        elif kind == "verdicts":
+            rec.verdicts(*msg[1:])
+        elif kind == "snapshot":
+            return rec.result()
+        elif kind == "finish":
+            self.end_of_bus(None)
+            return rec.finish()
+        return None
+
+    def end_of_bus(self, listener: dict[str, Any] | None) -> None:
+        """The listener has stopped (``listener``: how, from the harness; None when the
+        harness could not say): the rest of its file, the bus figures."""
+        rec, bt, spool = self.rec, self.bt, self.spool
+        if bt is None or spool is None or rec.bus is not None:
+            return
+        bt.add_frames(spool.read())
+        bt.flush(final=True)
+        info = listener or {}
+        failure = info.get("failure")
+        rec.bus = {**bt.summary(spool.drops, spool.frames),
+                   "listener_end_record": spool.ended,
+                   "listener_exit": info.get("exit"),
+                   "listener_failure": failure,
+                   "listener_last_frame_ns": spool.last_ns or None}
+        if spool.drops:
+            rec.log_last("error", f"the kernel dropped {spool.drops} frame(s) before "
+                    "the bus listener read them: the trace misses them")
+        if failure or not spool.ended:
+            last = bt.tick_of(spool.last_ns) * rec.period_s
+            rec.log_last("error", f"{failure or 'the bus listener left no end record'}"
+                    f" (its last frame at t = {last:.4f} s)")
+
+    def harness_gone(self) -> None:
+        """The pipe closed without a finish: the harness died. Its listener stops with it
+        (PR_SET_PDEATHSIG) and writes an end record: wait a little for that."""
+        if self.listening and self.spool is not None:
+            deadline = time.monotonic() + 5.0
+            while not self.spool.ended and time.monotonic() < deadline:
+                self.drain()
+                time.sleep(0.05)
+        with contextlib.suppress(RigError):
+            self.end_of_bus(None)
+        self.rec.log_last("error", "harness stopped without finishing the run")
+        self.rec.finish()
 
 
-def _end_of_bus(rec: RunRecorder, lis: BusListener | None, bt: BusTimeline | None) -> None:
-    if lis is None or bt is None or rec.bus is not None:
-        return
-    bt.add_frames(lis.stop())
-    bt.flush(final=True)
-    rec.bus = bt.summary(lis.drops, lis.frames)
-    lis.close()
-    if lis.drops:
-        rec.log(rec.last_s, "error", f"the kernel dropped {lis.drops} frame(s) before the "
-                "bus listener read them: the trace misses them")
-
-
-def _serve(conn: Connection, parent_end: Connection, path: Path, listen: str | None,
+def _serve(conn: Connection, parent_end: Connection, path: Path, spool: Path | None,
            kwargs: dict[str, Any]) -> None:
     parent_end.close()  # else the pipe never reads EOF when the harness dies
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     rec: RunRecorder | None = None
-    lis: BusListener | None = None
-    bt: BusTimeline | None = None
+    core: _Recording | None = None
     try:
         rec = RunRecorder(path, **kwargs)
-        if listen is not None:
-            spool = Path(tempfile.gettempdir()) / f"forcehil-spool-{os.getpid()}.bin"
-            lis = BusListener(listen, spool)
-            bt = BusTimeline(rec, kwargs["node_id"])
+        core = _Recording(rec, None if spool is None else SpoolReader(spool), kwargs["node_id"])
+        if spool is not None:
             conn.send(("ok", None))
         # The writer may lag and catch up: the tick loop, the drive and the listener (already
         # started, so it keeps its priority) come first when the CPUs are contended.
         with contextlib.suppress(OSError):
             os.nice(WRITER_NICE)
         while True:
-            if lis is not None and bt is not None and rec.bus is None:
-                # drain the spool while the harness is quiet; it never waits on us
-                if not conn.poll(0.02):
-                    bt.add_frames(lis.read())
-                    bt.flush()
-                    continue
+            # drain the spool while the harness is quiet; it never waits on us
+            if core.listening and not conn.poll(0.02):
+                core.drain()
+                continue
             try:
                 msg = conn.recv()
             except EOFError:  # the harness died: finish what we have
-                with contextlib.suppress(RigError):
-                    _end_of_bus(rec, lis, bt)
-                rec.log(rec.last_s, "error", "harness stopped without finishing the run")
-                rec.finish()
+                core.harness_gone()
                 return
-            kind = msg[0]
-            if kind == "block" and bt is not None:
-                bt.add_truth(msg[2])
-                if lis is not None and rec.bus is None:
-                    bt.add_frames(lis.read())
-                bt.flush()
-            elif kind == "block":
-                rec.write_block(msg[1], msg[2])
-            elif kind == "window" and bt is not None:
-                lo, hi = msg[1:]
-                bt.window = [lo if lo is not None else bt.window[0],
-                             hi if hi is not None else bt.window[1]]
-            elif kind == "loop":
-                rec.loop = dict(msg[1])
-            elif kind == "end_of_bus":
-                _end_of_bus(rec, lis, bt)
-                conn.send(("ok", rec.result()))
-            elif kind == "event":
-                rec.event(*msg[1:])
-            elif kind == "log":
-                rec.log(*msg[1:])
-            elif kind == "verdicts":
-                rec.verdicts(*msg[1:])
-            elif kind == "snapshot":
-                conn.send(("ok", rec.result()))
-            elif kind == "finish":
-                _end_of_bus(rec, lis, bt)
-                conn.send(("ok", rec.finish()))
+            reply = core.handle(msg)
+            if msg[0] in ("end_of_bus", "snapshot", "finish"):
+                conn.send(("ok", reply))
+            if msg[0] == "finish":
                 return
     except Exception as e:  # report, then let the file be finished
         with contextlib.suppress(Exception):
@@ -750,5 +964,40 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, listen: str | N
                 rec.finish()
         raise
     finally:
-        if lis is not None:
-            lis.close()
+        if core is not None and core.spool is not None:
+            core.spool.close()
+
+
+def rebuild(trace: Path, out: Path | None = None, note: str | None = None,
+            extra_metadata: dict[str, dict[str, str]] | None = None) -> RecorderResult:
+    """Write ``trace`` (or ``out``) anew from the run's journal and the bus listener's
+    spool beside it: every frame spooled and every truth row the harness sent. ``note``
+    goes to the trace's log."""
+    jpath, spath = journal_path(trace), spool_path(trace)
+    for p in (jpath, spath):
+        if not p.exists():
+            raise RigError("recorder", f"cannot rebuild {trace}: {p.name} is missing")
+    out = out or trace
+    tmp = out.with_name(out.name + ".part")
+    msgs = read_journal(jpath)
+    first = next(msgs, None)
+    if first is None or first[0] != "init":
+        raise RigError("recorder", f"cannot rebuild {trace}: {jpath.name} has no start record")
+    kw = {k: first[1][k] for k in ("bus", "node_id", "period_s", "metadata", "attachments")}
+    rec = RunRecorder(tmp, **kw)
+    spool = SpoolReader(spath)
+    try:
+        for name, meta in (extra_metadata or {}).items():
+            rec.add_metadata(name, meta)
+        core = _Recording(rec, spool, int(kw["node_id"]), replay=True)
+        for msg in msgs:
+            if msg[0] not in ("snapshot", "finish"):
+                core.handle(msg)
+        core.end_of_bus(None)
+        if note:
+            rec.log_last("warning", note)
+        res = rec.finish()
+    finally:
+        spool.close()
+    tmp.replace(out)
+    return res

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import json
 import os
@@ -242,9 +243,14 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                         f" all {len(scn.firmware)} read back equal")
                 r = rec
 
-                def flush(_k: int) -> None:
+                def flush(k: int) -> None:
                     r.feed(frames, record)
                     r.events(timeline.fired, scn.period_s)
+                    # a dead listener or recorder stops the run within a block of ticks
+                    if (broken := r.broken()) is not None:
+                        part, why, seen_ns = broken
+                        at = bisect.bisect_right(record.wall_ns, seen_ns) - 1
+                        raise RigError(part, why, tick=record.tick[at] if at >= 0 else k)
 
                 _discard_queued(bus)
                 rec.window(start_ns=time.time_ns())
@@ -252,18 +258,23 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                                                 frames,
                                       ack_timeout_s=ack_timeout_s, on_block=flush,
                                       alive=None if fw is None else fw.why_dead, stop=stop)
+                if result.error is None:
+                    for w in scn.notes + _plant_warnings(plant):
+                        rec.log(scn.duration_s, "warning", w)
+                    bus.send_command(0, 0.0)
+                    frames_after[0] += 1
+                    if timeline.ended:
+                        rec.log(len(record) * scn.period_s, "info",
+                                f"an end event ended the run after {len(record)} of "
+                                f"{scn.n_ticks} ticks")
+                # However the loop ended, what the drive still sends is taken in and counted
+                # before the counting window closes, so the trace is checked against
+                # counters that cover what it recorded.
+                with contextlib.suppress(OSError):
+                    frames_after[1] += drain(bus, frames, len(record))
+                rec.window(end_ns=time.time_ns())
                 if result.error is not None:
                     raise result.error
-                for w in scn.notes + _plant_warnings(plant):
-                    rec.log(scn.duration_s, "warning", w)
-                bus.send_command(0, 0.0)
-                frames_after[0] += 1
-                if timeline.ended:
-                    rec.log(len(record) * scn.period_s, "info",
-                            f"an end event ended the run after {len(record)} of "
-                            f"{scn.n_ticks} ticks")
-                frames_after[1] += drain(bus, frames, len(record))
-                rec.window(end_ns=time.time_ns())
             except PlantError as e:
                 raise RigBrokenError("plant", str(e)) from e
             except RigError as e:
@@ -309,7 +320,13 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
             else:
                 rec.log(len(record) * scn.period_s, "error", str(error))
-            rec_result = rec.finish()
+        except RigError as e:
+            error = error or RigBrokenError("recorder", str(e))
+            measurements = []
+            with contextlib.suppress(RigError):
+                rec.log(len(record) * scn.period_s, "error", str(error))
+        try:
+            rec_result = rec.finish()  # written anew from the journal if the recorder died
         except RigError as e:
             error = error or RigBrokenError("recorder", str(e))
             measurements = []
@@ -356,6 +373,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         },
         "warnings": scn.notes + _plant_warnings(plant),
         "trace": str(out_dir / "trace.mcap") if rec is not None else None,
+        "trace_rebuilt": None if rec is None else rec.rebuilt,
         "trace_counts": None if rec_result is None else rec_result.counts,
         "bus": None if rec_result is None else rec_result.bus,
     }

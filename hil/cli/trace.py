@@ -163,8 +163,12 @@ def run_recover(args: argparse.Namespace) -> int:
         print(f"{args.file}: was already finished; copied anyway")
     for p in r.problems:
         print(f"found: {p}")
-    print(f"recovered {r.total} messages from {r.good_bytes} of {r.source_bytes} bytes "
-          f"into {r.out}")
+    if r.rebuilt:
+        print(f"rebuilt {r.total} messages from the run's journal and bus spool beside "
+              f"{args.file} ({r.source_bytes} bytes, not used) into {r.out}")
+    else:
+        print(f"recovered {r.total} messages from {r.good_bytes} of {r.source_bytes} bytes "
+              f"into {r.out}")
     if r.salvaged_messages:
         print(f"  ({r.salvaged_messages} of them from the chunk the cut runs through, whose "
               "CRC cannot be checked)")

@@ -5,6 +5,10 @@ order), metadata, attachments and messages (same times and sequence numbers). Th
 complete messages at the start of a chunk that the cut runs through are kept too; they
 have no CRC to check (it covers the whole chunk), which the report says. A metadata
 record `forcehil.recovery` says where the copy came from and what was lost.
+
+When the run left its journal and the bus listener's spool beside the trace (hil/journal.py:
+its recorder or the harness died before the trace was finished), the copy is written anew
+from them instead, which loses nothing: every spooled frame and every truth row sent.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
+from hil.journal import journal_path, spool_path
 from hil.trace.errors import TraceError
 from hil.trace.mcapfile import McapScan, scan_mcap
 from hil.trace.model import RECOVERY_META_NAME
@@ -33,6 +38,7 @@ class Recovery:
     source_bytes: int = 0
     good_bytes: int = 0
     was_finished: bool = False
+    rebuilt: bool = False  # written anew from the run's journal and spool
 
     @property
     def total(self) -> int:
@@ -47,6 +53,8 @@ def recover(path: Path, out: Path | None = None) -> Recovery:
     out = out or default_out(path)
     if out.resolve() == path.resolve():
         raise TraceError(path, "the recovered copy must go to another file (--out)")
+    if journal_path(path).exists() and spool_path(path).exists():
+        return _rebuild(path, out)
     scan = scan_mcap(path, salvage=True)
     if not scan.channels and not scan.metadata and not scan.attachments:
         raise TraceError(path, "nothing to recover: no complete chunk, channel, metadata or "
@@ -54,6 +62,30 @@ def recover(path: Path, out: Path | None = None) -> Recovery:
     rec = Recovery(path, out, problems=list(scan.problems), source_bytes=scan.size,
                    good_bytes=scan.good_until, was_finished=scan.finished)
     _write(scan, out, rec)
+    return rec
+
+
+def _rebuild(path: Path, out: Path) -> Recovery:
+    """The run left its journal and spool (its recorder died, or the harness): the trace
+    is written anew from them, which loses nothing the run had sent or spooled."""
+    from hil.recorder import rebuild
+    from plant_emulator.errors import RigError
+
+    size = path.stat().st_size if path.exists() else 0
+    meta = {"source": path.name, "source_bytes": str(size),
+            "rebuilt_from": f"{journal_path(path).name}, {spool_path(path).name}",
+            "problems": ""}
+    try:
+        rebuild(path, out, extra_metadata={RECOVERY_META_NAME: meta})
+    except (RigError, ValueError, OSError, KeyError) as e:
+        raise TraceError(path, f"cannot rebuild from the run's journal and spool: {e}") from e
+    scan = scan_mcap(out)
+    rec = Recovery(path, out, source_bytes=size, good_bytes=size, rebuilt=True)
+    topics = {cid: c.topic for cid, c in scan.channels.items()}
+    for m in scan.messages:
+        t = topics[m.channel_id]
+        rec.messages[t] += 1
+        rec.last_log_time_ns[t] = max(rec.last_log_time_ns.get(t, 0), m.log_time)
     return rec
 
 

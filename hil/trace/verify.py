@@ -18,7 +18,7 @@ from typing import Any
 
 from hil.trace.errors import TraceError
 from hil.trace.mcapfile import McapScan, scan_mcap
-from hil.trace.model import EVENTS_TOPIC, Trace
+from hil.trace.model import EVENTS_TOPIC, RECOVERY_META_NAME, TRUTH_TOPIC, Trace
 from protocols import frame_id
 from protocols.codec import MessageCodec
 
@@ -229,6 +229,9 @@ def _check_frames(trace: Trace, rep: Report) -> None:
     derived = {"late": 0, "missing": 0, "malformed": 0}
     last_tick: int | None = None
     last_report: tuple[dict[str, float], dict[str, int], int] | None = None
+    sensor_ticks: set[int] = set()
+    sensor_times: list[int] = []  # publish times of the SENSOR frames
+    last_drive_ns = -1  # publish time of the drive's last frame
     for topic in topics:
         for r in trace.records(topic):
             d = r.data
@@ -239,6 +242,11 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                 tx += 1
             else:
                 rx += 1
+                if cid in drive_side:
+                    last_drive_ns = max(last_drive_ns, r.publish_time_ns)
+            if cid == ids["SENSOR"] and len(data) == SENSOR_LEN:
+                sensor_ticks.add(int.from_bytes(data[:3], "little"))
+                sensor_times.append(r.publish_time_ns)
             # the loop counts what it sent and what its socket took in between these
             if lo is not None and hi is not None and lo < r.publish_time_ns <= hi:
                 if cid in plant_side:
@@ -264,6 +272,8 @@ def _check_frames(trace: Trace, rep: Report) -> None:
             elif cid == ids["STATUS_COUNTERS"] and len(data) == counters_codec.length:
                 last_report = (counters_codec.decode(data), dict(derived), r.log_time_ns)
     rep.notes.append(f"frames: {tx} from the plant/host side, {rx} from the drive")
+    if trace.recovered:
+        _note_recovery(trace, bus, rep)
     if bus is not None:
         rep.notes.append(f"bus listener: {bus.get('frames_recorded')} frames recorded, "
                          f"{bus.get('kernel_drops')} dropped by the kernel")
@@ -271,9 +281,15 @@ def _check_frames(trace: Trace, rep: Report) -> None:
         if drops:
             rep.problem("bus", f"the kernel dropped {drops} frame(s) before the recorder's "
                         "listener read them: the trace misses them")
-        if not trace.recovered and bus.get("frames_recorded") != n_frames:
+        if bus.get("frames_recorded") != n_frames:
             rep.problem("bus", f"the listener recorded {bus.get('frames_recorded')} frames, "
                         f"the trace holds {n_frames}")
+        if bus.get("listener_failure"):
+            rep.problem("bus", f"the bus listener {bus['listener_failure']}")
+        elif bus.get("listener_end_record") is False:
+            rep.problem("bus", "the bus listener left no end record "
+                        f"({bus.get('listener_exit') or 'it did not stop cleanly'}): frames "
+                        "after its last one may be missing")
 
     faults = _fault_events(trace)
     if faults:
@@ -281,11 +297,17 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                          "compared with the loop's or the drive's counters, which the "
                          "faults make differ on purpose")
         last_report = None
+    else:
+        _check_sensor_per_tick(trace, sensor_ticks, rep)
     loop = trace.metadata.get("forcehil.loop", {})
+    if lo is not None and hi is None and not faults:
+        rep.notes.append("the loop's counting window was never closed (a run recorded "
+                         "before early ends closed it): frames not compared with the loop's "
+                         "counters")
     if lo is not None and hi is not None and not faults:
         rep.notes.append(f"frames while the loop counted: {win_tx} from the plant/host "
                          f"side, {win_rx} from the drive")
-    if loop and lo is not None and hi is not None and not faults and not trace.recovered:
+    if loop and lo is not None and hi is not None and not faults:
         for key, have in (("frames_tx", win_tx), ("frames_rx", win_rx)):
             if key in loop and int(loop[key]) != have:
                 side = "plant/host side" if key == "frames_tx" else "drive"
@@ -293,15 +315,21 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                             f"forcehil.loop), the trace holds {have} frames from the {side} "
                             "while it counted")
     summary = trace.path.parent / "summary.json"
-    if summary.exists() and not trace.recovered and not faults:
+    if summary.exists() and not faults:
         if lo is not None and hi is not None:
             _check_summary_json(summary, trace, win_tx, win_rx, rep, in_window=True)
-        else:
+        elif lo is None:
             _check_summary_json(summary, trace, tx, rx, rep)
     if bus is not None and not faults and last_report is not None:
-        # the drive answers every SENSOR it accepts with one ACTUATION
+        # the drive answers every SENSOR it accepts with one ACTUATION; those after its
+        # last frame found it gone (a run cut short by a dead drive)
         said = last_report[0]
-        accepted = by_id[ids["SENSOR"]] - int(said.get("late", 0)) - int(said.get("malformed", 0))
+        unanswered = sum(1 for t in sensor_times if t > last_drive_ns)
+        if unanswered:
+            rep.notes.append(f"{unanswered} SENSOR frame(s) after the drive's last frame: "
+                             "not answered, the drive had stopped")
+        accepted = by_id[ids["SENSOR"]] - unanswered - int(said.get("late", 0)) \
+            - int(said.get("malformed", 0))
         if by_id[ids["ACTUATION"]] != accepted and int(said.get("malformed", 0)) == 0:
             rep.problem("counters", f"{by_id[ids['ACTUATION']]} ACTUATION frames for "
                         f"{accepted} SENSOR frames the drive accepted (its STATUS_COUNTERS: "
@@ -332,6 +360,46 @@ def _check_frames(trace: Trace, rep: Report) -> None:
         if trace.count(tel) > most:
             rep.problem("decoded", f"{tel}: {trace.count(tel)} messages, more than the "
                         f"{most} complete pairs of TELEMETRY frames")
+
+
+def _check_sensor_per_tick(trace: Trace, sensor_ticks: set[int], rep: Report) -> None:
+    """The plant sends one SENSOR a tick: /plant/truth ticks after the last SENSOR frame
+    are ticks whose frames the trace lacks (a listener that died, a recording cut short).
+    Gaps inside the record are the drive's counters' to explain (checked below)."""
+    if TRUTH_TOPIC not in trace.topics:
+        return
+    ticks = [int(r.data["tick"]) for r in trace.records(TRUTH_TOPIC)
+             if isinstance(r.data.get("tick"), int)]
+    missing: list[int] = []
+    for k in reversed(ticks):
+        if k & TICK_MASK in sensor_ticks:
+            break
+        missing.append(k)
+    if missing:
+        first, last = missing[-1], missing[0]
+        rep.problem("frames", f"the frames end before {TRUTH_TOPIC}: its last {len(missing)} "
+                    f"ticks ({first}-{last}, t = {first * trace.period_s:.4f} to "
+                    f"{last * trace.period_s:.4f} s) have no SENSOR frame in the trace: it "
+                    "lacks their frames")
+
+
+def _note_recovery(trace: Trace, bus: dict[str, Any] | None, rep: Report) -> None:
+    """What a recovered trace is and what it cannot be checked against."""
+    meta = trace.metadata.get(RECOVERY_META_NAME, {})
+    if meta.get("rebuilt_from"):
+        rep.notes.append(f"recovered: rebuilt from {meta['rebuilt_from']} (the run's journal "
+                         "and bus spool)")
+    else:
+        rep.notes.append(f"recovered: copied from {meta.get('complete_bytes', '?')} complete "
+                         f"of {meta.get('source_bytes', '?')} bytes of "
+                         f"{meta.get('source', '?')}")
+    lacks = [name for name, have in (("forcehil.bus", bus is not None),
+                                     ("forcehil.loop", "forcehil.loop" in trace.metadata))
+             if not have]
+    if lacks:
+        rep.notes.append(f"recovered without {' and '.join(lacks)} (written when a trace is "
+                         "finished): frames not compared with the listener's count, its "
+                         "kernel drops or the loop's counters")
 
 
 def _count(c: dict[str, int], key: str, n: int = 1) -> None:
@@ -365,13 +433,18 @@ def _check_summary_json(path: Path, trace: Trace, tx: int, rx: int, rep: Report,
         rep.problem("summary.json", f"{path}: cannot read: {e}")
         return
     named = summ.get("trace")
-    if named and Path(named).name != trace.path.name:
+    source = trace.metadata.get(RECOVERY_META_NAME, {}).get("source")
+    if named and Path(named).name not in (trace.path.name, source):
         rep.notes.append(f"{path} describes {Path(named).name}, not this file: not compared")
         return
-    if in_window and summ.get("error"):
-        rep.notes.append(f"{path}: the run ended in an error: its frame counters are not "
-                         "compared")
-        return
+    ticks = (summ.get("metrics") or {}).get("ticks")
+    if trace.recovered and isinstance(ticks, int):
+        have = trace.count(TRUTH_TOPIC)
+        if have < ticks:
+            rep.problem("recovered", f"the run made {ticks} ticks ({path}), the recovered "
+                        f"trace holds {have}: the last {ticks - have} ticks and their frames "
+                        "are missing")
+            return
     metrics = summ.get("metrics") or {}
     for key, have in (("frames_tx", tx), ("frames_rx", rx)):
         want = metrics.get(key)
