@@ -135,7 +135,9 @@ static uint32_t kernel_drops(int fd)
 
 static int listen_cmd(const char *channel, const char *out)
 {
-    /* the recorder that started us is the only reader: stop with it */
+    /* the harness that started us (in a session of its own, so a terminal's Ctrl-C to its
+     * process group does not reach us) stops us after the run's last frame, or dies: then
+     * stop with it */
     const pid_t parent = getppid();
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != parent) {
