@@ -8,7 +8,7 @@
  *
  * listen: its own raw CAN socket on CH (like candump), a large receive buffer, the
  * kernel's receive time of every frame (SO_TIMESTAMPNS) and the socket's drop counter
- * (SO_RXQ_OVFL). Frames go to FILE as fixed-size records as fast as they come, so the
+ * (SO_RXQ_OVFL). Frames go to FILE as fixed-size records within 20 ms, so the
  * MCAP writer, which is slower, can lag behind and drain the file at its own pace without
  * the socket ever overflowing. SIGTERM (or the parent's death) reads what is still queued,
  * appends an end record with the final drop count and exits 0.
@@ -32,6 +32,7 @@
 #include <linux/can/raw.h>
 #include <linux/sock_diag.h>
 #include <net/if.h>
+#include <poll.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -48,6 +49,12 @@
 #define BATCH 256
 #define RCVBUF_BYTES (64 << 20)
 #define REC_BYTES 32
+/* Records are written in batches: at most this much later than the first of a batch, or
+ * when OUT_RECS are pending. A write to the run folder costs milliseconds on the VM's 9p
+ * share; one a frame would take the listener's time, and a listener that is killed loses
+ * its whole future anyway. */
+#define FLUSH_NS 20000000u
+#define OUT_RECS 4096
 
 #ifndef SO_RXQ_OVFL
 #define SO_RXQ_OVFL 40
@@ -179,10 +186,37 @@ static int listen_cmd(const char *channel, const char *out)
     static char ctl[BATCH][CMSG_SPACE(sizeof(struct timespec)) + CMSG_SPACE(sizeof(uint32_t))];
     static struct iovec iov[BATCH];
     static struct mmsghdr msgs[BATCH];
-    static unsigned char buf[BATCH * REC_BYTES];
+    static unsigned char buf[OUT_RECS * REC_BYTES];
     uint32_t drops = 0, written = 0;
+    int pending = 0;
+    uint64_t first_ns = 0; /* CLOCK_MONOTONIC when the oldest pending record was read */
     for (;;) {
-        for (int i = 0; i < BATCH; i++) {
+        if (pending > 0 && (pending == OUT_RECS || now_ns(CLOCK_MONOTONIC) - first_ns >= FLUSH_NS)) {
+            if (write_all(ofd, buf, (size_t)pending * REC_BYTES) != 0) {
+                fprintf(stderr, "can_spool: write %s: %s\n", out, strerror(errno));
+                return 2;
+            }
+            written += (uint32_t)pending;
+            pending = 0;
+        }
+        if (!g_stop) {
+            int wait_ms = -1;
+            if (pending > 0) {
+                const uint64_t age = now_ns(CLOCK_MONOTONIC) - first_ns;
+                wait_ms = age >= FLUSH_NS ? 0 : (int)((FLUSH_NS - age) / 1000000u) + 1;
+            }
+            struct pollfd pfd = {fd, POLLIN, 0};
+            const int r = poll(&pfd, 1, wait_ms);
+            if (r < 0 && errno != EINTR) {
+                fprintf(stderr, "can_spool: poll: %s\n", strerror(errno));
+                return 2;
+            }
+            if (r <= 0) {
+                continue; /* a flush is due, or the stop request came */
+            }
+        }
+        const int room = OUT_RECS - pending < BATCH ? OUT_RECS - pending : BATCH;
+        for (int i = 0; i < room; i++) {
             iov[i].iov_base = &frames[i];
             iov[i].iov_len = sizeof frames[i];
             memset(&msgs[i], 0, sizeof msgs[i]);
@@ -192,16 +226,22 @@ static int listen_cmd(const char *channel, const char *out)
             msgs[i].msg_hdr.msg_controllen = sizeof ctl[i];
         }
         /* after the stop request: only what is already queued, then the end record */
-        const int n = recvmmsg(fd, msgs, BATCH, g_stop ? MSG_DONTWAIT : MSG_WAITFORONE, NULL);
+        const int n = recvmmsg(fd, msgs, (unsigned)room, MSG_DONTWAIT, NULL);
         if (n < 0) {
             if (errno == EINTR) {
                 continue;
             }
             if (errno == EAGAIN || errno == EWOULDBLOCK) {
-                break;
+                if (g_stop) {
+                    break;
+                }
+                continue;
             }
             fprintf(stderr, "can_spool: recvmmsg: %s\n", strerror(errno));
             return 2;
+        }
+        if (n > 0 && pending == 0) {
+            first_ns = now_ns(CLOCK_MONOTONIC);
         }
         for (int i = 0; i < n; i++) {
             uint64_t ts = 0;
@@ -221,7 +261,7 @@ static int listen_cmd(const char *channel, const char *out)
             if (ts == 0) { /* no timestamp (should not happen): the time of reading */
                 ts = now_ns(CLOCK_REALTIME);
             }
-            unsigned char *r = buf + (size_t)i * REC_BYTES;
+            unsigned char *r = buf + (size_t)(pending + i) * REC_BYTES;
             memset(r, 0, REC_BYTES);
             const struct can_frame *f = &frames[i];
             put_u64(r, ts);
@@ -230,11 +270,14 @@ static int listen_cmd(const char *channel, const char *out)
             r[16] = f->can_dlc > 8 ? 8 : f->can_dlc;
             memcpy(r + 24, f->data, r[16]);
         }
-        if (write_all(ofd, buf, (size_t)n * REC_BYTES) != 0) {
+        pending += n;
+    }
+    if (pending > 0) {
+        if (write_all(ofd, buf, (size_t)pending * REC_BYTES) != 0) {
             fprintf(stderr, "can_spool: write %s: %s\n", out, strerror(errno));
             return 2;
         }
-        written += (uint32_t)n;
+        written += (uint32_t)pending;
     }
     const uint32_t k_drops = kernel_drops(fd);
     unsigned char end[REC_BYTES];
