@@ -723,7 +723,8 @@ class RecorderProcess:
             if why is not None:
                 return "bus listener", why, self.listener.ended_ns or time.time_ns()
         if self.result is None and (why := self.why_dead()) is not None:
-            lost = "the trace is rebuilt from the run's journal" if self._journal else \
+            lost = "the trace is written anew from the run's journal and bus spool" \
+                if self._journal else \
                 "the trace is lost from here on"
             return "recorder", f"recorder process {why} during the run ({lost})", time.time_ns()
         return None

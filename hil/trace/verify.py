@@ -326,8 +326,9 @@ def _check_frames(trace: Trace, rep: Report) -> None:
         said = last_report[0]
         unanswered = sum(1 for t in sensor_times if t > last_drive_ns)
         if unanswered:
-            rep.notes.append(f"{unanswered} SENSOR frame(s) after the drive's last frame: "
-                             "not answered, the drive had stopped")
+            rep.notes.append(f"{unanswered} SENSOR frame(s) after the drive's last frame in "
+                             "the trace: their answers are not in it (the drive or the "
+                             "recording stopped)")
         accepted = by_id[ids["SENSOR"]] - unanswered - int(said.get("late", 0)) \
             - int(said.get("malformed", 0))
         if by_id[ids["ACTUATION"]] != accepted and int(said.get("malformed", 0)) == 0:

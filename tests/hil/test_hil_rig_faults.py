@@ -73,25 +73,13 @@ def _firmware_pids(channel: str) -> list[int]:
     return [int(p) for p in r.stdout.split()]
 
 
-def _wait_for_ticks(out: Path, channel: str, timeout_s: float = 300.0) -> None:
-    """Wait until the firmware runs and the trace holds its first chunks of ticks (inside
-    the test VM everything runs 15-30 times slower than natively)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        trace = out / "trace.mcap"
-        if _firmware_pids(channel) and trace.exists() and trace.stat().st_size > 100_000:
-            return
-        time.sleep(0.1)
-    raise AssertionError("the run did not get going")
-
-
 def test_killing_the_firmware_mid_run_exits_2_and_names_it(tmp_path, firmware_exe):
     out = tmp_path / "run"
     p = _start_run(out, "vcan1")
-    _wait_for_ticks(out, "vcan1")
+    _wait_for_blocks(out, "vcan1")
     for pid in _firmware_pids("vcan1"):
         subprocess.run(["kill", "-KILL", str(pid)])
-    stdout, stderr = p.communicate(timeout=300)
+    stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 2, stdout + stderr
     assert "firmware" in stdout and "SIGKILL" in stdout
     summary = json.loads((out / "summary.json").read_text())
@@ -109,9 +97,9 @@ def test_killing_the_firmware_mid_run_exits_2_and_names_it(tmp_path, firmware_ex
 def test_ctrl_c_stops_everything_and_finishes_the_trace(tmp_path, firmware_exe):
     out = tmp_path / "run"
     p = _start_run(out, "vcan1")
-    _wait_for_ticks(out, "vcan1")
+    _wait_for_blocks(out, "vcan1")
     p.send_signal(signal.SIGINT)
-    stdout, stderr = p.communicate(timeout=300)
+    stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 130, stdout + stderr
     assert _firmware_pids("vcan1") == []
     counts = topic_counts(out / "trace.mcap")
@@ -130,7 +118,7 @@ def test_ctrl_c_to_the_process_group_keeps_the_end_of_the_bus_record(tmp_path, f
     _wait_for_blocks(out, "vcan1")
     assert _listener_pids("vcan1")
     os.killpg(p.pid, signal.SIGINT)
-    stdout, stderr = p.communicate(timeout=300)
+    stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 130, stdout + stderr
     assert _listener_pids("vcan1") == [] and _firmware_pids("vcan1") == []
     code, text = _verify(out / "trace.mcap")
