@@ -77,6 +77,13 @@ def test_sensor_gaps_agree_with_the_drives_missing_counter(tmp_path: Path) -> No
     assert rep.ok, rep.problems
 
 
+def test_frames_that_end_before_the_truth_are_missing(tmp_path: Path) -> None:
+    # a listener that died: /plant/truth runs on, the SENSOR frames stop (issue 11, item 5)
+    make_run(tmp_path, drop_sensor_ticks=tuple(range(150, 200)))
+    rep = verify(tmp_path / "trace.mcap")
+    assert any("its last 50 ticks (150-199" in p for p in rep.problems), rep.problems
+
+
 def test_messages_are_checked_against_their_schema(tmp_path: Path) -> None:
     f = tmp_path / "bad.mcap"
     with f.open("wb") as out:
