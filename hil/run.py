@@ -270,9 +270,11 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 # However the loop ended, what the drive still sends is taken in and counted
                 # before the counting window closes, so the trace is checked against
                 # counters that cover what it recorded.
+                window_end = time.time_ns()
                 with contextlib.suppress(OSError):
-                    frames_after[1] += drain(bus, frames, len(record))
-                rec.window(end_ns=time.time_ns())
+                    n_after, window_end = drain(bus, frames, len(record))
+                    frames_after[1] += n_after
+                rec.window(end_ns=window_end)
                 if result.error is not None:
                     raise result.error
             except PlantError as e:

@@ -487,12 +487,17 @@ def run_lockstep(
 
 
 def drain(bus: Bus, frames: list[Frame], tick: int, quiet_s: float = 0.05,
-          max_s: float = 1.0) -> int:
-    """Receive what the drive still sends (telemetry of the last tick, STATUS)."""
+          max_s: float = 1.0) -> tuple[int, int]:
+    """Receive what the drive still sends (telemetry of the last tick, STATUS); the number
+    of frames and the CLOCK_REALTIME before the last, quiet wait: every frame the kernel
+    received before it has been read (one received later may not have been)."""
     bus.sock.settimeout(quiet_s)
     n = 0
     deadline = time.monotonic() + max_s
-    while time.monotonic() < deadline:
+    while True:
+        quiet_from = time.time_ns()
+        if time.monotonic() >= deadline:
+            break
         try:
             buf = bus.sock.recv(16)
         except TimeoutError:
@@ -500,4 +505,4 @@ def drain(bus: Bus, frames: list[Frame], tick: int, quiet_s: float = 0.05,
         cid, dlc, d = CAN_FRAME.unpack(buf)
         frames.append(Frame(tick, time.monotonic_ns(), cid, d[:dlc], RX))
         n += 1
-    return n
+    return n, quiet_from
