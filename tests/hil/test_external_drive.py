@@ -21,15 +21,24 @@ NODE = 4
 
 
 def _run(out: Path, node: int) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--out",
-                           str(out), "--channel", CHANNEL, "--drive", "external", "--node-id",
-                           str(node)], cwd=ROOT, capture_output=True, text=True, timeout=1200)
+    # output to files: the recorder's processes outlive `hil run` by a moment, and a pipe
+    # they inherited would hold subprocess.run until they close it
+    out.mkdir(parents=True, exist_ok=True)
+    log = out / "hil-run.log"
+    with log.open("w") as f:
+        p = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--out",
+                            str(out), "--channel", CHANNEL, "--drive", "external",
+                            "--node-id", str(node)], cwd=ROOT, stdout=f,
+                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, timeout=900)
+    return subprocess.CompletedProcess(p.args, p.returncode, log.read_text(), "")
 
 
 def test_table1_on_a_drive_the_harness_did_not_start(tmp_path, firmware_exe):
     # its own watchdog must outlast a round trip of the emulated machine
+    fw_log = (tmp_path / "firmware.log").open("w")
     fw = subprocess.Popen([str(firmware_exe), "--channel", CHANNEL, "--node-id", str(NODE),
-                           "--watchdog-timeout-ms", "60000"], stderr=subprocess.PIPE, text=True)
+                           "--watchdog-timeout-ms", "60000"], stdout=fw_log,
+                          stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     try:
         time.sleep(1.0)
         out = _run(tmp_path / "run", NODE)
@@ -43,6 +52,7 @@ def test_table1_on_a_drive_the_harness_did_not_start(tmp_path, firmware_exe):
     finally:
         fw.terminate()
         fw.wait(timeout=10)
+        fw_log.close()
 
 
 def test_no_drive_at_the_node_id_is_named(tmp_path):

@@ -119,10 +119,9 @@ static void pump(void)
     }
 }
 
-/* Send a request, return the response length (0: none); resp gets it. */
-static uint16_t req(const uint8_t *r, uint16_t n, uint8_t *resp)
+/* Move the frames, then the response's length (0: none); resp gets it. */
+static uint16_t response(uint8_t *resp)
 {
-    CHECK_EQ_INT(isotp_send(&cli, r, n, now_ns), 0);
     pump();
     uint16_t len = 0;
     const uint8_t *m = isotp_rx_message(&cli, &len);
@@ -132,6 +131,13 @@ static uint16_t req(const uint8_t *r, uint16_t n, uint8_t *resp)
     memcpy(resp, m, len);
     isotp_rx_release(&cli);
     return len;
+}
+
+/* Send a request, return the response length (0: none); resp gets it. */
+static uint16_t req(const uint8_t *r, uint16_t n, uint8_t *resp)
+{
+    CHECK_EQ_INT(isotp_send(&cli, r, n, now_ns), 0);
+    return response(resp);
 }
 
 /* Expect a negative response with this NRC. */
@@ -388,15 +394,7 @@ static uint16_t functional(const uint8_t *r, uint8_t n, uint8_t pci, uint8_t *re
     f.data[0] = pci;
     memcpy(&f.data[1], r, n);
     CHECK_EQ_INT(uds_server_on_functional(&srv, &f, now_ns), 0);
-    pump();
-    uint16_t len = 0;
-    const uint8_t *m = isotp_rx_message(&cli, &len);
-    if (m == NULL) {
-        return 0;
-    }
-    memcpy(resp, m, len);
-    isotp_rx_release(&cli);
-    return len;
+    return response(resp);
 }
 
 static void test_functional_addressing(void)
