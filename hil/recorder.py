@@ -14,6 +14,7 @@ receive time. Topics are documented in the README and kept stable.
 
 from __future__ import annotations
 
+import atexit
 import bisect
 import contextlib
 import dataclasses
@@ -26,6 +27,7 @@ import struct
 import subprocess
 import threading
 import time
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -607,6 +609,21 @@ def run_signals(period_s: float, record: TickRecord,
     return sig
 
 
+# Recorders never finished when the interpreter exits (a caller that dropped one): the
+# writer ignores SIGTERM and may be blocked sending a reply nobody reads, and
+# multiprocessing's exit handler would join it forever. A run always finishes its recorder;
+# this only ends the strays, before that handler runs (atexit runs handlers last-in first).
+_UNFINISHED: weakref.WeakSet[RecorderProcess] = weakref.WeakSet()
+
+
+def _kill_unfinished() -> None:
+    for r in list(_UNFINISHED):
+        if r._proc.is_alive():
+            r._proc.kill()
+            r._proc.join(5)
+
+
+
 class RecorderProcess:
     """The recorder in a process of its own, fed blocks of ticks through a pipe.
 
@@ -644,6 +661,10 @@ class RecorderProcess:
                                  daemon=False,
                                  name="forcehil-recorder")
         self._proc.start()
+        if not _UNFINISHED:  # registered after multiprocessing's own handler: runs before it
+            atexit.unregister(_kill_unfinished)
+            atexit.register(_kill_unfinished)
+        _UNFINISHED.add(self)
         child.close()
         if self.listener is not None:
             self.listener.watch()
