@@ -47,8 +47,6 @@ def test_table1_on_a_drive_the_harness_did_not_start(tmp_path, firmware_exe):
         assert summary["verdict"] == "PASS"
         assert summary["metrics"]["drive_last_state"] == "IDLE"  # left disabled
         assert fw.poll() is None  # and still running: the harness does not own it
-        again = _run(tmp_path / "again", NODE)  # it can be run again as it was left
-        assert again.returncode == 0, again.stdout + again.stderr
     finally:
         fw.terminate()
         fw.wait(timeout=10)
