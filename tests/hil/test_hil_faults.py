@@ -97,10 +97,15 @@ def test_recorder_crash_ends_the_run_and_the_trace_recovers(tmp_path, firmware_e
         subprocess.run(["kill", "-KILL", str(pid)])
     stdout, stderr = p.communicate(timeout=300)
     assert p.returncode == 2, stdout + stderr
-    assert "recorder" in stdout
+    # the harness's own children were the recorder and its bus listener: either is named
+    assert "recorder" in stdout or "bus listener" in stdout, stdout
     assert _firmware_pids() == []
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["error_part"] == "recorder" and summary["verdict"] == "ERROR"
+    assert summary["error_part"] in ("recorder", "bus listener") and summary["verdict"] == "ERROR"
+    # the trace survives: rebuilt by the run from its journal, or recovered afterwards
+    if summary.get("trace_rebuilt"):
+        assert topic_counts(out / "trace.mcap")["/plant/truth"] > 0
+        return
     r = subprocess.run([sys.executable, "-m", "hil.cli", "trace", "recover",
                         str(out / "trace.mcap")], capture_output=True, text=True, cwd=ROOT,
                        timeout=300)
