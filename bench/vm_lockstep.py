@@ -94,7 +94,6 @@ def _c_plant_firmware(ticks: int, timeout_ms: int, tmp: Path) -> tuple[float, fl
 
 def _python_bare(ticks: int, ack_timeout_s: float, tmp: Path, use_c: bool = True,
                  rx: tuple[str, ...] | None = None) -> tuple[float, float]:
-    from hil.run import make_timeline
     from hil.scenario import load_scenario
     from plant_emulator.lockstep import Bus, TickRecord, run_lockstep
     from plant_emulator.physics import Plant
@@ -106,7 +105,7 @@ def _python_bare(ticks: int, ack_timeout_s: float, tmp: Path, use_c: bool = True
         bus.wait_status(1, 60.0, alive=fw.why_dead)  # IDLE
         plant = Plant(scn.plant_params(), scn.period_s)
         c0 = os.times()
-        res = run_lockstep(bus, plant, ticks, make_timeline(scn), TickRecord(), [],
+        res = run_lockstep(bus, plant, ticks, scn.timeline(), TickRecord(), [],
                            ack_timeout_s=ack_timeout_s, alive=fw.why_dead, use_c=use_c)
         c1 = os.times()
     finally:

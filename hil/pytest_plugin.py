@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 if TYPE_CHECKING:  # the harness is imported on use: pytest loads this plugin everywhere
-    from hil.run import RunOutcome
+    from hil.outcome import RunOutcome
     from hil.scenario import Scenario, SpecDef
     from hil.signals import RunSignals
     from hil.specs import EvalContext, Measurement

@@ -4,27 +4,23 @@ from __future__ import annotations
 
 import bisect
 import contextlib
-import json
 import os
-import platform
 import signal
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-import plant_emulator
 from hil import predictions
 from hil.errors import RigBrokenError
 from hil.firmware import FirmwareProcess, firmware_path
 from hil.flash.errors import FlashError
 from hil.flash.params import apply_params
+from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
 from hil.recorder import RecorderProcess, RecorderResult, run_signals
-from hil.scenario import FAULT_KEYS, Event, Scenario
-from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
+from hil.scenario import Scenario
+from hil.specs import EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError, RigError
-from plant_emulator.faults import FaultSpec
 from plant_emulator.lockstep import (
     STATE_NAMES,
     Bus,
@@ -35,23 +31,10 @@ from plant_emulator.lockstep import (
     run_lockstep,
 )
 from plant_emulator.physics import Plant
-from plant_emulator.timeline import Timeline, TimelineEvent
+from plant_emulator.timeline import Timeline
+from protocols import drive_states
 
-IDLE, ENABLED, FAULT = 1, 2, 3
-
-
-@dataclass
-class RunOutcome:
-    scenario: str
-    out_dir: Path
-    verdict: str  # PASS, FAIL or ERROR
-    measurements: list[Measurement] = field(default_factory=list)
-    error: str | None = None
-    summary: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def exit_code(self) -> int:
-        return {"PASS": 0, "FAIL": 1}.get(self.verdict, 2)
+IDLE = drive_states()["IDLE"]
 
 
 @contextlib.contextmanager
@@ -73,30 +56,6 @@ def _stop_on_signals(flag: list[str]) -> Iterator[None]:
             signal.signal(s, h)
 
 
-def make_timeline(scn: Scenario) -> Timeline:
-    def ticks(s: float) -> int:
-        return round(s / scn.period_s)
-    evs = []
-    for e in scn.events:
-        x = e.extra
-        evs.append(TimelineEvent(
-            kind=e.kind, value=e.value,
-            at_tick=None if e.at_s is None else scn.tick_of(e.at_s), when=e.when,
-            delay_ticks=ticks(e.delay_s), duration_ticks=ticks(x.get("duration_s", 0.0)),
-            amplitude=x.get("amplitude_n", 0.0),
-            f0_hz=x.get("frequency_hz", x.get("f0_hz", 0.0)), f1_hz=x.get("f1_hz", 0.0),
-            label=e.label, fault=_fault_spec(e) if e.kind in FAULT_KEYS else None))
-    return Timeline(evs, scn.period_s)
-
-
-def _fault_spec(e: Event) -> FaultSpec:
-    """The settings of a bus fault event (its window's ticks are set when it fires)."""
-    x = e.extra
-    return FaultSpec(kind=e.kind, start_tick=0, end_tick=0,
-                     delay_ticks=int(x.get("delay_ticks", 0)), per_tick=int(x.get("per_tick", 1)),
-                     **e.fault)
-
-
 def _proc_state(pid: int) -> str:
     """What the kernel says of a process that is alive but silent (stopped, sleeping)."""
     try:
@@ -105,21 +64,6 @@ def _proc_state(pid: int) -> str:
         return "state unknown"
     return {"T": "stopped", "t": "stopped (traced)", "S": "sleeping", "R": "running",
             "D": "in uninterruptible wait", "Z": "zombie"}.get(state, f"state {state}")
-
-
-def _plant_warnings(plant: Plant | None) -> list[str]:
-    """Physical limits a scenario ran into (the run still counts; the verdict says so)."""
-    if plant is None:
-        return []
-    out = []
-    if plant.stroke_hits:
-        p = plant.params
-        out.append(f"the motor hit a stroke end ({p.stroke_min_m:g} / {p.stroke_max_m:g} m) "
-                   f"{plant.stroke_hits} time(s): a hard stop, position clamped")
-    if plant.saturated_ticks:
-        out.append(f"the amplifier saturated at {plant.params.amp_current_limit_a:g} A for "
-                   f"{plant.saturated_ticks} tick(s)")
-    return out
 
 
 def _write_params(path: Path, firmware: dict[str, float]) -> None:
@@ -166,12 +110,36 @@ def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
                        "id?)") from None
 
 
+class TickLoop(Protocol):
+    """How a HIL run's ticks are paced: called as run_lockstep is; its own figures go into
+    summary.json's metrics."""
+
+    mode: str
+
+    def __call__(self, bus: Bus, plant: Plant, n: int, timeline: Timeline,
+                 record: TickRecord, frames: list[Frame], **kw: Any) -> LockstepResult: ...
+
+    def metrics(self) -> dict[str, Any]: ...
+
+
+class LockstepLoop:
+    """The plant answers each ACTUATION with the next SENSOR: virtual time."""
+
+    mode = "lockstep"
+
+    def __call__(self, bus: Bus, plant: Plant, n: int, timeline: Timeline,
+                 record: TickRecord, frames: list[Frame], **kw: Any) -> LockstepResult:
+        return run_lockstep(bus, plant, n, timeline, record, frames, **kw)
+
+    def metrics(self) -> dict[str, Any]:
+        return {}
+
+
 def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  ack_timeout_s: float | None = None, quiet: bool = False,
-                 loop: Callable[..., LockstepResult] | None = None,
-                 drive: str = "spawn") -> RunOutcome:
+                 loop: TickLoop | None = None, drive: str = "spawn") -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
-    ``loop`` replaces run_lockstep (same signature), e.g. the wall-clock loop. ``drive``:
+    ``loop`` paces the ticks (default LockstepLoop; hil.wallclock_run's by the clock). ``drive``:
     "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
     scenario's node id (checked, its parameters set over UDS, left disabled)."""
     if drive not in ("spawn", "external"):
@@ -194,15 +162,9 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     result = None
     last_status: dict[str, float] | None = None
     t_wall0 = time.monotonic()
-    metadata = {
-        "scenario": scn.name, "scenario_file": str(scn.path), "plant_version":
-        plant_emulator.__version__, "firmware": str(exe) if exe else "external",
-        "drive": drive, "channel": channel,
-        "node_id": str(scn.node_id), "period_s": repr(scn.period_s),
-        "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "host": platform.node(), "in_vm": str(in_vm).lower(),
-        "overrides": json.dumps(scn.overrides, sort_keys=True),
-    }
+    loop = loop or LockstepLoop()
+    metadata = run_metadata(scn, mode=loop.mode, firmware=str(exe) if exe else "external",
+                            channel=channel, in_vm=in_vm, drive=drive)
     stop: list[str] = []
     plant: Plant | None = None
     frames_after = [0, 0]  # sent, received after the loop (its own counters stop there)
@@ -234,7 +196,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
                                   attachments={scn.path.name: scn.source}, listen=channel)
-                timeline = make_timeline(scn)
+                timeline = scn.timeline()
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
                 params_written = _set_params(channel, scn, 10.0 if in_vm else 2.0)
@@ -254,12 +216,12 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
 
                 _discard_queued(bus)
                 rec.window(start_ns=time.time_ns())
-                result = (loop or run_lockstep)(bus, plant, scn.n_ticks, timeline, record,
+                result = loop(bus, plant, scn.n_ticks, timeline, record,
                                                 frames,
                                       ack_timeout_s=ack_timeout_s, on_block=flush,
                                       alive=None if fw is None else fw.why_dead, stop=stop)
                 if result.error is None:
-                    for w in scn.notes + _plant_warnings(plant):
+                    for w in scn.notes + plant_warnings(plant):
                         rec.log(scn.duration_s, "warning", w)
                     bus.send_command(0, 0.0)
                     frames_after[0] += 1
@@ -334,51 +296,28 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             measurements = []
         if rec_result is not None and rec_result.status:
             last_status = rec_result.status[-1][1]
-    if error is not None:
-        verdict = "ERROR"
-    elif any(m.outcome in (FAIL, UNSET) for m in measurements):
-        verdict = FAIL
-    else:
-        verdict = PASS
-    wall = time.monotonic() - t_wall0
-    summary: dict[str, Any] = {
-        "scenario": scn.name,
-        "scenario_file": str(scn.path),
-        "verdict": verdict,
-        "error": None if error is None else str(error),
-        "error_part": None if error is None else error.part,
-        "interrupted": interrupted,
-        "parameters": {"plant": vars(scn.plant), "firmware": scn.firmware,
-                       "duration_s": scn.duration_s, "node_id": scn.node_id,
-                       "firmware_written_over_uds": params_written},
-        "metadata": metadata,
-        "measurements": [m.to_dict() for m in measurements],
-        "metrics": {
-            "ticks": len(record),
-            "ticks_planned": scn.n_ticks,
-            "wall_s": wall,
-            "loop_wall_s": None if result is None else result.wall_s,
-            "ticks_per_s": (None if result is None or result.wall_s <= 0
-                            else len(record) / result.wall_s),
-            # the loop's own counters (the recorder's listener counts the bus: "bus" below)
-            "frames_tx": None if result is None else result.frames_tx + frames_after[0],
-            "frames_rx": None if result is None else result.frames_rx + frames_after[1],
-            "stale_actuations": None if result is None else result.stale_actuations,
-            "drive_counters": None if rec_result is None else rec_result.counters,
-            "drive_last_state": None if last_status is None else
-            STATE_NAMES.get(int(last_status["state"]), "?"),
-            "ideal_force_n": scn.ideal_force_n(),
-            "stroke_hits": None if plant is None else plant.stroke_hits,
-            "saturated_ticks": None if plant is None else plant.saturated_ticks,
-            "bus_faults": None if result is None or result.faults is None
-            else result.faults.to_dict(),
-        },
-        "warnings": scn.notes + _plant_warnings(plant),
-        "trace": str(out_dir / "trace.mcap") if rec is not None else None,
-        "trace_rebuilt": None if rec is None else rec.rebuilt,
-        "trace_counts": None if rec_result is None else rec_result.counts,
-        "bus": None if rec_result is None else rec_result.bus,
+    metrics: dict[str, Any] = {
+        "ticks": len(record),
+        "ticks_planned": scn.n_ticks,
+        "wall_s": time.monotonic() - t_wall0,
+        "loop_wall_s": None if result is None else result.wall_s,
+        "ticks_per_s": (None if result is None or result.wall_s <= 0
+                        else len(record) / result.wall_s),
+        # the loop's own counters (the recorder's listener counts the bus: "bus" below)
+        "frames_tx": None if result is None else result.frames_tx + frames_after[0],
+        "frames_rx": None if result is None else result.frames_rx + frames_after[1],
+        "stale_actuations": None if result is None else result.stale_actuations,
+        "drive_counters": None if rec_result is None else rec_result.counters,
+        "drive_last_state": None if last_status is None else
+        STATE_NAMES.get(int(last_status["state"]), "?"),
+        "bus_faults": None if result is None or result.faults is None
+        else result.faults.to_dict(),
+        **loop.metrics(),
     }
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    return RunOutcome(scn.name, out_dir, verdict, measurements,
-                      None if error is None else str(error), summary)
+    return RunRecord(
+        scn, out_dir, loop.mode, metadata, error, measurements, metrics, plant,
+        out_dir / "trace.mcap" if rec is not None else None, interrupted,
+        parameters={"firmware_written_over_uds": params_written},
+        extra={"trace_rebuilt": None if rec is None else rec.rebuilt,
+               "trace_counts": None if rec_result is None else rec_result.counts,
+               "bus": None if rec_result is None else rec_result.bus}).write()

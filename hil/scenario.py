@@ -17,7 +17,9 @@ from typing import Any
 import protocols
 from hil.errors import ScenarioError
 from hil.signals import SIGNALS
+from plant_emulator.faults import FaultSpec
 from plant_emulator.physics import PlantParams
+from plant_emulator.timeline import Timeline, TimelineEvent
 from protocols import NODE_ID_MAX, NODE_ID_MIN, load_params
 
 # event kind -> (the key holding its value or None, other required keys)
@@ -158,6 +160,30 @@ class Scenario:
 
     def plant_params(self) -> PlantParams:
         return dataclasses.replace(self.plant)
+
+    def timeline(self) -> Timeline:
+        """The events in ticks, as the tick loops (lockstep, wall clock, SIL) play them."""
+        def ticks(s: float) -> int:
+            return round(s / self.period_s)
+        evs = []
+        for e in self.events:
+            x = e.extra
+            evs.append(TimelineEvent(
+                kind=e.kind, value=e.value,
+                at_tick=None if e.at_s is None else self.tick_of(e.at_s), when=e.when,
+                delay_ticks=ticks(e.delay_s), duration_ticks=ticks(x.get("duration_s", 0.0)),
+                amplitude=x.get("amplitude_n", 0.0),
+                f0_hz=x.get("frequency_hz", x.get("f0_hz", 0.0)), f1_hz=x.get("f1_hz", 0.0),
+                label=e.label, fault=_fault_spec(e) if e.kind in FAULT_KEYS else None))
+        return Timeline(evs, self.period_s)
+
+
+def _fault_spec(e: Event) -> FaultSpec:
+    """The settings of a bus fault event (its window's ticks are set when it fires)."""
+    x = e.extra
+    return FaultSpec(kind=e.kind, start_tick=0, end_tick=0,
+                     delay_ticks=int(x.get("delay_ticks", 0)), per_tick=int(x.get("per_tick", 1)),
+                     **e.fault)
 
 
 def _num(path: Path, key: str, v: Any, *, positive: bool = False,

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.errors import ScenarioError
-from hil.run import RunOutcome
+from hil.outcome import RunOutcome
 from hil.scenario import Scenario, load_scenario
 
 SEARCH_KEYS = {"name", "scenario", "parameter", "lo", "hi", "spec", "probes", "tolerance_pct",

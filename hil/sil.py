@@ -12,9 +12,7 @@ with the DBC's scales, so /can/<bus>/frames and the decoded topics look the same
 from __future__ import annotations
 
 import ctypes
-import json
 import os
-import platform
 import subprocess
 import time
 from dataclasses import dataclass, field
@@ -23,18 +21,17 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-import plant_emulator
 from hil.errors import EnvironmentProblemError, RigBrokenError, ScenarioError
 from hil.firmware import BUILD_DIR, FIRMWARE_SRC
+from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
 from hil.recorder import RunRecorder, run_signals
-from hil.run import RunOutcome, _plant_warnings, make_timeline
 from hil.scenario import Scenario
-from hil.specs import FAIL, PASS, UNSET, EvalContext, Measurement, evaluate_all
+from hil.specs import EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError
-from plant_emulator.lockstep import TX, Frame, TickRecord
+from plant_emulator.lockstep import RX, TX, Frame, TickRecord
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
-from protocols import frame_id, load_params
+from protocols import drive_states, frame_id, load_params, tick_mask
 from protocols.codec import MessageCodec
 
 LIB_NAME = "libforcehil_sil.so"
@@ -42,8 +39,8 @@ SIL_TARGET = "forcehil_core_shared"
 ABI_VERSION = 2
 NCOLS = 12
 POS, ENC, VEL, CUR, IREF, FTRUE, CONTACT, FHAT, DHAT, AREF, EXEC_US, STATE = range(NCOLS)
-RX = 1
-IDLE, ENABLED, FAULT = 1, 2, 3
+TICK_MASK = tick_mask()
+IDLE, ENABLED, FAULT = (drive_states()[s] for s in ("IDLE", "ENABLED", "FAULT"))
 
 
 class SilPlant(ctypes.Structure):
@@ -275,7 +272,7 @@ class SilResult:
 def simulate(scn: Scenario) -> SilResult:
     """Run ``scn`` through the C core and the plant; no trace, no specs."""
     lib = load_library()
-    tl = make_timeline(scn)
+    tl = scn.timeline()
     if tl.has_faults:
         kinds = sorted({e.kind for e in tl.events if e.fault is not None})
         raise ScenarioError(scn.path, "events", f"bus faults ({', '.join(kinds)}) need a "
@@ -417,10 +414,10 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
     ticks = np.arange(n)
     c = res.cols
     pos_raw_m = np.rint(c[ENC] / 1e-11) * 1e-11
-    sensor = _pack(MessageCodec("SENSOR"), {"tick": ticks & 0xFFFFFF, "pos_m": pos_raw_m})
+    sensor = _pack(MessageCodec("SENSOR"), {"tick": ticks & TICK_MASK, "pos_m": pos_raw_m})
     state = c[STATE].astype(np.int64)  # as each ACTUATION carried it
     act = _pack(MessageCodec("ACTUATION"), {
-        "tick": ticks & 0xFFFFFF, "i_ref_a": c[IREF],
+        "tick": ticks & TICK_MASK, "i_ref_a": c[IREF],
         "saturated": (np.abs(c[IREF]) >= float(scn.firmware["i_max_a"]) - 1e-7)
         & (state == ENABLED), "state": state})
     tt = telemetry_ticks(scn, n)
@@ -506,11 +503,6 @@ class SilOutcome:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def run_scenario_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
-                     prediction: dict[str, Any] | None = None) -> RunOutcome:
-    return run_sil(scn, out_dir, trace=trace, prediction=prediction).outcome
-
-
 def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
             prediction: dict[str, Any] | None = None) -> SilOutcome:
     """One SIL run: summary.json (and trace.mcap) like hil.run.run_scenario writes."""
@@ -521,14 +513,8 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
     wall0_ns = time.monotonic_ns()
     lib = library_path(build=False) if _LIB is not None else library_path()
     version = ".".join(map(str, _fw_version()))
-    metadata = {
-        "scenario": scn.name, "scenario_file": str(scn.path), "plant_version":
-        plant_emulator.__version__, "firmware": str(lib), "firmware_version": version,
-        "channel": "sil", "node_id": str(scn.node_id), "period_s": repr(scn.period_s),
-        "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "host": platform.node(), "in_vm": "false", "mode": "sil",
-        "overrides": json.dumps(scn.overrides, sort_keys=True),
-    }
+    metadata = run_metadata(scn, mode="sil", firmware=str(lib), channel="sil", in_vm=False,
+                            firmware_version=version)
     error: RigBrokenError | None = None
     res: SilResult | None = None
     measurements: list[Measurement] = []
@@ -561,7 +547,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
                                       for k, v in vars(tr).items()}))
         for tick, kind, label in res.fired:
             rec.event(tick * scn.period_s, kind, label)
-        for w in scn.notes + _plant_warnings(res.plant):
+        for w in scn.notes + plant_warnings(res.plant):
             rec.log(scn.duration_s, "warning", w)
         if res.ended:
             rec.log(res.n_ticks * scn.period_s, "info", f"an end event ended the run after "
@@ -572,48 +558,26 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
             rec.log(res.n_ticks * scn.period_s, "error", str(error))
         counts = rec.finish().counts
         timings["trace_s"] = time.monotonic() - t2
-    if error is not None:
-        verdict = "ERROR"
-    elif any(m.outcome in (FAIL, UNSET) for m in measurements):
-        verdict = FAIL
-    else:
-        verdict = PASS
-    wall = time.monotonic() - t_wall0
     n_done = 0 if res is None else res.n_ticks
-    summary: dict[str, Any] = {
-        "scenario": scn.name, "scenario_file": str(scn.path), "mode": "sil",
-        "verdict": verdict, "error": None if error is None else str(error),
-        "error_part": None if error is None else error.part, "interrupted": False,
-        "parameters": {"plant": vars(scn.plant), "firmware": scn.firmware,
-                       "duration_s": scn.duration_s, "node_id": scn.node_id},
-        "metadata": metadata,
-        "measurements": [m.to_dict() for m in measurements],
-        "metrics": {
-            "ticks": n_done, "ticks_planned": scn.n_ticks, "wall_s": wall,
-            "loop_wall_s": None if res is None else res.loop_wall_s,
-            "ticks_per_s": None if res is None or res.loop_wall_s <= 0
-            else n_done / res.loop_wall_s,
-            "realtime_factor": None if res is None or res.loop_wall_s <= 0
-            else n_done * scn.period_s / res.loop_wall_s,
-            "frames_tx": sum(1 for f in frames if f.direction == TX),
-            "frames_rx": sum(1 for f in frames if f.direction == RX),
-            "stale_actuations": 0,
-            "drive_counters": {"late": 0, "missing": 0, "malformed": 0},
-            "drive_last_state": "FAULT" if res is not None and res.last_state == FAULT
-            else "IDLE",  # the host disables at the end: FAULT stays, the rest is IDLE
-            "ideal_force_n": scn.ideal_force_n(),
-            "stroke_hits": None if res is None or res.plant is None else res.plant.stroke_hits,
-            "saturated_ticks": None if res is None or res.plant is None
-            else res.plant.saturated_ticks,
-            "sil_blocks": None if res is None else res.blocks,
-            "sil_python_steps": None if res is None else res.python_steps,
-            "timings_s": timings,
-        },
-        "warnings": scn.notes + _plant_warnings(None if res is None else res.plant),
-        "trace": str(out_dir / "trace.mcap") if trace else None,
-        "trace_counts": counts,
+    metrics: dict[str, Any] = {
+        "ticks": n_done, "ticks_planned": scn.n_ticks, "wall_s": time.monotonic() - t_wall0,
+        "loop_wall_s": None if res is None else res.loop_wall_s,
+        "ticks_per_s": None if res is None or res.loop_wall_s <= 0
+        else n_done / res.loop_wall_s,
+        "realtime_factor": None if res is None or res.loop_wall_s <= 0
+        else n_done * scn.period_s / res.loop_wall_s,
+        "frames_tx": sum(1 for f in frames if f.direction == TX),
+        "frames_rx": sum(1 for f in frames if f.direction == RX),
+        "stale_actuations": 0,
+        "drive_counters": {"late": 0, "missing": 0, "malformed": 0},
+        "drive_last_state": "FAULT" if res is not None and res.last_state == FAULT
+        else "IDLE",  # the host disables at the end: FAULT stays, the rest is IDLE
+        "sil_blocks": None if res is None else res.blocks,
+        "sil_python_steps": None if res is None else res.python_steps,
+        "timings_s": timings,
     }
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    outcome = RunOutcome(scn.name, out_dir, verdict, measurements,
-                         None if error is None else str(error), summary)
+    outcome = RunRecord(scn, out_dir, "sil", metadata, error, measurements, metrics,
+                        None if res is None else res.plant,
+                        out_dir / "trace.mcap" if trace else None,
+                        extra={"trace_counts": counts}).write()
     return SilOutcome(outcome, res, timings)

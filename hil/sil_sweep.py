@@ -20,7 +20,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hil.sweep import SweepDef, case_scenario, load_sweep
+from hil.outcome import verdict_of
+from hil.sweep import SweepDef, case_scenario, load_sweep, sweep_summary
 
 TRACES = ("none", "failed", "all")
 
@@ -58,7 +59,7 @@ def _case_row(sd: SweepDef, index: int, out: Path | None, traces: str) -> dict[s
             verdict, error = "ERROR", res.error
         else:
             ms = sil.measure(scn, res, pred)
-            verdict = "FAIL" if any(m.outcome in ("FAIL", "UNSET") for m in ms) else "PASS"
+            verdict = verdict_of(None, ms)
             error = None
         traced = traces == "all" or (traces == "failed" and verdict != "PASS")
         if traced:  # deterministic: the run again, with its trace and full summary.json
@@ -121,29 +122,13 @@ def run_sweep_sil(sd: SweepDef, out: Path, workers: int | None = None, *,
                     results[i] = r
                     if progress:
                         progress(len(results), f"{sd.cases[i].name}: {r['verdict']}")
-    wall = time.monotonic() - t0
-    specs = sorted({m["name"] for r in results.values() for m in r["measurements"]})
-    matrix = []
-    for c in sd.cases:
-        r = results.get(c.index)
-        row: dict[str, Any] = {"case": c.name, "values": c.values,
-                               "verdict": "MISSING" if r is None else r["verdict"]}
-        if r is not None:
-            row.update({m["name"]: m["outcome"] for m in r["measurements"]})
-            row["error"] = r["error"]
-        matrix.append(row)
-    summary = {
-        "scenario": str(sd.path), "kind": sd.kind, "seed": sd.seed, "cases": len(sd.cases),
-        "mode": "sil", "parallel_buses": workers, "workers": workers, "wall_s": wall,
-        "passed": sum(1 for r in matrix if r["verdict"] == "PASS"),
-        "failed": sum(1 for r in matrix if r["verdict"] == "FAIL"),
-        "errors": sum(1 for r in matrix if r["verdict"] not in ("PASS", "FAIL")),
-        "specs": specs, "matrix": matrix, "traces": traces,
+    summary = sweep_summary(
+        sd, results, time.monotonic() - t0, workers, mode="sil", workers=workers,
+        traces=traces,
         # summed over the workers: computing, and waiting for a CPU held by others
-        "worker_cpu_s": sum(r.get("cpu_s", 0.0) for r in results.values()),
-        "worker_runqueue_wait_s": sum(r.get("runqueue_wait_s", 0.0) for r in results.values()),
-        "measurements": {c.name: results[c.index]["measurements"] for c in sd.cases
-                         if c.index in results},
-    }
+        worker_cpu_s=sum(r.get("cpu_s", 0.0) for r in results.values()),
+        worker_runqueue_wait_s=sum(r.get("runqueue_wait_s", 0.0) for r in results.values()),
+        measurements={c.name: results[c.index]["measurements"] for c in sd.cases
+                      if c.index in results})
     (out / "sweep.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary

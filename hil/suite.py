@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.errors import ScenarioError
-from hil.run import RunOutcome
+from hil.outcome import RunOutcome
 from hil.scenario import Scenario, load_scenario
 from hil.search import SearchDef, SearchResult, parse_search
 

@@ -144,11 +144,11 @@ def case_scenario(sd: SweepDef, case: Case) -> Scenario:
 
 def _worker(args: tuple[Path, int, list[Case], str, Path, Any]) -> None:
     path, _, cases, channel, out, queue = args
-    from hil.run import run_scenario
+    from hil.modes import RunTarget, run
 
     sd = load_sweep(path)
     for c in cases:
-        o = run_scenario(case_scenario(sd, c), out / c.name, channel=channel)
+        o = run(case_scenario(sd, c), out / c.name, RunTarget("lockstep", channel))
         queue.put((c.index, o.verdict, [m.to_dict() for m in o.measurements], o.error,
                    o.summary["metrics"].get("ticks_per_s")))
 
@@ -188,27 +188,39 @@ def run_sweep(sd: SweepDef, out: Path, parallel: int,
             progress(len(results), f"{sd.cases[idx].name}: {verdict}")
     for p in procs:
         p.join()
-    wall = time.monotonic() - t0
+    summary = sweep_summary(sd, results, time.monotonic() - t0, parallel)
+    (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def sweep_summary(sd: SweepDef, results: dict[int, dict[str, Any]], wall_s: float,
+                  parallel: int, **extra: Any) -> dict[str, Any]:
+    """sweep.json: the pass matrix (case x spec) from each case's result row, whatever
+    executed the cases (buses in the VM, SIL workers)."""
     specs = sorted({m["name"] for r in results.values() for m in r["measurements"]})
     matrix = []
     for c in sd.cases:
         r = results.get(c.index)
-        row = {"case": c.name, "values": c.values,
-               "verdict": "MISSING" if r is None else r["verdict"]}
+        row: dict[str, Any] = {"case": c.name, "values": c.values,
+                               "verdict": "MISSING" if r is None else r["verdict"]}
         if r is not None:
             row.update({m["name"]: m["outcome"] for m in r["measurements"]})
             row["error"] = r["error"]
         matrix.append(row)
-    summary = {
+    return {
         "scenario": str(sd.path), "kind": sd.kind, "seed": sd.seed, "cases": len(sd.cases),
-        "parallel_buses": parallel, "wall_s": wall,
+        **({"mode": extra.pop("mode")} if "mode" in extra else {}),
+        "parallel_buses": parallel, **extra, "wall_s": wall_s,
         "passed": sum(1 for r in matrix if r["verdict"] == "PASS"),
         "failed": sum(1 for r in matrix if r["verdict"] == "FAIL"),
         "errors": sum(1 for r in matrix if r["verdict"] not in ("PASS", "FAIL")),
         "specs": specs, "matrix": matrix,
     }
-    (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+
+
+def exit_code(summary: dict[str, Any]) -> int:
+    """0 all passed, 1 a case failed, 2 a case could not run."""
+    return 2 if summary["errors"] else (1 if summary["failed"] else 0)
 
 
 def matrix_table(summary: dict[str, Any], max_rows: int = 200) -> str:

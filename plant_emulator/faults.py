@@ -20,14 +20,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-TICK_MASK = (1 << 24) - 1
-TICK_HALF = 1 << 23
+from protocols import tick_bits, tick_mask
+
+TICK_MASK = tick_mask()
+TICK_HALF = (TICK_MASK + 1) >> 1
 FAULT_MESSAGES = ("SENSOR", "ACTUATION", "COMMAND")
 CORRUPTIONS = ("length", "bits", "value")
 # a flipped position bit at or above this one moves the encoder by >= 10.7 mm: beyond the
 # drive's plausible step (DRIVE_VEL_PLAUSIBLE_M_PER_S x period_s x ticks since the last good
 # frame) for every frame of a run the drive rejects, so always detectable
-VALUE_BIT_MIN = 24 + 30
+VALUE_BIT_MIN = tick_bits() + 30
 BABBLE_DATA = b"\xff" * 8  # as a COMMAND: mode 15, invalid
 
 

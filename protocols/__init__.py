@@ -113,3 +113,19 @@ def load_boards() -> dict[str, int]:
     """protocols/boards.toml: board name -> the board id an image for it carries."""
     with open(BOARDS_PATH, "rb") as f:
         return {name: int(b["board_id"]) for name, b in tomllib.load(f)["boards"].items()}
+
+
+@functools.cache
+def tick_bits() -> int:
+    """Width of the tick counter that SENSOR and ACTUATION carry (the DBC's, both equal)."""
+    db = load_db()
+    widths = {db.get_message_by_name(m).get_signal_by_name("tick").length
+              for m in ("SENSOR", "ACTUATION")}
+    if len(widths) != 1:
+        raise ValueError(f"SENSOR.tick and ACTUATION.tick differ in width: {sorted(widths)}")
+    return widths.pop()
+
+
+def tick_mask() -> int:
+    """The tick counter's wrap: tick numbers on the wire are ``k & tick_mask()``."""
+    return (1 << tick_bits()) - 1

@@ -23,26 +23,20 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     from hil import predictions
+    from hil.modes import RunTarget
+    from hil.modes import run as run_scenario_in
     from hil.report import verdict_table
-    from hil.run import run_scenario
     from hil.scenario import load_scenario
 
     scn = load_scenario(args.scenario, scenario_sets(args))  # bad input: exit 2, nothing started
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
-    mode = getattr(args, "mode", "lockstep")
-    if mode == "sil":  # in process: no CAN, no VM
-        from hil.sil import run_scenario_sil
-        outcome = run_scenario_sil(scn, args.out)
-    else:
+    target = RunTarget(getattr(args, "mode", "lockstep"), args.channel, args.drive)
+    if target.mode != "sil":  # SIL runs in process: no CAN, no VM
         code = run_where_vcan(args, [args.out])
         if code is not None:
             return code
-        if mode == "wallclock":
-            from hil.wallclock_run import run_scenario_wallclock
-            outcome = run_scenario_wallclock(scn, args.out, channel=args.channel)
-        else:
-            outcome = run_scenario(scn, args.out, channel=args.channel, drive=args.drive)
+    outcome = run_scenario_in(scn, args.out, target)
     print(verdict_table([outcome]))
     for w in outcome.summary.get("warnings", []):
         print(f"warning: {w}")

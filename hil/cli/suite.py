@@ -8,7 +8,6 @@ VM), the runs happen where vcan is (here, or in the VM), and the host writes the
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -49,12 +48,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[type-arg]
+    from hil.modes import RunTarget
+    from hil.modes import run as run_in
     from hil.report import checks_table, verdict_table
     from hil.report.progress import Progress
-    from hil.run import run_scenario
     from hil.search import run_search
     from hil.suite import evaluate_checks, write_suite_summary
 
+    # --node-id applies to every run of the suite, the search's probes too
+    target = RunTarget("lockstep", args.channel, args.drive, args.node_id)
     worst = 0
     for suite in suites:
         out = args.out / suite.name
@@ -63,9 +65,7 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
         bar = Progress(total, f"suite {suite.name}")
         done = 0
         for scn in suite.scenarios:
-            if args.node_id is not None:
-                scn = dataclasses.replace(scn, node_id=args.node_id)
-            o = run_scenario(scn, out / scn.name, channel=args.channel, drive=args.drive)
+            o = run_in(scn, out / scn.name, target)
             outcomes[scn.name] = o
             m = o.summary["metrics"]
             rate = m.get("ticks_per_s")
@@ -87,8 +87,7 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
                 b.update(done, text)
 
             searches.append(run_search(
-                sd, out / sd.name, lambda s, d: run_scenario(s, d, channel=args.channel,
-                                                          drive=args.drive),
+                sd, out / sd.name, lambda s, d: run_in(s, d, target),
                 predicted, step))
         bar.close()
         checks = evaluate_checks(suite, outcomes)

@@ -27,7 +27,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     from hil.errors import ScenarioError
     from hil.report.progress import Progress
-    from hil.sweep import load_sweep, matrix_table, run_sweep
+    from hil.sweep import exit_code, load_sweep, matrix_table, run_sweep
 
     sd = load_sweep(args.scenario)  # every case checked before anything starts
     if getattr(args, "mode", "lockstep") == "sil":
@@ -38,8 +38,7 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
         print(matrix_table(summary).replace(" buses ", " workers "))
         print(f"\nsummary: {args.out / 'sweep.json'}")
-        return 0 if summary["failed"] == 0 and summary["errors"] == 0 else (
-            1 if summary["errors"] == 0 else 2)
+        return exit_code(summary)
     parallel = args.parallel or sd.parallel
     if not 1 <= parallel <= 4:
         raise ScenarioError("--parallel", "", f"must be 1 to 4, got {parallel}")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hil.run import RunOutcome
+from hil.outcome import RunOutcome
 from hil.suite import CheckResult
 from hil.textfmt import table, value_text
 

@@ -18,7 +18,7 @@ from hil.signals import SIGNALS, RunSignals
 from hil.specs import EvalContext, Measurement, evaluate_all
 from hil.trace.errors import TraceError
 from hil.trace.model import TELEMETRY_TOPIC, TRUTH_TOPIC, VERDICTS_TOPIC, Trace
-from protocols import frame_id
+from protocols import frame_id, tick_mask
 
 DBC_ATTACHMENT = "forcehil.dbc"
 
@@ -132,6 +132,7 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     stale = 0
     period = trace.period_s
     act_id = frame_id("ACTUATION", trace.node_id)
+    mask = tick_mask()
     for topic in trace.topics:
         if topic.endswith("/decoded/STATUS_COUNTERS"):
             recs = trace.records(topic)
@@ -145,7 +146,7 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
             d = r.data
             tick = round(r.log_time_ns * 1e-9 / period)
             if d.get("id") == act_id and len(d.get("data", [])) == 8 and tick < scn.n_ticks:
-                if int.from_bytes(bytes(d["data"][:3]), "little") != tick & 0xFFFFFF:
+                if int.from_bytes(bytes(d["data"][:3]), "little") != tick & mask:
                     stale += 1
     loop = trace.metadata.get("forcehil.loop", {})
     if "stale_actuations" in loop:  # the loop's own count: bus faults make frames ambiguous

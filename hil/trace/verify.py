@@ -19,12 +19,12 @@ from typing import Any
 from hil.trace.errors import TraceError
 from hil.trace.mcapfile import McapScan, scan_mcap
 from hil.trace.model import EVENTS_TOPIC, RECOVERY_META_NAME, TRUTH_TOPIC, Trace
-from protocols import frame_id
+from protocols import frame_id, tick_mask
 from protocols.codec import MessageCodec
 
 MAX_PER_KIND = 5  # problems of one kind listed before "... and N more"
 COUNTER_MAX = (1 << 20) - 1  # STATUS_COUNTERS fields are 20 bits and saturate
-TICK_MASK = (1 << 24) - 1
+TICK_MASK = tick_mask()
 SENSOR_LEN = COMMAND_LEN = 8
 BUS_META_NAME = "forcehil.bus"  # hil.recorder writes it when its listener recorded the bus
 # What the plant's socket took in (its filter), when the trace does not say: traces
