@@ -93,14 +93,14 @@ fuzz: fuzz-build
 	firmware_c/fuzz/run.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) 2
 
 test-py: venv
-	$(PY) -m pytest -q -m "not hil" tests
+	$(PY) -m pytest -q -rs -m "not hil" tests
 
 # HIL tests need vcan: natively where the kernel has it, else inside the VM.
 test-hil: venv firmware
 	$(PY) -m hil.vcan prepare
 	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.flash.fwbuild 1.0.0 2.0.0 3.0.0 >/dev/null  # flash test images, built here, not under TCG
-	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -m hil -p no:cacheprovider tests
+	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -rs -m hil -p no:cacheprovider tests
 
 # The performance figures (bench/): prints them, writes bench/results.json. `firmware`
 # builds what they run: the firmware, the SIL and lockstep libraries, lockstep_peer.

@@ -1,12 +1,16 @@
-"""The harness's exceptions: one root, a few kinds. The CLI maps all of them to exit 2."""
+"""The harness's exceptions: a few kinds under the project's one root
+(protocols.errors.ForcehilError). The CLI maps all of them to exit 2 unless they carry an
+exit_code of their own."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from protocols.errors import ForcehilError
 
-class HilError(Exception):
-    """Root of every error the harness reports to its user."""
+
+class HilError(ForcehilError):
+    """An error of the harness (hil), reported to its user."""
 
 
 class ScenarioError(HilError):
@@ -20,8 +24,9 @@ class ScenarioError(HilError):
         super().__init__(f"{where}: {problem}")
 
 
-class RigBrokenError(HilError):
-    """The rig could not be started or broke during a run (names the part and the time)."""
+class RunError(HilError):
+    """A run could not start or finish because a part of the rig broke (names the part and
+    the run's time; the plant emulator's RigError names the tick)."""
 
     def __init__(self, part: str, message: str, t_s: float | None = None) -> None:
         self.part = part

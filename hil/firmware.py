@@ -32,21 +32,30 @@ def firmware_path(build: bool = True) -> Path:
     return exe
 
 
-def build_firmware(build_dir: Path = BUILD_DIR, sanitize: bool = False) -> None:
-    """Configure (once) and build the firmware with CMake; quiet when up to date."""
+def cmake_build(build_dir: Path, target: str, options: dict[str, str] | None = None,
+                what: str = "firmware") -> None:
+    """Configure ``build_dir`` (once, with ``options`` as -D settings) and build ``target``
+    of firmware_c; quiet when up to date. The one place the harness calls CMake."""
     if shutil.which("cmake") is None or shutil.which("cc") is None:
-        raise EnvironmentProblemError("building the firmware needs cmake and a C compiler "
-                                 "(apt-get install cmake gcc)")
+        raise EnvironmentProblemError(f"building the {what} needs cmake and a C compiler "
+                                      "(apt-get install cmake gcc)")
     if not (build_dir / "CMakeCache.txt").exists():
         cfg = ["cmake", "-S", str(FIRMWARE_SRC), "-B", str(build_dir),
-               "-DCMAKE_BUILD_TYPE=Release", f"-DFORCEHIL_SANITIZE={'ON' if sanitize else 'OFF'}"]
+               "-DCMAKE_BUILD_TYPE=Release",
+               *[f"-D{k}={v}" for k, v in (options or {}).items()]]
         r = subprocess.run(cfg, capture_output=True, text=True)
         if r.returncode != 0:
-            raise EnvironmentProblemError(f"cmake configure failed:\n{r.stdout}{r.stderr}")
-    r = subprocess.run(["cmake", "--build", str(build_dir), "--target", FIRMWARE_NAME, "-j2"],
+            raise EnvironmentProblemError(f"cmake configure of the {what} failed:\n"
+                                          f"{r.stdout}{r.stderr}")
+    r = subprocess.run(["cmake", "--build", str(build_dir), "--target", target, "-j2"],
                        capture_output=True, text=True)
     if r.returncode != 0:
-        raise EnvironmentProblemError(f"firmware build failed:\n{r.stdout}{r.stderr}")
+        raise EnvironmentProblemError(f"{what} build failed:\n{r.stdout}{r.stderr}")
+
+
+def build_firmware(build_dir: Path = BUILD_DIR, sanitize: bool = False) -> None:
+    """Configure (once) and build the firmware with CMake; quiet when up to date."""
+    cmake_build(build_dir, FIRMWARE_NAME, {"FORCEHIL_SANITIZE": "ON" if sanitize else "OFF"})
 
 
 class FirmwareProcess:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import plant_emulator
-from hil.errors import RigBrokenError
+from hil.errors import RunError
 from hil.scenario import Scenario
 from hil.specs import FAIL, PASS, UNSET, Measurement
 from plant_emulator.physics import Plant
@@ -78,7 +78,7 @@ class RunRecord:
     out_dir: Path
     mode: str  # lockstep, wallclock or sil
     metadata: dict[str, str]
-    error: RigBrokenError | None
+    error: RunError | None
     measurements: list[Measurement]
     metrics: dict[str, Any]
     plant: Plant | None

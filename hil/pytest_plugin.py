@@ -35,9 +35,9 @@ import pytest
 
 if TYPE_CHECKING:  # the harness is imported on use: pytest loads this plugin everywhere
     from hil.outcome import RunOutcome
-    from hil.scenario import Scenario, SpecDef
+    from hil.scenario import Scenario
     from hil.signals import RunSignals
-    from hil.specs import EvalContext, Measurement
+    from hil.specs import EvalContext, Measurement, SpecDef
 
 RIG_FIXTURES = ("hil_rig", "hil_rig_session")
 DEFAULT_SCENARIO = Path("scenarios/paper/table1/ktn1.0_mn1.0.toml")  # under the repo root

@@ -12,13 +12,14 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from hil import predictions
-from hil.errors import RigBrokenError
+from hil.errors import RunError
 from hil.firmware import FirmwareProcess, firmware_path
 from hil.flash.errors import FlashError
 from hil.flash.params import apply_params
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
-from hil.recorder import RecorderProcess, RecorderResult, run_signals
+from hil.recorder import RecorderProcess, RecorderResult
 from hil.scenario import Scenario
+from hil.signals import run_signals
 from hil.specs import EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError, RigError
 from plant_emulator.lockstep import (
@@ -153,7 +154,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     _write_params(params_file, scn.firmware)
     record = TickRecord()
     frames: list[Frame] = []
-    error: RigBrokenError | None = None
+    error: RunError | None = None
     fw: FirmwareProcess | None = None
     bus: Bus | None = None
     rec: RecorderProcess | None = None
@@ -240,10 +241,10 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 if result.error is not None:
                     raise result.error
             except PlantError as e:
-                raise RigBrokenError("plant", str(e)) from e
+                raise RunError("plant", str(e)) from e
             except RigError as e:
                 if stop:
-                    raise RigBrokenError("hil", f"interrupted by {stop[0]}",
+                    raise RunError("hil", f"interrupted by {stop[0]}",
                                          None if e.tick is None else e.tick * scn.period_s
                                          ) from e
                 why = fw.why_dead() if fw is not None else None
@@ -252,8 +253,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 if why is None and e.part == "firmware" and fw is not None:
                     why = f"firmware not answering (pid {fw.proc.pid} " \
                           f"{_proc_state(fw.proc.pid)}): {e}"
-                raise RigBrokenError(part, why or str(e), t) from e
-    except RigBrokenError as e:
+                raise RunError(part, why or str(e), t) from e
+    except RunError as e:
         error = e
     finally:
         interrupted = bool(stop)
@@ -285,14 +286,14 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
             else:
                 rec.log(len(record) * scn.period_s, "error", str(error))
         except RigError as e:
-            error = error or RigBrokenError("recorder", str(e))
+            error = error or RunError("recorder", str(e))
             measurements = []
             with contextlib.suppress(RigError):
                 rec.log(len(record) * scn.period_s, "error", str(error))
         try:
             rec_result = rec.finish()  # written anew from the journal if the recorder died
         except RigError as e:
-            error = error or RigBrokenError("recorder", str(e))
+            error = error or RunError("recorder", str(e))
             measurements = []
         if rec_result is not None and rec_result.status:
             last_status = rec_result.status[-1][1]

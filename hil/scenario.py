@@ -17,10 +17,11 @@ from typing import Any
 import protocols
 from hil.errors import ScenarioError
 from hil.signals import SIGNALS
+from hil.specs import SPEC_COMMON, SPEC_KINDS, SpecDef
 from plant_emulator.faults import FaultSpec
 from plant_emulator.physics import PlantParams
 from plant_emulator.timeline import Timeline, TimelineEvent
-from protocols import NODE_ID_MAX, NODE_ID_MIN, load_params
+from protocols import NODE_ID_MAX, NODE_ID_MIN, fault_codes, load_params
 
 # event kind -> (the key holding its value or None, other required keys)
 EVENT_KINDS: dict[str, tuple[str | None, tuple[str, ...]]] = {
@@ -56,34 +57,6 @@ FAULT_KEYS: dict[str, tuple[set[str], set[str]]] = {
     "babble": (set(), {"can_id", "starve"}),
 }
 
-# spec kind -> (required keys, optional keys); hil/specs.py says what each measures
-_STEP = {"band_pct", "from_s", "expected", "max_s", "min_s", "relative_to", "tolerance_pct"}
-SPEC_KEYS: dict[str, tuple[set[str], set[str]]] = {
-    "steady_state": ({"signal", "window_s", "tolerance_pct"}, {"expected"}),
-    "settling_time": ({"signal"}, _STEP),
-    "rise_time": ({"signal"}, _STEP),
-    "peak_time": ({"signal"}, _STEP),
-    "overshoot": ({"signal"}, {"max_pct", "from_s", "expected", "relative_to", "tolerance_pct"}),
-    "stable": ({"signal"}, {"window_s", "max_ripple_pct"}),
-    "oscillation_peaks": ({"signal"}, {"from_s", "expected", "band_pct", "max", "min"}),
-    "decay_ratio": ({"signal"}, {"from_s", "expected", "max", "min"}),
-    "growth_rate": ({"signal", "window_s"}, {"max", "min"}),
-    "envelope": ({"signal", "tolerance_pct"}, {"window_s"}),
-    "estimate_bias": ({"signal"}, {"truth", "window_s", "max_pct"}),
-    "estimate_lag": ({"signal"}, {"truth", "window_s", "max_s"}),
-    "resonance_frequency": ({"signal"}, {"input", "window_s", "relative_to", "tolerance_pct",
-                                         "min", "max"}),
-    "resonance_peak": ({"signal"}, {"input", "window_s", "relative_to", "tolerance_pct",
-                                    "min", "max"}),
-    "timing": (set(), {"max_late", "max_missing", "max_malformed", "max_stale"}),
-    # faults: ticks from a fault event to STATUS FAULT (i_ref 0), and the way back
-    "fault_reaction": ({"max_ticks"}, {"fault_code", "event", "reference", "from_s"}),
-    "recovered": ({"max_s"}, {"from_s", "window_s", "tolerance_pct"}),
-    # wall-clock timing of the rig (signal latency_us): 99th percentile, misses per second
-    "latency_p99": ({"max_us"}, set()),
-    "missed_per_s": ({"max"}, set()),
-}
-SPEC_COMMON = {"name", "kind", "doc"}
 
 
 @dataclass
@@ -107,15 +80,6 @@ class Event:
         if self.when is not None:
             text += f" when {self.when}" + (f" + {self.delay_s:g} s" if self.delay_s else "")
         return text
-
-
-@dataclass
-class SpecDef:
-    name: str
-    kind: str
-    signal: str
-    params: dict[str, Any]
-    doc: str = ""
 
 
 @dataclass
@@ -382,10 +346,10 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
         key = f"specs[{i}]"
         s = _table(path, key, s)
         kind = s.get("kind")
-        if kind not in SPEC_KEYS:
+        if kind not in SPEC_KINDS:
             raise ScenarioError(path, f"{key}.kind",
-                                f"must be one of {', '.join(SPEC_KEYS)}, got {kind!r}")
-        required, optional = SPEC_KEYS[kind]
+                                f"must be one of {', '.join(SPEC_KINDS)}, got {kind!r}")
+        required, optional = SPEC_KINDS[kind].required, SPEC_KINDS[kind].optional
         _unknown(path, f"{key}.", s, required | optional | SPEC_COMMON)
         for r in sorted(required | {"name"}):
             if r not in s:
@@ -396,8 +360,7 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
         if sname in names:
             raise ScenarioError(path, f"{key}.name", f"duplicate spec name {sname!r}")
         names.add(sname)
-        sig = s.get("signal", "latency_us" if kind in ("latency_p99", "missed_per_s")
-                    else "i_ref_a")
+        sig = s.get("signal", SPEC_KINDS[kind].default_signal)
         for k in ("signal", "truth", "input"):
             if k in s and s[k] not in SIGNALS:
                 raise ScenarioError(path, f"{key}.{k}",
@@ -562,9 +525,3 @@ def _check_spec_params(path: Path, key: str, p: dict[str, Any], duration: float)
                                     f"({', '.join(codes.values())}), got {v!r}")
 
 
-def fault_codes() -> dict[int, str]:
-    """STATUS.fault_code's value table in the DBC: code -> name."""
-    from protocols import load_db
-
-    sig = load_db().get_message_by_name("STATUS").get_signal_by_name("fault_code")
-    return {int(k): str(v) for k, v in (sig.choices or {}).items()}

@@ -169,6 +169,6 @@ def run_search(sd: SearchDef, out_dir: Path,
                                                    f"({(res.estimate - eq13) / eq13 * 100:+.2f} %)"
                                                    if eq13 else ""))
     else:
-        res.outcome = "PASS"
+        res.outcome = "UNSET"  # a boundary with nothing to hold it against judges nothing
         res.detail = f"HIL {res.estimate:.5g} (no model boundary to compare with)"
     return res

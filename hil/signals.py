@@ -10,6 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.trace.format import TELEMETRY_FIELDS
+from plant_emulator.lockstep import TickRecord
+
 # name -> (source, unit, description)
 SIGNALS: dict[str, tuple[str, str, str]] = {
     "pos_m": ("plant", "m", "true motor position"),
@@ -55,3 +58,27 @@ class RunSignals:
 
     def names(self) -> list[str]:
         return list(self._s)
+
+
+def run_signals(period_s: float, record: TickRecord,
+                telemetry: dict[int, dict[str, float]]) -> RunSignals:
+    """The signals of a run for the specs: plant truth per tick and drive telemetry."""
+    sig = RunSignals(period_s)
+    ticks = np.asarray(record.tick)
+    for name, (source, _, _) in SIGNALS.items():
+        if source in ("plant", "host") or name in ("i_ref_a", "drive_state"):
+            col = getattr(record, name)
+            if len(col) == len(ticks):  # a loop that does not fill it leaves it out
+                sig.put(name, ticks, np.asarray(col, dtype=float))
+    if len(record.latency_ns) == len(ticks):  # the rig's own timing; < 0 marks a miss
+        lat = np.asarray(record.latency_ns, dtype=float) / 1e3
+        sig.put("latency_us", ticks, np.where(lat < 0, np.nan, lat))
+    # only ticks whose two telemetry frames both arrived, as in the trace's /drive/telemetry
+    full = sorted(k for k, row in telemetry.items() if all(f in row for f in TELEMETRY_FIELDS))
+    if full:
+        for f in TELEMETRY_FIELDS:
+            sig.put(f, np.array(full), np.asarray([telemetry[k][f] for k in full], dtype=float))
+    return sig
+
+
+# Recorders never finished when the interpreter exits (a caller that dropped one): the

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,11 +20,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hil.errors import EnvironmentProblemError, RigBrokenError, ScenarioError
-from hil.firmware import BUILD_DIR, FIRMWARE_SRC
+from hil.errors import EnvironmentProblemError, RunError, ScenarioError
+from hil.firmware import BUILD_DIR, cmake_build
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
-from hil.recorder import RunRecorder, run_signals
+from hil.recorder import RunRecorder
 from hil.scenario import Scenario
+from hil.signals import run_signals
 from hil.specs import EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError
 from plant_emulator.lockstep import RX, TX, Frame, TickRecord
@@ -97,13 +97,11 @@ def library_path(build: bool = True) -> Path:
         return Path(env)
     lib = BUILD_DIR / LIB_NAME
     if build and os.environ.get("FORCEHIL_IN_VM") != "1":
-        if not (BUILD_DIR / "CMakeCache.txt").exists():
-            subprocess.run(["cmake", "-S", str(FIRMWARE_SRC), "-B", str(BUILD_DIR),
-                            "-DCMAKE_BUILD_TYPE=Release"], capture_output=True, check=False)
-        r = subprocess.run(["cmake", "--build", str(BUILD_DIR), "--target", SIL_TARGET, "-j2"],
-                           capture_output=True, text=True)
-        if r.returncode != 0 and not lib.exists():
-            raise EnvironmentProblemError(f"SIL library build failed:\n{r.stdout}{r.stderr}")
+        try:
+            cmake_build(BUILD_DIR, SIL_TARGET, what="SIL library")
+        except EnvironmentProblemError:
+            if not lib.exists():
+                raise
     if not lib.exists():
         raise EnvironmentProblemError(f"SIL library not built: {lib} is missing "
                                       "(run `make firmware`)")
@@ -374,7 +372,7 @@ def telemetry_ticks(scn: Scenario, n: int) -> np.ndarray:
 
 
 def signals(scn: Scenario, res: SilResult) -> Any:
-    """hil.recorder.run_signals on the SIL record, plus the telemetry as decoded."""
+    """hil.signals.run_signals on the SIL record, plus the telemetry as decoded."""
     sig = run_signals(scn.period_s, res.record(), {})
     ticks = telemetry_ticks(scn, res.n_ticks)
     for name, (col, msg) in TELEMETRY_SIGNALS.items():
@@ -515,7 +513,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
     version = ".".join(map(str, _fw_version()))
     metadata = run_metadata(scn, mode="sil", firmware=str(lib), channel="sil", in_vm=False,
                             firmware_version=version)
-    error: RigBrokenError | None = None
+    error: RunError | None = None
     res: SilResult | None = None
     measurements: list[Measurement] = []
     timings: dict[str, float] = {}
@@ -523,9 +521,9 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         res = simulate(scn)
         timings["loop_s"] = res.loop_wall_s
         if res.error:
-            error = RigBrokenError("plant", res.error, res.n_ticks * scn.period_s)
+            error = RunError("plant", res.error, res.n_ticks * scn.period_s)
     except PlantError as e:
-        error = RigBrokenError("plant", str(e))
+        error = RunError("plant", str(e))
     t1 = time.monotonic()
     if error is None and res is not None:
         pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)

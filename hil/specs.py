@@ -1,7 +1,9 @@
 """Specs: declared up front in the scenario, judged on the run's signals.
 
+Each spec kind is declared once, in SPEC_KINDS: its keys, its measurement and its check.
 Each spec yields a Measurement (plain data: name, measured value, unit, the limit as
-text, outcome). UNSET (the value could not be measured: no samples, never settled, no
+text, outcome). A spec without a limit is a measurement (MEASURED): reported, never a
+verdict. UNSET (the value could not be measured: no samples, never settled, no
 prediction to compare with) is an outcome of its own and fails the run. A spec may
 compare with the control model's prediction (``relative_to = "predicted"``,
 ``expected = "predicted"``, ``envelope``); the prediction comes from hil.predictions.
@@ -10,15 +12,31 @@ compare with the control model's prediction (``relative_to = "predicted"``,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hil.scenario import Scenario, SpecDef
 from hil.signals import SIGNALS, RunSignals, Series
+from plant_emulator.timeline import FAULT_KINDS
+from protocols import drive_states, fault_codes
+
+if TYPE_CHECKING:
+    from hil.scenario import Scenario
 
 PASS, FAIL, UNSET = "PASS", "FAIL", "UNSET"
+# a spec that gives no limit: its value is reported, and judges nothing
+MEASURED = "MEASURED"
+
+
+@dataclass
+class SpecDef:
+    name: str
+    kind: str
+    signal: str
+    params: dict[str, Any]
+    doc: str = ""
 
 
 @dataclass
@@ -147,7 +165,7 @@ def _peaks(e: np.ndarray) -> np.ndarray:
 
 
 def _limits(spec: SpecDef, value: float, lo_key: str = "min", hi_key: str = "max") -> (
-        tuple[str, bool]):
+        tuple[str, bool | None]):
     parts, ok = [], True
     if lo_key in spec.params:
         parts.append(f"{_fmt(spec.params[lo_key])} <= x")
@@ -155,7 +173,9 @@ def _limits(spec: SpecDef, value: float, lo_key: str = "min", hi_key: str = "max
     if hi_key in spec.params:
         parts.append(f"x <= {_fmt(spec.params[hi_key])}")
         ok &= value <= float(spec.params[hi_key])
-    return " and ".join(parts) or "measured", ok
+    if not parts:
+        return "none (a measurement)", None
+    return " and ".join(parts), ok
 
 
 def _relative(spec: SpecDef, value: float, predicted: float) -> tuple[str, bool]:
@@ -201,217 +221,236 @@ def _resonance(sig: RunSignals, spec: SpecDef, scn: Scenario) -> tuple[float, fl
     return float(f[i]), float(mag[i])
 
 
-def _measure(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> (
-        tuple[float, str, str, bool, str, float | None]):
-    """-> value, unit, limit text, ok, detail, predicted."""
-    k = spec.kind
-    unit = SIGNALS[spec.signal][1]
-    if k == "timing":
-        c = ctx.counters
-        vals = {"late": c.get("late", 0), "missing": c.get("missing", 0),
-                "malformed": c.get("malformed", 0), "stale": ctx.stale_actuations}
-        ok = all(vals[n] <= float(spec.params.get(f"max_{n}", 0)) for n in vals)
-        lim = ", ".join(f"{n} <= {spec.params.get(f'max_{n}', 0):g}" for n in vals)
-        return float(sum(vals.values())), "frames", lim, ok, ", ".join(
-            f"{n} {v:g}" for n, v in vals.items()), None
-    if k == "fault_reaction":
-        return _fault_reaction(spec, scn, sig, ctx)
-    if k == "recovered":
-        return _recovered(spec, scn, sig)
+@dataclass(frozen=True)
+class Result:
+    """What a kind measured; ``ok`` None: the spec gives no limit (a measurement only)."""
+
+    value: float
+    unit: str
+    limit: str
+    ok: bool | None
+    detail: str = ""
+    predicted: float | None = None
+
+
+def _timing(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    c = ctx.counters
+    vals = {"late": c.get("late", 0), "missing": c.get("missing", 0),
+            "malformed": c.get("malformed", 0), "stale": ctx.stale_actuations}
+    ok = all(vals[n] <= float(spec.params.get(f"max_{n}", 0)) for n in vals)
+    lim = ", ".join(f"{n} <= {spec.params.get(f'max_{n}', 0):g}" for n in vals)
+    return Result(float(sum(vals.values())), "frames", lim, ok,
+                  ", ".join(f"{n} {v:g}" for n, v in vals.items()))
+
+
+def _series(spec: SpecDef, sig: RunSignals) -> Series:
     s = sig.get(spec.signal)
     if s is None or len(s.values) == 0:
         raise _UnsetError(f"no samples of {spec.signal} in this run")
-
-    if k in ("latency_p99", "missed_per_s"):  # NaN = no ACTUATION within the tick
-        ok_v = s.values[np.isfinite(s.values)]
-        if k == "missed_per_s":
-            span = len(s.values) * sig.period_s
-            rate = float(np.sum(~np.isfinite(s.values))) / span
-            return (rate, "1/s", f"x <= {_fmt(float(spec.params['max']))}",
-                    rate <= float(spec.params["max"]),
-                    f"{int(np.sum(~np.isfinite(s.values)))} of {len(s.values)} ticks", None)
-        if not len(ok_v):
-            raise _UnsetError("no tick got its ACTUATION")
-        p99 = float(np.percentile(ok_v, 99))
-        return (p99, "us", f"x <= {_fmt(float(spec.params['max_us']))}",
-                p99 <= float(spec.params["max_us"]),
-                f"p50 {np.percentile(ok_v, 50):.3g} us, max {np.max(ok_v):.3g} us", None)
-
-    if k == "steady_state":
-        a, b = _window(spec, scn, (0, 0))
-        w = s.window(a, b)
-        if not len(w):
-            raise _UnsetError(f"no samples in window [{a:g}, {b:g}] s")
-        ref = _reference(spec, scn, s, ctx, "ideal")
-        tol = float(spec.params["tolerance_pct"])
-        lo, hi = sorted((ref * (1 - tol / 100), ref * (1 + tol / 100)))
-        mean = float(np.mean(w))
-        err = (mean - ref) / ref * 100 if ref else math.inf
-        return (mean, unit, f"{_fmt(lo)} <= x <= {_fmt(hi)} ({_fmt(ref)} ± {tol:g} %)",
-                lo <= mean <= hi, f"error {err:+.3f} % over [{a:g}, {b:g}] s",
-                ref if spec.params.get("expected") == "predicted" else None)
-
-    if k in ("settling_time", "rise_time", "peak_time"):
-        ref = _reference(spec, scn, s, ctx, "final")
-        if ref == 0:
-            raise _UnsetError("reference value is zero")
-        band = float(spec.params.get("band_pct", 2.0))
-        t0 = _from_s(spec, scn)
-        t, y = _after(s, t0)
-        v = step_time(k, t, y, ref, t0, band)
-        detail = f"of {_fmt(ref)} {unit} from t = {t0:g} s" + (
-            f", ±{band:g} % band" if k == "settling_time" else "")
-        if "relative_to" in spec.params:
-            pred = _pred(ctx, {"settling_time": "settling_time_s", "rise_time": "rise_time_s",
-                               "peak_time": "peak_time_s"}[k])
-            lim, ok = _relative(spec, v, pred)
-            return v, "s", lim, ok, detail, pred
-        lim, ok = _limits(spec, v, "min_s", "max_s")
-        return v, "s", lim, ok, detail, None
-
-    if k == "overshoot":
-        ref = _reference(spec, scn, s, ctx, "final")
-        if ref == 0:
-            raise _UnsetError("reference value is zero")
-        _, y = _after(s, _from_s(spec, scn))
-        peak = float(np.max(y) if ref > 0 else np.min(y))
-        ov = max(0.0, (peak - ref) / ref * 100)
-        if "relative_to" in spec.params:
-            pred = _pred(ctx, "overshoot_pct")
-            lim, ok = _relative(spec, ov, pred)
-            return ov, "%", lim, ok, f"peak {_fmt(peak)} {unit}", pred
-        lim, ok = _limits(spec, ov, "min_pct", "max_pct")
-        return ov, "%", lim, ok, f"peak {_fmt(peak)} {unit}", None
-
-    if k == "stable":
-        a, b = _window(spec, scn, (scn.duration_s * 0.8, scn.duration_s))
-        w = s.window(a, b)
-        if not np.all(np.isfinite(s.values)):
-            return math.inf, "%", "finite", False, "non-finite samples", None
-        if len(w) < 4:
-            raise _UnsetError(f"too few samples in [{a:g}, {b:g}] s")
-        half = len(w) // 2
-        mean = float(np.mean(w))
-        ripple = float(np.ptp(w)) / abs(mean) * 100 if mean else math.inf
-        dev1 = float(np.sqrt(np.mean((w[:half] - mean) ** 2)))
-        dev2 = float(np.sqrt(np.mean((w[half:] - mean) ** 2)))
-        lim = float(spec.params.get("max_ripple_pct", 1.0))
-        growing = dev2 > dev1 * 1.05 and dev2 > 1e-6 * abs(mean)
-        return (ripple, "%", f"x <= {lim:g}, not growing", ripple <= lim and not growing,
-                f"peak-to-peak over [{a:g}, {b:g}] s; deviation RMS {dev1:.3g} -> {dev2:.3g}",
-                None)
-
-    if k in ("oscillation_peaks", "decay_ratio"):
-        ref = _reference(spec, scn, s, ctx, "final")
-        t, y = _after(s, _from_s(spec, scn))
-        e = y - ref
-        idx = _peaks(e)
-        band = float(spec.params.get("band_pct", 2.0)) / 100 * abs(ref)
-        big = idx[np.abs(e[idx]) > band]
-        if k == "oscillation_peaks":
-            lim, ok = _limits(spec, float(len(big)))
-            return (float(len(big)), "peaks", lim, ok,
-                    f"extrema beyond ±{spec.params.get('band_pct', 2.0):g} % of {_fmt(ref)}",
-                    None)
-        maxima = [i for i in idx if e[i] > 0]
-        if len(maxima) < 2 or e[maxima[0]] <= 0:
-            raise _UnsetError("fewer than two overshoots to compare")
-        ratio = float(e[maxima[1]] / e[maxima[0]])
-        lim, ok = _limits(spec, ratio)
-        return ratio, "", lim, ok, (f"2nd/1st overshoot at t = {t[maxima[0]]:.4g}, "
-                                    f"{t[maxima[1]]:.4g} s"), None
-
-    if k == "growth_rate":
-        # fit ln|peak| over the peaks of the linear range: above a noise floor (encoder
-        # quantization) and below half the mean (beyond it an object that pushes and
-        # never pulls would let go, and the loop is no longer the linear one)
-        a, b = _window(spec, scn, (0, 0))
-        m = (s.t_s >= a) & (s.t_s <= b)
-        t, y = s.t_s[m], s.values[m]
-        if not len(y):
-            raise _UnsetError(f"no samples in [{a:g}, {b:g}] s")
-        level = abs(scn.ideal_force_n()) or abs(float(np.median(y)))
-        e = y - level
-        idx = _peaks(e)
-        amp = np.abs(e[idx])
-        keep = (amp > 1e-4 * level) & (amp < 0.5 * level)
-        # stop at the first peak past the ceiling: what follows is not linear any more
-        over = np.nonzero(amp >= 0.5 * level)[0]
-        if len(over):
-            keep[over[0]:] = False
-        idx = idx[keep]
-        if len(idx) < 4:
-            raise _UnsetError(f"fewer than 4 oscillation peaks in the linear range in "
-                              f"[{a:g}, {b:g}] s")
-        slope = float(np.polyfit(t[idx], np.log(np.abs(e[idx])), 1)[0])
-        lim, ok = _limits(spec, slope)
-        return slope, "1/s", lim, ok, f"fit of ln|peak| over {len(idx)} peaks", None
-
-    if k == "envelope":
-        p = ctx.prediction
-        if p is None or "step" not in p:
-            raise _UnsetError("no predicted response for this scenario")
-        pt = np.asarray(p["step"]["t_s"])
-        py = np.asarray(p["step"]["force_n"])
-        a, b = _window(spec, scn, (0.0, scn.duration_s))
-        m = (s.t_s >= a) & (s.t_s <= b)
-        yp = np.interp(s.t_s[m], pt, py)
-        dev = np.abs(s.values[m] - yp)
-        fc = abs(scn.final_force_cmd_n()) or 1.0
-        worst = float(np.max(dev) / fc * 100)
-        tol = float(spec.params["tolerance_pct"])
-        i = int(np.argmax(dev))
-        return (worst, "%", f"x <= {tol:g} (of |F_cmd|, around the prediction)", worst <= tol,
-                f"largest deviation at t = {s.t_s[m][i]:.4g} s", None)
-
-    if k in ("estimate_bias", "estimate_lag"):
-        truth = sig.get(spec.params.get("truth", "force_true_n"))
-        if truth is None:
-            raise _UnsetError("no truth signal")
-        a, b = _window(spec, scn, (0.0, scn.duration_s))
-        m = (s.t_s >= a) & (s.t_s <= b)
-        te, ye = s.t_s[m], s.values[m]
-        yt = np.interp(te, truth.t_s, truth.values)
-        fc = abs(scn.final_force_cmd_n()) or 1.0
-        if k == "estimate_bias":
-            bias = float(np.mean(ye - yt)) / fc * 100
-            lim, ok = _limits(spec, abs(bias), "min_pct", "max_pct")
-            return bias, "%", lim.replace("x", "|x|"), ok, f"over [{a:g}, {b:g}] s", None
-        # the lag that best lines the estimate up with the truth: for each lag, the least
-        # squares fit est = a truth + b, so that a scale error (Ktn_rfob != Kt) or a bias
-        # does not pull the alignment
-        dt = sig.period_s
-        lags = np.arange(0, min(len(te) // 4, round(0.05 / dt)) + 1)
-        errs = fit_residuals(yt, ye, lags)
-        lag = float(lags[int(np.argmin(errs))] * dt)
-        lim, ok = _limits(spec, lag, "min_s", "max_s")
-        return lag, "s", lim, ok, f"least-squares alignment over [{a:g}, {b:g}] s", None
-
-    if k in ("resonance_frequency", "resonance_peak"):
-        f_hz, peak = _resonance(sig, spec, scn)
-        v, u, key = ((f_hz, "Hz", "resonance_hz") if k == "resonance_frequency"
-                     else (peak, "", "resonance_peak"))
-        detail = f"peak |H| {peak:.4g} at {f_hz:.4g} Hz ({2 * math.pi * f_hz:.4g} rad/s)"
-        if "relative_to" in spec.params:
-            pred = _pred(ctx, key)
-            lim, ok = _relative(spec, v, pred)
-            return v, u, lim, ok, detail, pred
-        lim, ok = _limits(spec, v)
-        return v, u, lim, ok, detail, None
-
-    raise AssertionError(k)
+    return s
 
 
-FAULT_STATE, ENABLED_STATE = 3, 2
+def _latency(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)  # NaN = no ACTUATION within the tick
+    ok_v = s.values[np.isfinite(s.values)]
+    if spec.kind == "missed_per_s":
+        span = len(s.values) * sig.period_s
+        rate = float(np.sum(~np.isfinite(s.values))) / span
+        return Result(rate, "1/s", f"x <= {_fmt(float(spec.params['max']))}",
+                      rate <= float(spec.params["max"]),
+                      f"{int(np.sum(~np.isfinite(s.values)))} of {len(s.values)} ticks")
+    if not len(ok_v):
+        raise _UnsetError("no tick got its ACTUATION")
+    p99 = float(np.percentile(ok_v, 99))
+    return Result(p99, "us", f"x <= {_fmt(float(spec.params['max_us']))}",
+                  p99 <= float(spec.params["max_us"]),
+                  f"p50 {np.percentile(ok_v, 50):.3g} us, max {np.max(ok_v):.3g} us")
+
+
+def _steady_state(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    a, b = _window(spec, scn, (0, 0))
+    w = s.window(a, b)
+    if not len(w):
+        raise _UnsetError(f"no samples in window [{a:g}, {b:g}] s")
+    ref = _reference(spec, scn, s, ctx, "ideal")
+    tol = float(spec.params["tolerance_pct"])
+    lo, hi = sorted((ref * (1 - tol / 100), ref * (1 + tol / 100)))
+    mean = float(np.mean(w))
+    err = (mean - ref) / ref * 100 if ref else math.inf
+    return Result(mean, SIGNALS[spec.signal][1],
+                  f"{_fmt(lo)} <= x <= {_fmt(hi)} ({_fmt(ref)} ± {tol:g} %)",
+                  lo <= mean <= hi, f"error {err:+.3f} % over [{a:g}, {b:g}] s",
+                  ref if spec.params.get("expected") == "predicted" else None)
+
+
+_PREDICTED_KEY = {"settling_time": "settling_time_s", "rise_time": "rise_time_s",
+                  "peak_time": "peak_time_s", "overshoot": "overshoot_pct",
+                  "resonance_frequency": "resonance_hz", "resonance_peak": "resonance_peak"}
+
+
+def _checked(spec: SpecDef, ctx: EvalContext, v: float, unit: str, detail: str,
+             lo_key: str = "min", hi_key: str = "max") -> Result:
+    """Against the prediction (relative_to) or the spec's own limits, if any."""
+    if "relative_to" in spec.params:
+        pred = _pred(ctx, _PREDICTED_KEY[spec.kind])
+        lim, ok = _relative(spec, v, pred)
+        return Result(v, unit, lim, ok, detail, pred)
+    lim, lim_ok = _limits(spec, v, lo_key, hi_key)
+    return Result(v, unit, lim, lim_ok, detail)
+
+
+def _step_time(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    ref = _reference(spec, scn, s, ctx, "final")
+    if ref == 0:
+        raise _UnsetError("reference value is zero")
+    band = float(spec.params.get("band_pct", 2.0))
+    t0 = _from_s(spec, scn)
+    t, y = _after(s, t0)
+    v = step_time(spec.kind, t, y, ref, t0, band)
+    detail = f"of {_fmt(ref)} {SIGNALS[spec.signal][1]} from t = {t0:g} s" + (
+        f", ±{band:g} % band" if spec.kind == "settling_time" else "")
+    return _checked(spec, ctx, v, "s", detail, "min_s", "max_s")
+
+
+def _overshoot(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    ref = _reference(spec, scn, s, ctx, "final")
+    if ref == 0:
+        raise _UnsetError("reference value is zero")
+    _, y = _after(s, _from_s(spec, scn))
+    peak = float(np.max(y) if ref > 0 else np.min(y))
+    ov = max(0.0, (peak - ref) / ref * 100)
+    return _checked(spec, ctx, ov, "%", f"peak {_fmt(peak)} {SIGNALS[spec.signal][1]}",
+                    "min_pct", "max_pct")
+
+
+def _stable(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    a, b = _window(spec, scn, (scn.duration_s * 0.8, scn.duration_s))
+    w = s.window(a, b)
+    if not np.all(np.isfinite(s.values)):
+        return Result(math.inf, "%", "finite", False, "non-finite samples")
+    if len(w) < 4:
+        raise _UnsetError(f"too few samples in [{a:g}, {b:g}] s")
+    half = len(w) // 2
+    mean = float(np.mean(w))
+    ripple = float(np.ptp(w)) / abs(mean) * 100 if mean else math.inf
+    dev1 = float(np.sqrt(np.mean((w[:half] - mean) ** 2)))
+    dev2 = float(np.sqrt(np.mean((w[half:] - mean) ** 2)))
+    lim = float(spec.params.get("max_ripple_pct", 1.0))
+    growing = dev2 > dev1 * 1.05 and dev2 > 1e-6 * abs(mean)
+    return Result(ripple, "%", f"x <= {lim:g}, not growing", ripple <= lim and not growing,
+                  f"peak-to-peak over [{a:g}, {b:g}] s; deviation RMS {dev1:.3g} -> {dev2:.3g}")
+
+
+def _oscillation(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    ref = _reference(spec, scn, s, ctx, "final")
+    t, y = _after(s, _from_s(spec, scn))
+    e = y - ref
+    idx = _peaks(e)
+    band = float(spec.params.get("band_pct", 2.0)) / 100 * abs(ref)
+    big = idx[np.abs(e[idx]) > band]
+    if spec.kind == "oscillation_peaks":
+        return _checked(spec, ctx, float(len(big)), "peaks",
+                        f"extrema beyond ±{spec.params.get('band_pct', 2.0):g} % of {_fmt(ref)}")
+    maxima = [i for i in idx if e[i] > 0]
+    if len(maxima) < 2 or e[maxima[0]] <= 0:
+        raise _UnsetError("fewer than two overshoots to compare")
+    ratio = float(e[maxima[1]] / e[maxima[0]])
+    return _checked(spec, ctx, ratio, "", f"2nd/1st overshoot at t = {t[maxima[0]]:.4g}, "
+                    f"{t[maxima[1]]:.4g} s")
+
+
+def _growth_rate(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    # fit ln|peak| over the peaks of the linear range: above a noise floor (encoder
+    # quantization) and below half the mean (beyond it an object that pushes and
+    # never pulls would let go, and the loop is no longer the linear one)
+    s = _series(spec, sig)
+    a, b = _window(spec, scn, (0, 0))
+    m = (s.t_s >= a) & (s.t_s <= b)
+    t, y = s.t_s[m], s.values[m]
+    if not len(y):
+        raise _UnsetError(f"no samples in [{a:g}, {b:g}] s")
+    level = abs(scn.ideal_force_n()) or abs(float(np.median(y)))
+    e = y - level
+    idx = _peaks(e)
+    amp = np.abs(e[idx])
+    keep = (amp > 1e-4 * level) & (amp < 0.5 * level)
+    # stop at the first peak past the ceiling: what follows is not linear any more
+    over = np.nonzero(amp >= 0.5 * level)[0]
+    if len(over):
+        keep[over[0]:] = False
+    idx = idx[keep]
+    if len(idx) < 4:
+        raise _UnsetError(f"fewer than 4 oscillation peaks in the linear range in "
+                          f"[{a:g}, {b:g}] s")
+    slope = float(np.polyfit(t[idx], np.log(np.abs(e[idx])), 1)[0])
+    return _checked(spec, ctx, slope, "1/s", f"fit of ln|peak| over {len(idx)} peaks")
+
+
+def _envelope(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    p = ctx.prediction
+    if p is None or "step" not in p:
+        raise _UnsetError("no predicted response for this scenario")
+    pt = np.asarray(p["step"]["t_s"])
+    py = np.asarray(p["step"]["force_n"])
+    a, b = _window(spec, scn, (0.0, scn.duration_s))
+    m = (s.t_s >= a) & (s.t_s <= b)
+    yp = np.interp(s.t_s[m], pt, py)
+    dev = np.abs(s.values[m] - yp)
+    fc = abs(scn.final_force_cmd_n()) or 1.0
+    worst = float(np.max(dev) / fc * 100)
+    tol = float(spec.params["tolerance_pct"])
+    i = int(np.argmax(dev))
+    return Result(worst, "%", f"x <= {tol:g} (of |F_cmd|, around the prediction)",
+                  worst <= tol, f"largest deviation at t = {s.t_s[m][i]:.4g} s")
+
+
+def _estimate(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    s = _series(spec, sig)
+    truth = sig.get(spec.params.get("truth", "force_true_n"))
+    if truth is None:
+        raise _UnsetError("no truth signal")
+    a, b = _window(spec, scn, (0.0, scn.duration_s))
+    m = (s.t_s >= a) & (s.t_s <= b)
+    te, ye = s.t_s[m], s.values[m]
+    yt = np.interp(te, truth.t_s, truth.values)
+    fc = abs(scn.final_force_cmd_n()) or 1.0
+    if spec.kind == "estimate_bias":
+        bias = float(np.mean(ye - yt)) / fc * 100
+        lim, ok = _limits(spec, abs(bias), "min_pct", "max_pct")
+        return Result(bias, "%", lim.replace("x", "|x|"), ok, f"over [{a:g}, {b:g}] s")
+    # the lag that best lines the estimate up with the truth: for each lag, the least
+    # squares fit est = a truth + b, so that a scale error (Ktn_rfob != Kt) or a bias
+    # does not pull the alignment
+    dt = sig.period_s
+    lags = np.arange(0, min(len(te) // 4, round(0.05 / dt)) + 1)
+    errs = fit_residuals(yt, ye, lags)
+    lag = float(lags[int(np.argmin(errs))] * dt)
+    return _checked(spec, ctx, lag, "s", f"least-squares alignment over [{a:g}, {b:g}] s",
+                    "min_s", "max_s")
+
+
+def _resonance_spec(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
+    _series(spec, sig)
+    f_hz, peak = _resonance(sig, spec, scn)
+    v, u = (f_hz, "Hz") if spec.kind == "resonance_frequency" else (peak, "")
+    return _checked(spec, ctx, v, u, f"peak |H| {peak:.4g} at {f_hz:.4g} Hz "
+                    f"({2 * math.pi * f_hz:.4g} rad/s)")
+
+
+FAULT_STATE, ENABLED_STATE = drive_states()["FAULT"], drive_states()["ENABLED"]
 
 
 def _fault_start_s(spec: SpecDef, scn: Scenario) -> float:
     """When the fault the spec speaks of began (or ended: ``reference = "end"``)."""
     if "from_s" in spec.params:
         return float(spec.params["from_s"])
-    from hil.scenario import FAULT_KEYS
-
-    faults = [e for e in scn.events if e.kind in FAULT_KEYS]
+    faults = [e for e in scn.events if e.kind in FAULT_KINDS]
     if "event" in spec.params:
         e = scn.events[int(spec.params["event"])]
     elif faults:
@@ -424,12 +463,10 @@ def _fault_start_s(spec: SpecDef, scn: Scenario) -> float:
     return e.at_s + (e.extra.get("duration_s", 0.0) if end else 0.0)
 
 
-def _fault_reaction(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> (
-        tuple[float, str, str, bool, str, float | None]):
+def _fault_reaction(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext
+                    ) -> Result:
     """Ticks from the fault to the drive's first STATUS FAULT; every ACTUATION from then on
     (while FAULT) must carry i_ref 0, and the code must be the expected one."""
-    from hil.scenario import fault_codes
-
     k0 = scn.tick_of(_fault_start_s(spec, scn))
     max_ticks = int(spec.params["max_ticks"])
     lim = f"x <= {max_ticks} ticks"
@@ -461,11 +498,10 @@ def _fault_reaction(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalCont
             ok = False
             detail += (f"; i_ref_a {i_ref.values[bad[0]]:.4g} A while FAULT at "
                        f"{st.t_s[bad[0]]:.4g} s")
-    return float(n), "ticks", lim, ok, detail, None
+    return Result(float(n), "ticks", lim, ok, detail)
 
 
-def _recovered(spec: SpecDef, scn: Scenario, sig: RunSignals) -> (
-        tuple[float, str, str, bool, str, float | None]):
+def _recovered(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> Result:
     """Time from the clear (default: the last clear_fault event) back to ENABLED; with
     tolerance_pct, the true force must track the ideal again in window_s (default: the
     last quarter of the run)."""
@@ -501,19 +537,69 @@ def _recovered(spec: SpecDef, scn: Scenario, sig: RunSignals) -> (
         ok = ok and track
         detail += (f"; force_true_n {mean:.5g} N in [{a:g}, {b:g}] s vs ideal {ideal:.5g} N "
                    f"(±{tol:g} %){'' if track else ': not tracking'}")
-    return dt, "s", f"x <= {_fmt(max_s)} s", ok, detail, None
+    return Result(dt, "s", f"x <= {_fmt(max_s)} s", ok, detail)
+
+
+# -- the registry: each kind's keys (required, optional), its measurement and check -----
+_STEP = frozenset({"band_pct", "from_s", "expected", "max_s", "min_s", "relative_to",
+                   "tolerance_pct"})
+_RESONANCE = frozenset({"input", "window_s", "relative_to", "tolerance_pct", "min", "max"})
+
+
+@dataclass(frozen=True)
+class SpecKind:
+    required: frozenset[str]
+    optional: frozenset[str]
+    measure: Callable[[SpecDef, Scenario, RunSignals, EvalContext], Result]
+    default_signal: str = "i_ref_a"
+
+
+def _kind(required: set[str], optional: set[str] | frozenset[str],
+          measure: Callable[[SpecDef, Scenario, RunSignals, EvalContext], Result],
+          default_signal: str = "i_ref_a") -> SpecKind:
+    return SpecKind(frozenset(required), frozenset(optional), measure, default_signal)
+
+
+SPEC_KINDS: dict[str, SpecKind] = {
+    "steady_state": _kind({"signal", "window_s", "tolerance_pct"}, {"expected"}, _steady_state),
+    "settling_time": _kind({"signal"}, _STEP, _step_time),
+    "rise_time": _kind({"signal"}, _STEP, _step_time),
+    "peak_time": _kind({"signal"}, _STEP, _step_time),
+    "overshoot": _kind({"signal"}, {"max_pct", "min_pct", "from_s", "expected", "relative_to",
+                                    "tolerance_pct"}, _overshoot),
+    "stable": _kind({"signal"}, {"window_s", "max_ripple_pct"}, _stable),
+    "oscillation_peaks": _kind({"signal"}, {"from_s", "expected", "band_pct", "max", "min"},
+                               _oscillation),
+    "decay_ratio": _kind({"signal"}, {"from_s", "expected", "max", "min"}, _oscillation),
+    "growth_rate": _kind({"signal", "window_s"}, {"max", "min"}, _growth_rate),
+    "envelope": _kind({"signal", "tolerance_pct"}, {"window_s"}, _envelope),
+    "estimate_bias": _kind({"signal"}, {"truth", "window_s", "max_pct", "min_pct"}, _estimate),
+    "estimate_lag": _kind({"signal"}, {"truth", "window_s", "max_s", "min_s"}, _estimate),
+    "resonance_frequency": _kind({"signal"}, _RESONANCE, _resonance_spec),
+    "resonance_peak": _kind({"signal"}, _RESONANCE, _resonance_spec),
+    "timing": _kind(set(), {"max_late", "max_missing", "max_malformed", "max_stale"}, _timing),
+    # faults: ticks from a fault event to STATUS FAULT (i_ref 0), and the way back
+    "fault_reaction": _kind({"max_ticks"}, {"fault_code", "event", "reference", "from_s"},
+                            _fault_reaction),
+    "recovered": _kind({"max_s"}, {"from_s", "window_s", "tolerance_pct"}, _recovered),
+    # wall-clock timing of the rig (signal latency_us): 99th percentile, misses per second
+    "latency_p99": _kind({"max_us"}, set(), _latency, "latency_us"),
+    "missed_per_s": _kind({"max"}, set(), _latency, "latency_us"),
+}
+SPEC_COMMON = frozenset({"name", "kind", "doc"})
 
 
 def evaluate(spec: SpecDef, scn: Scenario, sig: RunSignals,
              ctx: EvalContext | None = None) -> Measurement:
     ctx = ctx or EvalContext()
     try:
-        value, unit, limit, ok, detail, pred = _measure(spec, scn, sig, ctx)
+        r = SPEC_KINDS[spec.kind].measure(spec, scn, sig, ctx)
     except _UnsetError as e:
         return Measurement(spec.name, spec.kind, spec.signal, None,
                            SIGNALS[spec.signal][1], "", UNSET, str(e))
-    return Measurement(spec.name, spec.kind, spec.signal, value, unit, limit,
-                       PASS if ok else FAIL, detail, pred)
+    outcome = MEASURED if r.ok is None else PASS if r.ok else FAIL
+    return Measurement(spec.name, spec.kind, spec.signal, r.value, r.unit, r.limit,
+                       outcome, r.detail, r.predicted)
 
 
 def evaluate_all(scn: Scenario, sig: RunSignals,

@@ -228,7 +228,7 @@ def matrix_table(summary: dict[str, Any], max_rows: int = 200) -> str:
     keys = sorted({k for r in summary["matrix"] for k in r["values"]})
     head = ["case", *keys, *specs, "verdict"]
     rows = [head]
-    mark = {"PASS": ".", "FAIL": "F", "UNSET": "U"}
+    mark = {"PASS": ".", "FAIL": "F", "UNSET": "U", "MEASURED": "m"}
     for r in summary["matrix"][:max_rows]:
         rows.append([r["case"], *[f"{r['values'][k]:.4g}" for k in keys],
                      *[mark.get(r.get(s, "-"), "-") for s in specs], r["verdict"]])
@@ -238,5 +238,5 @@ def matrix_table(summary: dict[str, Any], max_rows: int = 200) -> str:
     lines.append(f"\n{summary['passed']} passed, {summary['failed']} failed, "
                  f"{summary['errors']} errors of {summary['cases']} cases "
                  f"on {summary['parallel_buses']} buses in {summary['wall_s']:.0f} s "
-                 "(. PASS, F FAIL, U UNSET)")
+                 "(. PASS, F FAIL, U UNSET, m measured: no limit)")
     return "\n".join(lines)

@@ -1,11 +1,13 @@
 """Errors of the plant emulator; the harness maps them to exit code 2."""
 
+from protocols.errors import ForcehilError
 
-class PlantError(Exception):
+
+class PlantError(ForcehilError):
     """A plant parameter, state or event that cannot be emulated."""
 
 
-class RigError(Exception):
+class RigError(ForcehilError):
     """The rig broke during a run: a part stopped answering or died.
 
     ``part`` names the part ("firmware", "plant", "bus"), ``tick`` the control tick at

@@ -94,6 +94,7 @@ class LockstepResult:
     wall_s: float
     error: RigError | None = None
     faults: FaultStats | None = None  # None: the scenario injected no bus faults
+    c_ticks: int = 0  # ticks the C block stepped (0: all in Python, e.g. no library)
 
 
 class Bus:
@@ -362,7 +363,7 @@ def run_lockstep(
     cb = _c_block(sock, sensor_id, act_id) if fx is None and use_c else None
     t_start = time.monotonic()
     handed: tuple[float, int, int, int] | None = None  # i_ref, latency, wall, drive state
-    k = 0
+    k = c_ticks = 0
     try:
         stop = stop if stop is not None else []
         while k < n_ticks:
@@ -373,6 +374,7 @@ def run_lockstep(
                 got = cb.run(plant, k, n, rec, force_cmd, mass) if n > 1 else None
                 if got is not None:
                     k += got.ticks
+                    c_ticks += got.ticks
                     if got.ticks:
                         drive_state = got.drive_state
                         i_ref = rec.i_ref_a[-1]
@@ -483,7 +485,7 @@ def run_lockstep(
     wall = time.monotonic() - t_start
     return LockstepResult(ticks_done=len(rec), frames_tx=frames_tx, frames_rx=frames_rx,
                           stale_actuations=stale, wall_s=wall, error=error,
-                          faults=None if fx is None else fx.stats)
+                          faults=None if fx is None else fx.stats, c_ticks=c_ticks)
 
 
 def drain(bus: Bus, frames: list[Frame], tick: int, quiet_s: float = 0.05,

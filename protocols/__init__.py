@@ -109,6 +109,13 @@ def drive_states() -> dict[str, int]:
     return {str(name): int(value) for value, name in (sig.choices or {}).items()}
 
 
+@functools.cache
+def fault_codes() -> dict[int, str]:
+    """STATUS.fault_code's value table in the DBC: code -> name."""
+    sig = load_db().get_message_by_name("STATUS").get_signal_by_name("fault_code")
+    return {int(k): str(v) for k, v in (sig.choices or {}).items()}
+
+
 def load_boards() -> dict[str, int]:
     """protocols/boards.toml: board name -> the board id an image for it carries."""
     with open(BOARDS_PATH, "rb") as f:

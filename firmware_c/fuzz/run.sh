@@ -15,6 +15,7 @@ run_one() {
     -rss_limit_mb=1024 -artifact_prefix="$build/artifacts/$n-" \
     "$build/corpus/$n" "$here/corpus/$n" >"$build/logs/$n.log" 2>&1
   local rc=$?
+  echo "$rc" >"$build/logs/$n.rc"  # the verdict below reads these: wait -n loses some codes
   local execs rate
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$build/logs/$n.log")
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$build/logs/$n.log")
@@ -25,12 +26,18 @@ run_one() {
   fi
   return $rc
 }
-pids=() status=0
+status=0
+rm -f "$build"/logs/*.rc
 for n in "${names[@]}"; do
-  run_one "$n" & pids+=($!)
-  while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || status=1; done
+  run_one "$n" &
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
 done
-for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
+wait
+# every fuzzer's own exit status: a missing one (killed before it wrote it) counts as failed
+for n in "${names[@]}"; do
+  rc=$(cat "$build/logs/$n.rc" 2>/dev/null || echo missing)
+  [ "$rc" = 0 ] || { [ "$rc" = missing ] && echo "$n: no exit status recorded"; status=1; }
+done
 # a crash leaves an artifact even when wait missed the exit code
 if compgen -G "$build/artifacts/*" >/dev/null; then status=1; fi
 exit $status

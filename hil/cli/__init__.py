@@ -6,8 +6,7 @@ import argparse
 import importlib
 import sys
 
-from hil.errors import HilError
-from hil.vcan.errors import VcanEnvironmentError
+from protocols.errors import ForcehilError
 
 # One module per subcommand under hil/cli/, each with add_subparser(sub) and a run.
 SUBCOMMANDS = [
@@ -38,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         return int(args.func(args))
-    except (HilError, VcanEnvironmentError) as e:
+    except ForcehilError as e:
         print(f"hil {args.command}: error: {e}", file=sys.stderr)
         return int(getattr(e, "exit_code", EXIT_BAD_INPUT))
     except KeyboardInterrupt:

@@ -84,10 +84,11 @@ def run(args: argparse.Namespace) -> int:
             print(r.stdout[-2000:], r.stderr[-2000:], file=sys.stderr)
             print("hil compare: the HIL run broke", file=sys.stderr)
             return 2
+        from hil.trace.format import TRUTH_TOPIC
         from hil.trace.model import open_trace
 
         tr = open_trace(hdir / "trace.mcap")
-        recs = tr.records("/plant/truth")
+        recs = tr.records(TRUTH_TOPIC)
         ht = np.array([x.data["t_s"] for x in recs])
         hy = np.array([x.data["force_true_n"] for x in recs])
         traces["hil"] = (ht, hy)

@@ -12,8 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from hil.errors import EnvironmentProblemError
-from hil.firmware import FIRMWARE_NAME, FIRMWARE_SRC, ROOT
+from hil.firmware import FIRMWARE_NAME, ROOT, cmake_build
 
 
 def build_dir(version: str) -> Path:
@@ -23,16 +22,7 @@ def build_dir(version: str) -> Path:
 def build_version(version: str) -> Path:
     """The stripped forcehil-fw of this version (built once, then kept up to date)."""
     bdir = build_dir(version)
-    if not (bdir / "CMakeCache.txt").exists():
-        r = subprocess.run(["cmake", "-S", str(FIRMWARE_SRC), "-B", str(bdir),
-                            "-DCMAKE_BUILD_TYPE=Release", f"-DFORCEHIL_FW_VERSION={version}"],
-                           capture_output=True, text=True)
-        if r.returncode != 0:
-            raise EnvironmentProblemError(f"cmake configure (v{version}) failed:\n{r.stderr}")
-    r = subprocess.run(["cmake", "--build", str(bdir), "--target", FIRMWARE_NAME, "-j2"],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        raise EnvironmentProblemError(f"firmware build (v{version}) failed:\n{r.stderr}")
+    cmake_build(bdir, FIRMWARE_NAME, {"FORCEHIL_FW_VERSION": version}, f"firmware v{version}")
     exe, out = bdir / FIRMWARE_NAME, bdir / f"{FIRMWARE_NAME}.stripped"
     if not out.exists() or out.stat().st_mtime < exe.stat().st_mtime:
         strip = shutil.which("strip")

@@ -30,6 +30,7 @@ th { background: #f0f0f0; }
 td.num { text-align: right; font-family: monospace; }
 .PASS, .HOLDS { color: #1a7f37; font-weight: bold; }
 .FAIL, .UNSET, .ERROR, .DOES-NOT-HOLD { color: #cf222e; font-weight: bold; }
+.MEASURED { color: #57606a; }
 figure { margin: 1em 0 2em; } figcaption { font-size: 85%; color: #555; }
 """
 
@@ -126,8 +127,7 @@ def _metric(run: RunData, kind: str, **params: Any) -> float | None:
         return None if m.get("value") is None else float(m["value"])
     if run.scenario is None or run.signals is None:
         return None
-    from hil.scenario import SpecDef
-    from hil.specs import evaluate
+    from hil.specs import SpecDef, evaluate
 
     p = {"expected": "ideal", "band_pct": 2.0, **params}
     return evaluate(SpecDef(kind, kind, "force_true_n", p), run.scenario, run.signals).value

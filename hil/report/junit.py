@@ -52,7 +52,7 @@ def build_junit(suite: SuiteData) -> ET.ElementTree:
             counts["tests"] += 1
             outcome = m.get("outcome")
             value = _fmt(m.get("value"), str(m.get("unit", "")))
-            if outcome == "PASS":
+            if outcome in ("PASS", "MEASURED"):  # a measurement without a limit judges nothing
                 ET.SubElement(c, "system-out").text = (
                     f"{value} (limit {m.get('limit') or '-'}) {m.get('detail', '')}".strip())
                 continue

@@ -20,28 +20,13 @@ from typing import Any, BinaryIO
 import can
 from can.io.generic import BinaryIOMessageReader, BinaryIOMessageWriter
 
-FRAME_SCHEMA_NAME = "can_msgs/Frame"
-_STAMP = {"type": "object", "properties": {"sec": {"type": "integer"},
-                                           "nsec": {"type": "integer"}}}
-WRITER_FRAME_SCHEMA: dict[str, Any] = {
-    "title": "can_msgs/Frame (field names as in ROS) with python-can's direction and FD flags",
-    "type": "object",
-    "properties": {
-        "header": {"type": "object", "properties": {"stamp": _STAMP,
-                                                    "frame_id": {"type": "string"}}},
-        "id": {"type": "integer"},
-        "is_rtr": {"type": "boolean"},
-        "is_extended": {"type": "boolean"},
-        "is_error": {"type": "boolean"},
-        "dlc": {"type": "integer"},
-        "data": {"type": "array", "items": {"type": "integer"}},
-        "is_rx": {"type": "boolean"},
-        "is_fd": {"type": "boolean"},
-        "bitrate_switch": {"type": "boolean"},
-        "error_state_indicator": {"type": "boolean"},
-    },
-    "required": ["header", "id", "is_rtr", "is_extended", "is_error", "dlc", "data"],
-}
+from hil.trace.format import (
+    FRAME_SCHEMA_NAME,
+    LOGGER_FRAME_SCHEMA,
+    frames_topic,
+    new_writer,
+    stamp,
+)
 
 
 class McapWriter(BinaryIOMessageWriter):
@@ -52,13 +37,10 @@ class McapWriter(BinaryIOMessageWriter):
         if append:
             raise ValueError(f"{file}: MCAP files cannot be appended to; write a new file")
         super().__init__(file, mode="wb")
-        from mcap.writer import CompressionType, Writer
-
-        self._w = Writer(self.file, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
-        self._w.start(profile="", library="forcehil canlog")
-        self._schema = self._w.register_schema(
-            name=FRAME_SCHEMA_NAME, encoding="jsonschema",
-            data=json.dumps(WRITER_FRAME_SCHEMA).encode())
+        self._w = new_writer(self.file, library="forcehil canlog")
+        # registered with the first frame: the writer puts a schema in the data section
+        # only with a message, and a summary must not name one the data does not hold
+        self._schema: int | None = None
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
         self._done = False
@@ -67,12 +49,15 @@ class McapWriter(BinaryIOMessageWriter):
         bus = str(msg.channel) if msg.channel is not None else "can"
         ch = self._channels.get(bus)
         if ch is None:
-            ch = self._w.register_channel(topic=f"/can/{bus}/frames", message_encoding="json",
+            if self._schema is None:
+                self._schema = self._w.register_schema(
+                    name=FRAME_SCHEMA_NAME, encoding="jsonschema",
+                    data=json.dumps(LOGGER_FRAME_SCHEMA).encode())
+            ch = self._w.register_channel(topic=frames_topic(bus), message_encoding="json",
                                           schema_id=self._schema)
             self._channels[bus] = ch
         ns = round(msg.timestamp * 1e9)
-        doc = {"header": {"stamp": {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000},
-                          "frame_id": bus},
+        doc = {"header": {"stamp": stamp(ns), "frame_id": bus},
                "id": msg.arbitration_id, "is_rtr": msg.is_remote_frame,
                "is_extended": msg.is_extended_id, "is_error": msg.is_error_frame,
                "dlc": msg.dlc, "data": list(msg.data), "is_rx": msg.is_rx,

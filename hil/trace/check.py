@@ -17,10 +17,16 @@ from hil.scenario import Scenario, parse_scenario, scenario_table_from_source
 from hil.signals import SIGNALS, RunSignals
 from hil.specs import EvalContext, Measurement, evaluate_all
 from hil.trace.errors import TraceError
-from hil.trace.model import TELEMETRY_TOPIC, TRUTH_TOPIC, VERDICTS_TOPIC, Trace
+from hil.trace.format import (
+    DBC_ATTACHMENT,
+    DECODED_INFIX,
+    LOOP_META_NAME,
+    TELEMETRY_TOPIC,
+    TRUTH_TOPIC,
+    VERDICTS_TOPIC,
+)
+from hil.trace.model import Trace
 from protocols import frame_id, tick_mask
-
-DBC_ATTACHMENT = "forcehil.dbc"
 
 
 def trace_signals(trace: Trace) -> RunSignals:
@@ -134,11 +140,11 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     act_id = frame_id("ACTUATION", trace.node_id)
     mask = tick_mask()
     for topic in trace.topics:
-        if topic.endswith("/decoded/STATUS_COUNTERS"):
+        if topic.endswith(DECODED_INFIX + "STATUS_COUNTERS"):
             recs = trace.records(topic)
             if recs:
                 counters = {k: v for k, v in recs[-1].data.items() if k != "tick"}
-        elif topic.endswith("/decoded/STATUS"):
+        elif topic.endswith(DECODED_INFIX + "STATUS"):
             status = [(int(r.data["tick"]), {k: v for k, v in r.data.items() if k != "tick"})
                       for r in trace.records(topic)]
     for topic in trace.frame_topics:
@@ -148,7 +154,7 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
             if d.get("id") == act_id and len(d.get("data", [])) == 8 and tick < scn.n_ticks:
                 if int.from_bytes(bytes(d["data"][:3]), "little") != tick & mask:
                     stale += 1
-    loop = trace.metadata.get("forcehil.loop", {})
+    loop = trace.metadata.get(LOOP_META_NAME, {})
     if "stale_actuations" in loop:  # the loop's own count: bus faults make frames ambiguous
         stale = int(loop["stale_actuations"])
     prediction = None

@@ -6,8 +6,7 @@ import csv
 from typing import TextIO
 
 from hil.trace.errors import TraceError
-from hil.trace.fields import flatten
-from hil.trace.model import Trace
+from hil.trace.model import Trace, flatten
 
 
 def write_csv(trace: Trace, topic: str, out: TextIO) -> int:

@@ -9,23 +9,10 @@ from typing import Any
 import numpy as np
 
 from hil.trace.errors import TraceError
-from hil.trace.model import TELEMETRY_TOPIC, TRUTH_TOPIC, Trace
+from hil.trace.format import TELEMETRY_TOPIC, TRUTH_TOPIC
+from hil.trace.model import Trace, flatten
 
 SIGNAL_TOPICS = (TRUTH_TOPIC, TELEMETRY_TOPIC)
-
-
-def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
-    """Nested objects and arrays as dotted keys: header.stamp.sec, data.0, ..."""
-    out: dict[str, Any] = {}
-    if isinstance(d, dict):
-        for k, v in d.items():
-            out.update(flatten(v, f"{prefix}{k}."))
-    elif isinstance(d, list):
-        for i, v in enumerate(d):
-            out.update(flatten(v, f"{prefix}{i}."))
-    else:
-        out[prefix[:-1]] = d
-    return out
 
 
 def resolve(trace: Trace, name: str) -> tuple[str, str]:

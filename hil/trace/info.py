@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections import Counter
 
 from hil.textfmt import table, value_text
-from hil.trace.model import VERDICTS_TOPIC, Trace
+from hil.trace.format import VERDICTS_TOPIC
+from hil.trace.model import Trace
 
 
 def info_text(trace: Trace) -> str:

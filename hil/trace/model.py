@@ -9,19 +9,26 @@ from pathlib import Path
 from typing import Any
 
 from hil.trace.errors import TraceError
+from hil.trace.format import FRAME_SCHEMA_NAME, META_NAME, RECOVERY_META_NAME
 from hil.trace.mcapfile import McapScan, Msg, scan_mcap
 from protocols import frame_id
 
-TRUTH_TOPIC = "/plant/truth"
-TELEMETRY_TOPIC = "/drive/telemetry"
-EVENTS_TOPIC = "/scenario/events"
-VERDICTS_TOPIC = "/hil/verdicts"
-LOG_TOPIC = "/hil/log"
-FRAME_SCHEMA_NAME = "can_msgs/Frame"
-META_NAME = "forcehil"
-RECOVERY_META_NAME = "forcehil.recovery"
 # frames the plant/host side sends; every other identifier of the node is the drive's
 PLANT_SIDE_MESSAGES = ("SENSOR", "COMMAND")
+
+
+def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    """Nested objects and arrays as dotted keys: header.stamp.sec, data.0, ..."""
+    out: dict[str, Any] = {}
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            out.update(flatten(v, f"{prefix}{i}."))
+    else:
+        out[prefix[:-1]] = d
+    return out
 
 
 @dataclass
@@ -73,7 +80,6 @@ class Trace:
 
     def records_head(self, topic: str) -> dict[str, Any]:
         """The first message of a topic, flattened to dotted fields ({} if none)."""
-        from hil.trace.fields import flatten
         msgs = self.raw(topic)
         if not msgs:
             return {}

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.trace.fields import resolve, series
-from hil.trace.model import EVENTS_TOPIC, Trace
+from hil.trace.format import EVENTS_TOPIC
+from hil.trace.model import Trace
 
 
 def plot(trace: Trace, signals: list[str], out: Path) -> Path:

@@ -21,10 +21,8 @@ from mcap.writer import CompressionType, Writer
 
 from hil.journal import journal_path, spool_path
 from hil.trace.errors import TraceError
+from hil.trace.format import CHUNK_SIZE, RECOVERY_META_NAME
 from hil.trace.mcapfile import McapScan, scan_mcap
-from hil.trace.model import RECOVERY_META_NAME
-
-CHUNK_SIZE = 1024 * 1024  # as the recorder writes
 
 
 @dataclass

@@ -17,8 +17,18 @@ from pathlib import Path
 from typing import Any
 
 from hil.trace.errors import TraceError
+from hil.trace.format import (
+    BUS_META_NAME,
+    DECODED_INFIX,
+    EVENTS_TOPIC,
+    LOOP_META_NAME,
+    RECOVERY_META_NAME,
+    TELEMETRY_TOPIC,
+    TRUTH_TOPIC,
+    decoded_topic,
+)
 from hil.trace.mcapfile import McapScan, scan_mcap
-from hil.trace.model import EVENTS_TOPIC, RECOVERY_META_NAME, TRUTH_TOPIC, Trace
+from hil.trace.model import Trace
 from protocols import frame_id, tick_mask
 from protocols.codec import MessageCodec
 
@@ -26,7 +36,6 @@ MAX_PER_KIND = 5  # problems of one kind listed before "... and N more"
 COUNTER_MAX = (1 << 20) - 1  # STATUS_COUNTERS fields are 20 bits and saturate
 TICK_MASK = tick_mask()
 SENSOR_LEN = COMMAND_LEN = 8
-BUS_META_NAME = "forcehil.bus"  # hil.recorder writes it when its listener recorded the bus
 # What the plant's socket took in (its filter), when the trace does not say: traces
 # written before the loop stopped taking in telemetry
 DRIVE_SIDE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE",
@@ -261,7 +270,7 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                 tick = int.from_bytes(data[:3], "little")
                 if last_tick is not None:
                     diff = (tick - last_tick) & TICK_MASK
-                    if diff == 0 or diff >= 1 << 23:
+                    if diff == 0 or diff >= (TICK_MASK + 1) >> 1:
                         _count(derived, "late")
                         continue
                     _count(derived, "missing", diff - 1)
@@ -299,7 +308,7 @@ def _check_frames(trace: Trace, rep: Report) -> None:
         last_report = None
     else:
         _check_sensor_per_tick(trace, sensor_ticks, rep)
-    loop = trace.metadata.get("forcehil.loop", {})
+    loop = trace.metadata.get(LOOP_META_NAME, {})
     if lo is not None and hi is None and not faults:
         rep.notes.append("the loop's counting window was never closed (a run recorded "
                          "before early ends closed it): frames not compared with the loop's "
@@ -347,15 +356,15 @@ def _check_frames(trace: Trace, rep: Report) -> None:
     # decoded topics hold one message per well-formed frame of their kind
     bus = trace.run_meta.get("channel")
     for name in ("COMMAND", "STATUS", "STATUS_COUNTERS"):
-        topic = next((t for t in trace.topics if t.endswith(f"/decoded/{name}")
-                      and (bus is None or t == f"/can/{bus}/decoded/{name}")), None)
+        topic = next((t for t in trace.topics if t.endswith(DECODED_INFIX + name)
+                      and (bus is None or t == decoded_topic(bus, name))), None)
         if topic is None:
             continue
         n_frames = by_id[ids[name]]
         if trace.count(topic) > n_frames:
             rep.problem("decoded", f"{topic}: {trace.count(topic)} messages for "
                         f"{n_frames} {name} frames")
-    tel = next((t for t in trace.topics if t == "/drive/telemetry"), None)
+    tel = next((t for t in trace.topics if t == TELEMETRY_TOPIC), None)
     if tel is not None:
         most = min(by_id[ids["TELEMETRY_FORCE"]], by_id[ids["TELEMETRY_CTRL"]])
         if trace.count(tel) > most:
@@ -394,8 +403,8 @@ def _note_recovery(trace: Trace, bus: dict[str, Any] | None, rep: Report) -> Non
         rep.notes.append(f"recovered: copied from {meta.get('complete_bytes', '?')} complete "
                          f"of {meta.get('source_bytes', '?')} bytes of "
                          f"{meta.get('source', '?')}")
-    lacks = [name for name, have in (("forcehil.bus", bus is not None),
-                                     ("forcehil.loop", "forcehil.loop" in trace.metadata))
+    lacks = [name for name, have in ((BUS_META_NAME, bus is not None),
+                                     (LOOP_META_NAME, LOOP_META_NAME in trace.metadata))
              if not have]
     if lacks:
         rep.notes.append(f"recovered without {' and '.join(lacks)} (written when a trace is "

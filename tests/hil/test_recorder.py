@@ -9,7 +9,8 @@ import sys
 import textwrap
 from pathlib import Path
 
-from hil.recorder import RecorderProcess, run_signals
+from hil.recorder import RecorderProcess
+from hil.signals import run_signals
 from plant_emulator.lockstep import RX, TX, Frame, TickRecord
 from protocols import frame_id
 from protocols.codec import MessageCodec

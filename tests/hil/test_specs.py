@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from hil.scenario import Scenario, SpecDef, parse_scenario
+from hil.scenario import Scenario, parse_scenario
 from hil.signals import RunSignals
-from hil.specs import FAIL, PASS, UNSET, EvalContext, evaluate
+from hil.specs import FAIL, PASS, UNSET, EvalContext, SpecDef, evaluate
 
 TS = 1e-4
 ZETA, WN = 0.3, 25.0

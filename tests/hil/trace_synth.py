@@ -7,8 +7,9 @@ import json
 import math
 from pathlib import Path
 
-from hil.recorder import RunRecorder, run_signals
+from hil.recorder import RunRecorder
 from hil.scenario import load_scenario
+from hil.signals import run_signals
 from hil.specs import EvalContext, evaluate_all
 from plant_emulator.lockstep import RX, TX, Frame, TickRecord
 from protocols import frame_id

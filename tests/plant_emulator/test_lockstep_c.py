@@ -56,6 +56,8 @@ def test_c_block_gives_the_python_tick_bit_for_bit(case):
     py, rec_py, plant_py, blocks_py = _run(False, params, events)
     c, rec_c, plant_c, blocks_c = _run(True, params, events)
     assert py.error is None and c.error is None
+    # the comparison means something only if C stepped the quiet ticks and Python did not
+    assert py.c_ticks == 0 and c.c_ticks > 0, (py.c_ticks, c.c_ticks)
     for col in COLUMNS:
         assert getattr(rec_c, col) == getattr(rec_py, col), col
     assert {len(getattr(rec_c, f)) for f in rec_c.__dataclass_fields__} == {6000}
@@ -74,5 +76,6 @@ def test_c_block_gives_the_python_tick_bit_for_bit(case):
 def test_c_block_reports_a_drive_that_stops_answering_with_its_tick():
     res, rec, _, _ = _run(True, {}, _on(), n=1000, drop_after_tick=300)
     assert res.error is not None and res.error.part == "firmware"
+    assert res.c_ticks >= 290  # the C block saw the silence, not the Python tick
     assert res.error.tick == 301 and "no ACTUATION for tick 301" in str(res.error)
     assert len(rec) == 301
