@@ -71,3 +71,30 @@ def test_can_player_replays_a_trace(tmp_path: Path) -> None:
 def test_append_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="appended"):
         McapWriter(tmp_path / "x.mcap", append=True)
+
+
+def _schemas_in_data_and_summary(path: Path) -> tuple[set[int], set[int]]:
+    from mcap.reader import make_reader
+    from mcap.records import Schema
+    from mcap.stream_reader import StreamReader
+
+    with path.open("rb") as f:
+        data = {r.id for r in StreamReader(f, skip_magic=False).records
+                if isinstance(r, Schema)}
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    return data, set() if summary is None else set(summary.schemas)
+
+
+@pytest.mark.parametrize("n_frames", [0, 3])
+def test_logger_file_names_only_schemas_its_data_holds(tmp_path: Path, n_frames: int) -> None:
+    f = tmp_path / "bus.mcap"
+    w = can.Logger(str(f))
+    for i in range(n_frames):
+        w.on_message_received(can.Message(timestamp=1.0 + i, arbitration_id=0x10 + i,
+                                          data=b"\x01", channel="vcan0"))
+    w.stop()
+    data, summary = _schemas_in_data_and_summary(f)
+    assert summary <= data
+    assert len(summary) == (1 if n_frames else 0)
+    assert len(list(can.LogReader(str(f)))) == n_frames
