@@ -181,8 +181,8 @@ class HilResult:
         """Plant truth and drive telemetry as the trace stored them."""
         if self._signals is not None:
             return self._signals
-        from hil.trace.check import trace_signals
         from hil.trace.model import open_trace
+        from hil.trace.rejudge import trace_signals
 
         return trace_signals(open_trace(self.trace_path))
 
@@ -199,8 +199,8 @@ class HilResult:
         from hil.specs import EvalContext
 
         if self.trace_path.exists():
-            from hil.trace.check import trace_context
             from hil.trace.model import open_trace
+            from hil.trace.rejudge import trace_context
 
             ctx = trace_context(open_trace(self.trace_path), scn)
         else:

@@ -12,7 +12,7 @@ to import, and inside the test VM very slow. The submodules import python-contro
 
 from hil.analysis.metrics import LoopMargins, StepMetrics, loop_margins, step_metrics
 from hil.analysis.model import CONTINUOUS, LOOPS, SAMPLED, ModelParams, closed_loop, open_loop
-from hil.analysis.predict import (
+from hil.analysis.response import (
     ModelPrediction,
     Prediction,
     freq_response,

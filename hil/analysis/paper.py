@@ -166,7 +166,7 @@ def table2_environment(interpretation: str = "force_loop") -> dict[str, Any]:
 
 def _table2_freq(p: ModelParams, how: str) -> float:
     from hil.analysis.model import closed_loop
-    from hil.analysis.predict import _resonance
+    from hil.analysis.response import _resonance
 
     if how == "closed_loop_pole":
         poles = np.asarray(closed_loop(p, CONTINUOUS, amp=False).poles())
@@ -181,7 +181,7 @@ def table2_margins(interpretation: str = "force_loop") -> list[dict[str, Any]]:
     continuous (paper, ideal amplifier) and sampled (Ts = 55.6 us, 5 kHz amplifier)."""
     from hil.analysis.metrics import loop_margins
     from hil.analysis.model import LOOPS, SAMPLED, open_loop
-    from hil.analysis.predict import predict_model
+    from hil.analysis.response import predict_model
 
     env = table2_environment(interpretation)
     rows = []

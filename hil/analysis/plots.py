@@ -9,7 +9,7 @@ import numpy as np
 
 from hil.analysis.metrics import evaluate
 from hil.analysis.model import CONTINUOUS, LOOPS, SAMPLED, ModelParams, open_loop
-from hil.analysis.predict import freq_response, step_response
+from hil.analysis.response import freq_response, step_response
 
 
 def _plt():  # type: ignore[no-untyped-def]

@@ -133,9 +133,9 @@ def run_diff(args: argparse.Namespace) -> int:
 
 def run_check(args: argparse.Namespace) -> int:
     from hil.specs import FAIL, UNSET
-    from hil.trace.check import check
     from hil.trace.info import table, value_text
     from hil.trace.model import open_trace
+    from hil.trace.rejudge import check
 
     res = check(open_trace(args.file), args.specfile)
     rows = [["spec", "measured", "limit", "verdict", "in the run"]]

@@ -320,7 +320,7 @@ def phase_margins(h: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 def step_responses(b: Batch, horizon_s: float, stride: int) -> tuple[np.ndarray, np.ndarray]:
     """F_res for a unit F_cmd step on every ``stride``-th tick (N, K): the value at tick k
     is F after the plant held the drive's answer to SENSOR k, as the recorder stores it
-    (and hil.analysis.predict.step_response returns). Exact at those ticks: powers of A."""
+    (and hil.analysis.response.step_response returns). Exact at those ticks: powers of A."""
     a, bvec, c = closed_loop_matrices(b)
     am = np.linalg.matrix_power(a, stride)
     # sum_{i < stride} A^i B: what the held step adds over ``stride`` ticks
@@ -329,7 +329,7 @@ def step_responses(b: Batch, horizon_s: float, stride: int) -> tuple[np.ndarray,
     for _ in range(stride):
         bstep += v
         v = np.einsum("nij,nj->ni", a, v)
-    # as many ticks as a run of horizon_s has (hil.analysis.predict.step_response too)
+    # as many ticks as a run of horizon_s has (hil.analysis.response.step_response too)
     n_out = max(2, round(horizon_s / (b.ts * stride)))
     x = bvec.copy()  # X_1 = B (X_0 = 0): the value stored at tick 0
     # start at X_1, then tick index j*stride -> state X_{j*stride + 1}

@@ -91,8 +91,8 @@ class RunData:
 
     @cached_property
     def _trace(self) -> tuple[RunSignals | None, Scenario | None]:
-        from hil.trace.check import load_check_scenario, trace_signals
         from hil.trace.model import open_trace
+        from hil.trace.rejudge import load_check_scenario, trace_signals
 
         if not self.trace_path.exists():
             self.notes.append("no trace.mcap")

@@ -22,7 +22,7 @@ from hil.analysis import (
     step_response,
 )
 from hil.analysis.model import ModelParams
-from hil.analysis.predict import predict_model, stability_crossings
+from hil.analysis.response import predict_model, stability_crossings
 from hil.design import batch as bt
 from hil.design import method
 from hil.design.output import summary_dict, write_files

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.trace.check import check
 from hil.trace.model import open_trace
+from hil.trace.rejudge import check
 from hil.trace.verify import verify
 from tests.hil.trace_read import messages, topic_counts
 

@@ -8,8 +8,8 @@ import pytest
 
 from hil.cli import main
 from hil.scenario import load_scenario, scenario_table_from_source
-from hil.trace.check import check
 from hil.trace.model import open_trace
+from hil.trace.rejudge import check
 from tests.hil.trace_synth import make_run, write_scenario
 
 
