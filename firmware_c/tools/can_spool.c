@@ -164,6 +164,12 @@ static int listen_cmd(const char *channel, const char *out)
     if (setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &size, sizeof size) != 0) {
         setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &size, sizeof size); /* not root */
     }
+    /* error frames too (controller state, bus-off, ...): the trace records them as events */
+    const can_err_mask_t err_mask = CAN_ERR_MASK;
+    if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask) != 0) {
+        fprintf(stderr, "can_spool: CAN_RAW_ERR_FILTER: %s\n", strerror(errno));
+        return 2;
+    }
     if (setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one) != 0 ||
         setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) != 0) {
         fprintf(stderr, "can_spool: SO_TIMESTAMPNS/SO_RXQ_OVFL: %s\n", strerror(errno));

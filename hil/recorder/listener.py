@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from hil.recorder.spool import CAN_ID_MASK, SPOOL_HEAD, spool_tool
+from hil.recorder.spool import SPOOL_HEAD, spool_tool
 from hil.recorder.writer import RunRecorder, rows_of
 from plant_emulator.errors import RigError
 from plant_emulator.lockstep import (
@@ -161,7 +161,7 @@ class BusTimeline:
     def add_frames(self, recs: np.ndarray) -> None:
         if not len(recs):
             return
-        ids = (recs["can_id"] & CAN_ID_MASK).tolist()
+        ids = recs["can_id"].tolist()  # with the EFF/RTR/ERR flags: the trace keeps them
         ts = recs["ts"].tolist()
         lens = recs["len"].tolist()
         data = [bytes(d)[:n] for d, n in zip(recs["data"], lens, strict=True)]

@@ -17,7 +17,6 @@ SPOOL_HEAD = struct.Struct("<8sQ")
 SPOOL_REC = np.dtype([("ts", "<u8"), ("can_id", "<u4"), ("drops", "<u4"), ("len", "u1"),
                       ("kind", "u1"), ("pad", "V6"), ("data", "V8")])
 SPOOL_END = 1
-CAN_ID_MASK = 0x1FFFFFFF
 
 
 def spool_tool() -> Path:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from hil.recorder.errframes import FLAGS, describe_error, split_id
 from hil.trace.format import (
     BUS_META_NAME,
     DBC_ATTACHMENT,
@@ -96,6 +97,7 @@ class RunRecorder:
                              ("SENSOR", "ACTUATION")}
         self.last_s = 0.0
         self.last_log_s = 0.0
+        self.error_frames = 0
         self._tel: dict[int, dict[str, float]] = {}
         self.status: list[tuple[int, dict[str, float]]] = []
         self.counters: dict[str, float] = {}
@@ -155,9 +157,12 @@ class RunRecorder:
                 i += 1
                 t = tick_ns(fr.tick)
                 cid = fr.can_id
-                add(ch_f, t, (frame_tmpl % (t // 1_000_000_000, t % 1_000_000_000, cid,
-                                            len(fr.data), ",".join(map(str, fr.data)))
-                              ).encode(), fr.wall_ns, seq_f)
+                if cid & FLAGS:  # extended, remote or error: rare, spelled out
+                    self._flagged_frame(fr, t, seq_f)
+                else:
+                    add(ch_f, t, (frame_tmpl % (t // 1_000_000_000, t % 1_000_000_000, cid,
+                                                len(fr.data), ",".join(map(str, fr.data)))
+                                  ).encode(), fr.wall_ns, seq_f)
                 seq_f += 1
                 by_id[cid] = by_id.get(cid, 0) + 1
                 if cid in decoded:
@@ -178,6 +183,19 @@ class RunRecorder:
         self._seq[ch_f], self._seq[ch_t] = seq_f, seq_t
         self.counts[self._topics["frames"]] += n
         self.counts[self._topics["truth"]] += len(r)
+
+    def _flagged_frame(self, fr: Frame, t: int, seq: int) -> None:
+        ident, ext, rtr, err = split_id(fr.can_id)
+        doc = {"header": {"stamp": stamp(t), "frame_id": self.bus}, "id": ident,
+               "is_rtr": rtr, "is_extended": ext, "is_error": err, "dlc": len(fr.data),
+               "data": list(fr.data)}
+        self._w.add_message(channel_id=self._ch["frames"], log_time=t, sequence=seq,
+                            data=json.dumps(doc, separators=(",", ":")).encode(),
+                            publish_time=fr.wall_ns)
+        if err:  # what the controller said goes on the events topic, where a reader looks
+            self.error_frames += 1
+            self._put("events", t, {"t_s": t / 1e9, "kind": "can_error",
+                                    "label": describe_error(fr.can_id, fr.data)})
 
     def _decoded(self, fr: Frame, t: int) -> None:
         codec = self._codecs[fr.can_id]

@@ -179,3 +179,41 @@ def test_bus_frames_go_in_the_tick_running_when_they_arrived(tmp_path: Path) -> 
     want = [(round(max(0, (ts - 100) // 100) * 1e-4 * 1e9), ts) for ts in recs["ts"].tolist()]
     assert got == want
     assert t.count("/plant/truth") == 10
+
+
+def test_bus_frames_keep_their_flags_and_error_frames_become_events(tmp_path: Path) -> None:
+    """Extended, remote and error frames from the listener keep what they are; an error
+    frame's controller state (here: error passive, then bus-off) is an event."""
+    import numpy as np
+
+    from hil.recorder import SPOOL_REC, BusTimeline, RunRecorder
+    from hil.recorder.errframes import EFF_FLAG, ERR_FLAG, RTR_FLAG
+    from hil.trace.model import open_trace
+
+    path = tmp_path / "t.mcap"
+    rr = RunRecorder(path, **KW)
+    bt = BusTimeline(rr, 1)
+    rec = TickRecord()
+    for k in range(4):
+        rec.append_at_rest(k, 100 + k * 100)
+    bt.add_truth(rec)
+    recs = np.zeros(4, SPOOL_REC)
+    recs["ts"] = [150, 250, 350, 360]
+    recs["can_id"] = [EFF_FLAG | 0x1ABCDE, RTR_FLAG | 0x123, ERR_FLAG | 0x004,
+                      ERR_FLAG | 0x040]
+    recs["len"] = [2, 0, 8, 8]
+    data = np.zeros((4, 8), np.uint8)
+    data[0, :2] = [1, 2]
+    data[2, 1] = 0x20  # TX error passive
+    recs["data"] = [bytes(row) for row in data]
+    bt.add_frames(recs)
+    bt.flush(final=True)
+    rr.finish()
+    t = open_trace(path)
+    frames = [r.data for r in t.records("/can/vcan0/frames")]
+    assert [(f["id"], f["is_extended"], f["is_rtr"], f["is_error"]) for f in frames] == [
+        (0x1ABCDE, True, False, False), (0x123, False, True, False),
+        (0x004, False, False, True), (0x040, False, False, True)]
+    assert frames[0]["data"] == [1, 2] and bt.counts["other"] == 4
+    events = [(r.data["kind"], r.data["label"]) for r in t.records("/scenario/events")]
+    assert events == [("can_error", "controller, TX error passive"), ("can_error", "bus-off")]
