@@ -508,7 +508,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
 
     out_dir.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.monotonic()
-    wall0_ns = time.monotonic_ns()
+    wall0_ns = time.time_ns()  # publish times on CLOCK_REALTIME, as a HIL run's
     lib = library_path(build=False) if _LIB is not None else library_path()
     version = ".".join(map(str, _fw_version()))
     metadata = run_metadata(scn, mode="sil", firmware=str(lib), channel="sil", in_vm=False,
@@ -540,11 +540,10 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         rec.log(0.0, "info", f"sil run {scn.name}: {scn.n_ticks} ticks of "
                 f"{scn.period_s * 1e6:g} us, core {version}")
         tr = res.record()
-        rec.write_frames(frames)
-        rec.write_ticks(TickRecord(**{k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                      for k, v in vars(tr).items()}))
-        for tick, kind, label in res.fired:
+        for tick, kind, label in res.fired:  # merged with the ticks by time
             rec.event(tick * scn.period_s, kind, label)
+        rec.write_block(frames, TickRecord(**{k: (v.tolist() if isinstance(v, np.ndarray)
+                                                  else v) for k, v in vars(tr).items()}))
         for w in scn.notes + plant_warnings(res.plant):
             rec.log(scn.duration_s, "warning", w)
         if res.ended:

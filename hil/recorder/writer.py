@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import heapq
+import itertools
 import json
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -68,6 +71,9 @@ class RunRecorder:
         self._open = True
         self.counts: dict[str, int] = {}
         self.frames_by_id: dict[int, int] = {}
+        self._frontier = 0  # the latest log time written
+        self._pending: list[tuple[int, int, str, dict[str, Any]]] = []
+        self._order = itertools.count()
 
         self._reg("frames", frames_topic(bus), FRAME_SCHEMA_NAME, FRAME_SCHEMA)
         self._codecs = {frame_id(m, node_id): MessageCodec(m)
@@ -114,6 +120,11 @@ class RunRecorder:
         self._topics[key] = topic
 
     def _put(self, key: str, log_ns: int, msg: dict[str, Any], pub_ns: int | None = None) -> None:
+        # log times never go down across the file (a streaming reader sees the run in
+        # order): a message that comes late is logged when it is written; its own fields
+        # (tick, t_s) keep the time it speaks of
+        log_ns = max(log_ns, self._frontier)
+        self._frontier = log_ns
         ch = self._ch[key]
         seq = self._seq.get(ch, 0)
         self._seq[ch] = seq + 1
@@ -122,14 +133,18 @@ class RunRecorder:
                             publish_time=log_ns if pub_ns is None else pub_ns, sequence=seq)
         self.counts[self._topics[key]] += 1
 
+    def _later(self, key: str, log_ns: int, msg: dict[str, Any]) -> None:
+        """Events, logs, verdicts: written when the ticks before them have been."""
+        heapq.heappush(self._pending, (log_ns, next(self._order), key, msg))
+
+    def _emit_until(self, ns: float) -> None:
+        pending = self._pending
+        while pending and pending[0][0] <= ns:
+            log_ns, _, key, msg = heapq.heappop(pending)
+            self._put(key, log_ns, msg)
+
     def tick_ns(self, tick: int) -> int:
         return round(tick * self.period_ns)
-
-    def write_frames(self, new: Sequence[Frame]) -> None:
-        self.write_block(new, TickRecord())
-
-    def write_ticks(self, r: TickRecord) -> None:
-        self.write_block([], r)
 
     def write_block(self, frames: Sequence[Frame], r: TickRecord) -> None:
         """Frames and plant truth merged in tick order, so that every chunk, and so every
@@ -144,6 +159,7 @@ class RunRecorder:
         frame_tmpl, truth_tmpl = self._frame_tmpl, self._truth_tmpl
         decoded = self._decoded_ids
         period = self.period_s
+        pending = self._pending
         cols = [getattr(r, f) for f in TRUTH_FIELDS]
         ticks, contact = r.tick, r.in_contact
         states = r.drive_state if len(r.drive_state) == len(r) else None
@@ -156,6 +172,11 @@ class RunRecorder:
                 fr = frames[i]
                 i += 1
                 t = tick_ns(fr.tick)
+                if pending and pending[0][0] <= t:
+                    self._emit_until(t)
+                if t < self._frontier:  # never back in time (frames come in tick order)
+                    t = self._frontier
+                self._frontier = t  # what _put writes from here on is not earlier
                 cid = fr.can_id
                 if cid & FLAGS:  # extended, remote or error: rare, spelled out
                     self._flagged_frame(fr, t, seq_f)
@@ -170,6 +191,8 @@ class RunRecorder:
             if k is None:
                 break
             t = tick_ns(k)
+            if pending and pending[0][0] <= t:
+                self._emit_until(t)
             if states is None:
                 msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
                                     "true" if contact[j] else "false")
@@ -180,6 +203,9 @@ class RunRecorder:
             seq_t += 1
         if len(r):
             self.last_s = ticks[-1] * period
+            self._frontier = max(self._frontier, tick_ns(ticks[-1]))
+        if n:
+            self._frontier = max(self._frontier, tick_ns(frames[-1].tick))
         self._seq[ch_f], self._seq[ch_t] = seq_f, seq_t
         self.counts[self._topics["frames"]] += n
         self.counts[self._topics["truth"]] += len(r)
@@ -221,12 +247,12 @@ class RunRecorder:
             self.counters = vals
 
     def event(self, t_s: float, kind: str, label: str) -> None:
-        self._put("events", round(t_s * 1e9), {"t_s": t_s, "kind": kind, "label": label})
+        self._later("events", round(t_s * 1e9), {"t_s": t_s, "kind": kind, "label": label})
 
     def log(self, t_s: float, level: str, message: str, name: str = "hil") -> None:
         self.last_log_s = max(self.last_log_s, t_s)
         ns = round(t_s * 1e9)
-        self._put("log", ns, {"timestamp": stamp(ns), "level": LOG_LEVELS[level],
+        self._later("log", ns, {"timestamp": stamp(ns), "level": LOG_LEVELS[level],
                               "message": message, "name": name, "file": "", "line": 0})
 
     def log_last(self, level: str, message: str) -> None:
@@ -235,7 +261,7 @@ class RunRecorder:
 
     def verdicts(self, t_s: float, rows: list[dict[str, Any]]) -> None:
         for row in rows:
-            self._put("verdicts", round(t_s * 1e9), row)
+            self._later("verdicts", round(t_s * 1e9), row)
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
         self._w.add_metadata(name, values)
@@ -243,6 +269,7 @@ class RunRecorder:
     def finish(self) -> RecorderResult:
         if self._open:
             self._open = False
+            self._emit_until(math.inf)
             if self.bus is not None:
                 self._w.add_metadata(BUS_META_NAME, {k: json.dumps(v)
                                                      for k, v in self.bus.items()})

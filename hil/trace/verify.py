@@ -119,6 +119,20 @@ def _check_summary(scan: McapScan, rep: Report) -> None:
 
 def _check_times(trace: Trace, rep: Report) -> None:
     last: dict[int, int] = {}
+    # across the whole file too, as a streaming reader (and `mcap doctor
+    # --strict-message-order`) reads it: a message before a later-logged one is out of order
+    latest, back, first = -1, 0, ""
+    for m in trace.scan.messages:
+        if m.log_time < latest:
+            back += 1
+            if not first:
+                ch = trace.scan.channels.get(m.channel_id)
+                first = (f"{ch.topic if ch else m.channel_id} at {m.log_time} ns after a "
+                         f"message at {latest} ns")
+        latest = max(latest, m.log_time)
+    if back:
+        rep.problem("log time order", f"log time order: {back} message(s) logged earlier "
+                    f"than one before them in the file, the first: {first}")
     for m in trace.scan.messages:
         prev = last.get(m.channel_id)
         if prev is not None and m.log_time < prev:

@@ -97,8 +97,7 @@ def _write_run(folder: Path, name: str, *, kt_rfob: float = 15.0, mass_rfob: flo
         frames.append(Frame(k, k, frame_id("TELEMETRY_FORCE", node),
                             tel.encode({"tick_lo": k & 0xFFFF, "force_hat_n": y * 0.98,
                                         "dist_hat_n": y}), RX))
-    rec.write_frames(frames)
-    rec.write_ticks(r)
+    rec.write_block(frames, r)
     rec.finish()
     t_pred = [k * PERIOD for k in range(scn.n_ticks)]
     (folder / "prediction.json").write_text(json.dumps({

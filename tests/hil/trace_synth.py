@@ -162,8 +162,7 @@ def make_run(folder: Path, *, duration_s: float = 0.2, period_s: float = 1e-3,
             r.in_contact.append(True)
             r.latency_ns.append(0)
         if (k + 1) % block_ticks == 0 or k == scn.n_ticks - 1:
-            rec.write_frames(frames)
-            rec.write_ticks(record)
+            rec.write_block(frames, record)
             frames.clear()
             record = TickRecord()
     res = rec.result()
