@@ -9,6 +9,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
+import shutil
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -268,6 +270,42 @@ def _check_bitrate(path: Path, bitrate: float, firmware: dict[str, float]) -> No
             "firmware.period_s or raise firmware.telemetry_decimation"))
 
 
+MAX_DURATION_ENV = "FORCEHIL_MAX_DURATION_S"
+MAX_DURATION_S = 600.0  # 6 M ticks at 10 kHz: the per-tick record of a run fits in memory
+# a trace's size per tick, measured on the paper suites' traces (250-290 B)
+TRACE_BYTES_PER_TICK = 300
+
+
+def max_duration_s() -> float:
+    """The longest run accepted: MAX_DURATION_S, or what $FORCEHIL_MAX_DURATION_S says."""
+    raw = os.environ.get(MAX_DURATION_ENV)
+    if raw is None:
+        return MAX_DURATION_S
+    try:
+        v = float(raw)
+    except ValueError:
+        v = -1.0
+    if not v > 0:
+        raise ScenarioError(MAX_DURATION_ENV, "", f"must be a positive number of seconds, "
+                            f"got {raw!r}")
+    return v
+
+
+def check_disk(scenarios: list[Scenario], out_dir: Path) -> None:
+    """Refuse up front runs whose traces would not fit the free disk at ``out_dir``."""
+    need = sum(s.n_ticks for s in scenarios) * TRACE_BYTES_PER_TICK
+    d = out_dir
+    while not d.exists() and d != d.parent:
+        d = d.parent
+    free = shutil.disk_usage(d).free
+    if need > free:
+        biggest = max(scenarios, key=lambda s: s.n_ticks)
+        raise ScenarioError(biggest.path, "scenario.duration_s",
+                            f"the traces would take about {need / 1e9:.3g} GB "
+                            f"({TRACE_BYTES_PER_TICK} B a tick), {free / 1e9:.3g} GB are "
+                            f"free at {out_dir}")
+
+
 def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scenario:
     # [sweep] belongs to `hil sweep` (hil/sweep.py); a single run ignores it
     _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs", "sweep"})
@@ -279,6 +317,11 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     if "duration_s" not in sc:
         raise ScenarioError(path, "scenario.duration_s", "missing value")
     duration = _num(path, "scenario.duration_s", sc["duration_s"], positive=True)
+    limit = max_duration_s()
+    if duration > limit:
+        raise ScenarioError(path, "scenario.duration_s", f"{duration:g} s is longer than the "
+                            f"{limit:g} s a run may last here (a run keeps its ticks in "
+                            f"memory); raise the bound with {MAX_DURATION_ENV}=SECONDS")
     name = sc.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise ScenarioError(path, "scenario.name", "must be a non-empty string")

@@ -26,9 +26,10 @@ def run(args: argparse.Namespace) -> int:
     from hil.modes import RunTarget
     from hil.modes import run as run_scenario_in
     from hil.report import verdict_table
-    from hil.scenario import load_scenario
+    from hil.scenario import check_disk, load_scenario
 
     scn = load_scenario(args.scenario, scenario_sets(args))  # bad input: exit 2, nothing started
+    check_disk([scn], args.out)
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
     target = RunTarget(getattr(args, "mode", "lockstep"), args.channel, args.drive)

@@ -27,10 +27,14 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     from hil import predictions
+    from hil.scenario import check_disk
     from hil.search import predicted_boundary
     from hil.suite import find_suites, load_suite
 
     suites = [load_suite(p) for p in find_suites(args.suite)]  # all checked before any run
+    check_disk([s for suite in suites for s in suite.scenarios]
+               + [sd.probe_scenario(sd.lo) for suite in suites for sd in suite.searches
+                  for _ in range(sd.probes)], args.out)
     if not args.runs_only:
         for suite in suites:
             for scn in suite.scenarios:

@@ -152,3 +152,31 @@ def test_force_within_raised_limit_is_taken(tmp_path):
     f.write_text(f.read_text().replace("amplitude_n = 25.0", "amplitude_n = 35.0"))
     with pytest.raises(ScenarioError, match="up to 55 N"):
         load_scenario(f)
+
+
+def _cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    import os
+    return subprocess.run([sys.executable, "-m", "hil.cli", *args], cwd=ROOT, text=True,
+                          capture_output=True, env={**os.environ, **(env or {})}, timeout=300)
+
+
+def test_a_run_too_long_for_memory_is_refused_up_front(tmp_path):
+    f = tmp_path / "long.toml"
+    f.write_text("[scenario]\nduration_s = 1.0e9\n[plant]\nmass_kg = 1.0\n")
+    for args in (("validate", str(f)), ("run", str(f), "--out", str(tmp_path / "o"))):
+        out = _cli(*args)
+        assert out.returncode == 2, out
+        assert "scenario.duration_s: 1e+09 s is longer than the 600 s" in out.stderr
+        assert "FORCEHIL_MAX_DURATION_S" in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "o" / "trace.mcap").exists()
+
+
+def test_a_raised_bound_still_refuses_a_trace_the_disk_cannot_hold(tmp_path):
+    f = tmp_path / "long.toml"
+    f.write_text("[scenario]\nduration_s = 1.0e9\n[plant]\nmass_kg = 1.0\n")
+    out = _cli("run", str(f), "--out", str(tmp_path / "o"), "--mode", "sil",
+               env={"FORCEHIL_MAX_DURATION_S": "1e12"})
+    assert out.returncode == 2 and "the traces would take about" in out.stderr, out
+    assert "GB are free at" in out.stderr
+    bad = _cli("validate", str(f), env={"FORCEHIL_MAX_DURATION_S": "soon"})
+    assert bad.returncode == 2 and "FORCEHIL_MAX_DURATION_S: must be a positive" in bad.stderr
