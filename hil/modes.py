@@ -10,7 +10,8 @@ All three write the same summary.json through hil.outcome.RunRecord.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.outcome import RunOutcome
@@ -27,6 +28,8 @@ class RunTarget:
     channel: str = "vcan0"
     drive: str = "spawn"  # spawn: the Linux firmware; external: a drive already on the bus
     node_id: int | None = None  # overrides the scenario's
+    # called as ticks go by (ticks done, ticks planned), HIL only: a suite's live progress
+    progress: Callable[[int, int], None] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -45,6 +48,7 @@ def run(scn: Scenario, out_dir: Path, target: RunTarget = HIL_DEFAULT) -> RunOut
     if target.mode == "wallclock":
         from hil.wallclock_run import run_scenario_wallclock
         return run_scenario_wallclock(scn, out_dir, channel=target.channel,
-                                      drive=target.drive)
+                                      drive=target.drive, progress=target.progress)
     from hil.run import run_scenario
-    return run_scenario(scn, out_dir, channel=target.channel, drive=target.drive)
+    return run_scenario(scn, out_dir, channel=target.channel, drive=target.drive,
+                        progress=target.progress)

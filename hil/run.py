@@ -138,7 +138,8 @@ class LockstepLoop:
 
 def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  ack_timeout_s: float | None = None, quiet: bool = False,
-                 loop: TickLoop | None = None, drive: str = "spawn") -> RunOutcome:
+                 loop: TickLoop | None = None, drive: str = "spawn",
+                 progress: Callable[[int, int], None] | None = None) -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
     ``loop`` paces the ticks (default LockstepLoop; hil.wallclock_run's by the clock). ``drive``:
     "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
@@ -208,6 +209,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
 
                 def flush(k: int) -> None:
                     r.feed(frames, record)
+                    if progress is not None:
+                        progress(k, scn.n_ticks)
                     r.events(timeline.fired, scn.period_s)
                     # a dead listener or recorder stops the run within a block of ticks
                     if (broken := r.broken()) is not None:

@@ -10,6 +10,7 @@ loop works, not how fast a real rig would be.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -54,9 +55,11 @@ class WallclockLoop:
 def run_scenario_wallclock(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                            fifo: bool = False, lock_memory: bool = False,
                            cpu: int | None = None, deadline_frac: float = 0.8,
-                           drive: str = "spawn") -> RunOutcome:
+                           drive: str = "spawn",
+                           progress: Callable[[int, int], None] | None = None) -> RunOutcome:
     loop = WallclockLoop(scn.period_s, fifo=fifo, lock_memory=lock_memory, cpu=cpu,
                          deadline_frac=deadline_frac)
     if loop.rt.refused:
         print(f"hil run: wallclock: {loop.rt.text()}", flush=True)
-    return run_scenario(scn, out_dir, channel=channel, loop=loop, drive=drive)
+    return run_scenario(scn, out_dir, channel=channel, loop=loop, drive=drive,
+                        progress=progress)

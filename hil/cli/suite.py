@@ -8,10 +8,14 @@ VM), the runs happen where vcan is (here, or in the VM), and the host writes the
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from hil.cli.common import add_bus_args, run_where_vcan
 
@@ -69,7 +73,9 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
         bar = Progress(total, f"suite {suite.name}")
         done = 0
         for scn in suite.scenarios:
-            o = run_in(scn, out / scn.name, target)
+            bar.update(done, f"{scn.name}: starting the rig")
+            o = run_in(scn, out / scn.name, dataclasses.replace(
+                target, progress=_run_progress(bar, scn.name)))
             outcomes[scn.name] = o
             m = o.summary["metrics"]
             rate = m.get("ticks_per_s")
@@ -115,6 +121,16 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
         print(f"\ntraces: {out}/<scenario>/trace.mcap\nsummary: {out / 'suite.json'}\n")
         worst = max(worst, code)
     return worst
+
+
+def _run_progress(bar: Any, name: str) -> Callable[[int, int], None]:
+    """A run's ticks on the suite's progress line, with the time the run has left."""
+    t0 = time.monotonic()
+
+    def tick(k: int, n: int) -> None:
+        left = (time.monotonic() - t0) / k * (n - k) if k else 0.0
+        bar.detail(f"{name}: tick {k}/{n} ({k / n * 100:.0f} %), about {left:.0f} s left")
+    return tick
 
 
 def _reports(args: argparse.Namespace, suites: list) -> None:  # type: ignore[type-arg]

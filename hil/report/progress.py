@@ -7,6 +7,8 @@ import sys
 import time
 from typing import TextIO
 
+DETAIL_EVERY_S = 5.0
+
 
 class Progress:
     """``Progress(total, label)``; ``update(done, text)`` after each step; ``close()``.
@@ -24,6 +26,7 @@ class Progress:
         self._t0 = time.monotonic()
         self._closed = False
         self._width = 0
+        self._last_detail = time.monotonic()
 
     def _eta(self) -> str:
         if not self.done or self.done >= self.total:
@@ -56,6 +59,17 @@ class Progress:
         else:
             self.stream.write(s + "\n")
         self.stream.flush()
+
+    def detail(self, text: str) -> None:
+        """Within a step (a run's ticks): redrawn at most 5 times a second on a terminal,
+        one plain line every DETAIL_EVERY_S elsewhere, so a CI log shows a long run moving."""
+        if self._closed:
+            return
+        now = time.monotonic()
+        if now - self._last_detail < (0.2 if self.tty else DETAIL_EVERY_S):
+            return
+        self._last_detail = now
+        self.update(self.done, text)
 
     def close(self) -> None:
         if self._closed:

@@ -245,3 +245,18 @@ def test_table2_suite_gets_figures_per_virtual_mass_and_the_margin_table(
     assert "Table 2: phase-lead compensation" in page
     assert "61.5 deg" in page and "12.25 deg" in page
     assert "report-table2-mv0.94.png" in page
+
+
+def test_progress_details_of_a_run_come_every_few_seconds_in_a_log(monkeypatch) -> None:
+    from hil.report import progress as progress_mod
+
+    clock = [100.0]
+    monkeypatch.setattr(progress_mod.time, "monotonic", lambda: clock[0])
+    buf = io.StringIO()
+    p = Progress(2, "table1", stream=buf)
+    for k in range(1, 200):  # a run's blocks of ticks, 0.125 s apart
+        clock[0] += 0.125
+        p.detail(f"run: tick {k * 1000}")
+    lines = buf.getvalue().splitlines()
+    # 24.9 s of ticks: a line every 5 s, not one per block
+    assert lines == [f"table1 [0/2] run: tick {k}" for k in (40000, 80000, 120000, 160000)]
