@@ -3,8 +3,11 @@ project(forcehil_fw C)
 
 set(FORCEHIL_FW_VERSION "1.0.0" CACHE STRING "Firmware version X.Y.Z")
 set(FORCEHIL_BOARD_ID "0x46480001" CACHE STRING "Board/variant id the boot stage accepts")
-set(FORCEHIL_PUBKEY_FILE "${CMAKE_CURRENT_SOURCE_DIR}/../tests/data/keys/TEST_ONLY_ed25519.pub"
-    CACHE FILEPATH "Ed25519 public key (hex) the boot stage trusts; the default is a TEST key")
+set(FORCEHIL_PUBKEY_FILES "" CACHE STRING
+    "Ed25519 public key files (hex, ;-separated, at most 4) the boot stage trusts; empty: the TEST key (test builds only)")
+set(FORCEHIL_PUBKEY_FILE "" CACHE FILEPATH "one trusted public key (older name; added to FORCEHIL_PUBKEY_FILES)")
+option(FORCEHIL_PRODUCTION
+  "Production build: no TEST key, TEST secret or test hook; needs FORCEHIL_PUBKEY_FILES" OFF)
 option(FORCEHIL_SANITIZE "Build with AddressSanitizer and UBSan (UB fails tests)" OFF)
 option(FORCEHIL_FUZZ "Build the libFuzzer harnesses in fuzz/ (needs clang)" OFF)
 
@@ -70,13 +73,23 @@ find_library(SODIUM_LIB sodium)
 if(NOT SODIUM_INCLUDE_DIR OR NOT SODIUM_LIB)
   message(FATAL_ERROR "libsodium not found (apt-get install libsodium-dev)")
 endif()
-file(STRINGS "${FORCEHIL_PUBKEY_FILE}" FH_PUBKEY_LINES REGEX "^[0-9a-fA-F]+$")
-list(GET FH_PUBKEY_LINES 0 FH_PUBKEY_HEX)
+include(cmake/trusted_keys.cmake)
+if(FORCEHIL_PUBKEY_FILE)
+  list(APPEND FORCEHIL_PUBKEY_FILES "${FORCEHIL_PUBKEY_FILE}")
+endif()
+fh_trusted_keys(${FORCEHIL_PRODUCTION} "${CMAKE_CURRENT_SOURCE_DIR}/.." FH_PUBKEYS FH_N_PUBKEYS)
+if(FORCEHIL_PRODUCTION)
+  message(STATUS "forcehil: PRODUCTION build, ${FH_N_PUBKEYS} trusted key(s), no test hooks")
+  set(FH_BUILD_DEFS FORCEHIL_PRODUCTION=1)
+else()
+  # the TEST secret of an unprovisioned drive and FORCEHIL_TEST_FAIL_SELFTEST
+  set(FH_BUILD_DEFS FORCEHIL_TEST_HOOKS=1)
+endif()
 add_library(fh_port_linux_boot STATIC port/linux/flash_file.c port/linux/crypto_sodium.c
   port/crypto_sodium_common.c port/linux/boot_stage.c)
 target_include_directories(fh_port_linux_boot PUBLIC port/linux ${SODIUM_INCLUDE_DIR})
 target_compile_definitions(fh_port_linux_boot PRIVATE FORCEHIL_BOARD_ID=${FORCEHIL_BOARD_ID}u
-  FORCEHIL_PUBKEY_HEX="${FH_PUBKEY_HEX}")
+  "FORCEHIL_PUBKEYS=${FH_PUBKEYS}" FORCEHIL_N_PUBKEYS=${FH_N_PUBKEYS})
 target_link_libraries(fh_port_linux_boot PUBLIC fh_boot ${SODIUM_LIB})
 
 # app: drive state machine (talks to hardware only through port/hal.h)
@@ -105,7 +118,7 @@ add_executable(forcehil-fw port/linux/main.c port/linux/can_socketcan.c port/lin
 target_include_directories(forcehil-fw PRIVATE port/linux)
 target_compile_definitions(forcehil-fw PRIVATE
   FW_VERSION_MAJOR=${FW_VERSION_MAJOR} FW_VERSION_MINOR=${FW_VERSION_MINOR}
-  FW_VERSION_PATCH=${FW_VERSION_PATCH})
+  FW_VERSION_PATCH=${FW_VERSION_PATCH} ${FH_BUILD_DEFS})
 target_link_libraries(forcehil-fw PRIVATE fh_app fh_port_linux_boot)
 
 # benchmark peer (bench/vm_lockstep.py): the plant's side of the lockstep in C, or a C
@@ -125,7 +138,10 @@ endif()
 add_executable(can_spool tools/can_spool.c)
 target_link_libraries(can_spool PRIVATE fh_proto)
 
-# tests
+# tests: not in a production build (they link test keys and test hooks)
+if(FORCEHIL_PRODUCTION)
+  return()
+endif()
 enable_testing()
 function(fh_test name src)
   add_executable(${name} ${src})

@@ -108,6 +108,19 @@ def _image_sources() -> dict[str, str]:
     for name, f in layout["fields"].items():
         h.append(f"#define IMAGE_{name.upper()}_OFFSET {f['offset']}u")
         h.append(f"#define IMAGE_{name.upper()}_SIZE {f['size']}u")
+    ku = layout["key_update"]
+    h += [
+        "",
+        f"#define KEY_UPDATE_MAGIC 0x{ku['magic']:08X}u",
+        f"#define KEY_UPDATE_VERSION {ku['version']}u",
+        f"#define KEY_UPDATE_SIZE {ku['size']}u",
+        f"#define KEY_UPDATE_SIGNED_SIZE {ku['signed_size']}u",
+        f"#define KEY_UPDATE_MAX_REVOKED {ku['max_revoked']}u",
+        "",
+    ]
+    for name, f in layout["key_update_fields"].items():
+        h.append(f"#define KEY_UPDATE_{name.upper()}_OFFSET {f['offset']}u")
+        h.append(f"#define KEY_UPDATE_{name.upper()}_SIZE {f['size']}u")
     h += ["", "#endif", ""]
     return {"image_layout.h": "\n".join(h)}
 

@@ -4,8 +4,9 @@
  * all on a hal_flash with real-part rules (sector erase, word writes, only erased cells
  * written). No OS, no allocation; crypto comes through boot_crypto_ops.
  *
- * Flash map (struct boot_geometry): two metadata sectors at meta_offset (SecurityAccess
- * attempt log, anti-rollback log), then slot A and slot B. The last sector of a slot is
+ * Flash map (struct boot_geometry): BOOT_META_SECTORS metadata sectors at meta_offset
+ * (SecurityAccess attempt log, anti-rollback log, the device's provisioned identity and
+ * secret, and two sectors of signed key updates used in turn), then slot A and slot B. The last sector of a slot is
  * its trailer: three one-word records, each written once after an erase:
  *   BOOTABLE(gen)  the image was downloaded and verified (gen orders the two slots)
  *   TRIAL          the boot stage started it once on trial
@@ -30,6 +31,10 @@
 #define BOOT_SIG_LEN 64u
 #define BOOT_SHA256_LEN 32u
 #define BOOT_RECORD_LEN 8u
+#define BOOT_MAX_KEYS 4u             /* built-in trusted public keys */
+#define BOOT_META_SECTORS 5u
+#define BOOT_SECRET_LEN UDS_SECRET_LEN
+#define BOOT_DEVICE_ID_LEN UDS_DEVICE_ID_LEN
 
 struct boot_crypto_ops {
     /* mandatory: streaming SHA-256 (one at a time) and Ed25519 verification of
@@ -47,7 +52,7 @@ struct boot_crypto { const struct boot_crypto_ops *ops; void *ctx; };
 
 struct boot_geometry {
     uint32_t sector_size;      /* erase unit */
-    uint32_t meta_offset;      /* two sectors */
+    uint32_t meta_offset;      /* BOOT_META_SECTORS sectors */
     uint32_t slot_offset[BOOT_SLOTS];
     uint32_t slot_size;        /* multiple of sector_size; the last sector is the trailer */
 };
@@ -55,13 +60,25 @@ struct boot_geometry {
 struct boot_config {
     struct boot_geometry geo;
     uint32_t board_id;
-    uint8_t pubkey[BOOT_PUBKEY_LEN];
+    /* the trusted public keys built into the boot stage (1..BOOT_MAX_KEYS); an image names
+     * its signer by key id (image.toml), a signed key update can revoke any of them */
+    uint8_t n_keys;
+    uint8_t pubkeys[BOOT_MAX_KEYS][BOOT_PUBKEY_LEN];
+};
+
+/* The revocation list in force: the valid key update of the highest seq (seq 0, none
+ * revoked, before the first). */
+struct boot_revocation {
+    uint32_t seq;
+    uint16_t n_revoked;
+    uint32_t revoked[KEY_UPDATE_MAX_REVOKED];
 };
 
 struct boot {
     struct boot_config cfg;
     struct hal_flash flash;
     struct boot_crypto crypto;
+    uint32_t key_ids[BOOT_MAX_KEYS];   /* of cfg.pubkeys, computed by boot_init */
 };
 
 struct image_header {
@@ -72,6 +89,7 @@ struct image_header {
     uint32_t rollback_counter;
     uint32_t payload_len;
     uint8_t payload_sha256[BOOT_SHA256_LEN];
+    uint32_t key_id;
     uint8_t signature[BOOT_SIG_LEN];
     uint8_t raw[IMAGE_HEADER_SIZE];
 };
@@ -101,7 +119,8 @@ struct boot_verify {
 
 /**
  * @retval 0 ready
- * @retval FH_ERR_INVAL NULL argument, missing crypto op, or a geometry that does not fit
+ * @retval FH_ERR_INVAL NULL argument, missing crypto op, no trusted key (or more than
+ *         BOOT_MAX_KEYS), or a geometry that does not fit
  */
 int boot_init(struct boot *b, const struct boot_config *cfg, const struct hal_flash *fl,
               const struct boot_crypto *crypto);
@@ -113,7 +132,8 @@ uint32_t boot_slot_capacity(const struct boot *b);
 enum image_verdict image_header_parse(const uint8_t raw[IMAGE_HEADER_SIZE],
                                       struct image_header *h);
 
-/** What the header alone tells against this drive: board, size, rollback, unsigned. */
+/** What the header alone tells against this drive: board, size, rollback, unsigned, and
+ *  whether its key id is trusted and not revoked. */
 enum image_verdict boot_check_header(const struct boot *b, const struct image_header *h,
                                      uint32_t rollback_min);
 
@@ -157,6 +177,29 @@ int boot_rollback_raise(const struct boot *b, uint32_t value);
 /** SecurityAccess failed-attempt log (survives resets). */
 uint8_t boot_attempts_load(const struct boot *b);
 int boot_attempts_store(const struct boot *b, uint8_t attempts);
+
+/** The revocation list in force (a flash error reads as "every key revoked": fail safe).
+ *  @retval 0 *out filled @retval other the flash's error */
+int boot_revocation_load(const struct boot *b, struct boot_revocation *out);
+
+/** Index into cfg.pubkeys of a trusted key id, -1 if none. */
+int boot_key_index(const struct boot *b, uint32_t key_id);
+
+/** Check a signed key update (image.toml [key_update]) against the drive and store it.
+ *  @return IMAGE_VERDICT_OK (stored), or why it was refused: BAD_MAGIC,
+ *  BAD_HEADER_VERSION, WRONG_BOARD, UNKNOWN_KEY, REVOKED_KEY (signer), BAD_SIGNATURE,
+ *  STALE_UPDATE, LAST_KEY, FLASH_ERROR */
+enum image_verdict boot_key_update(const struct boot *b, const uint8_t upd[KEY_UPDATE_SIZE]);
+
+/** Whether the device identity and secret were provisioned (a torn write reads as not).
+ *  device_id / secret may be NULL. @retval 1 yes @retval 0 no @retval <0 flash error */
+int boot_provisioned(const struct boot *b, uint8_t device_id[BOOT_DEVICE_ID_LEN],
+                     uint8_t secret[BOOT_SECRET_LEN]);
+
+/** Write the device identity and secret, once.
+ *  @retval 0 written @retval FH_ERR_STATE already provisioned @retval other flash error */
+int boot_provision(const struct boot *b, const uint8_t device_id[BOOT_DEVICE_ID_LEN],
+                   const uint8_t secret[BOOT_SECRET_LEN]);
 
 /** Erase one sector of a slot (index from the slot start). */
 int boot_erase_slot_sector(const struct boot *b, int slot, uint32_t sector);

@@ -109,6 +109,42 @@ static uint8_t op_read_did(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, 
         }
         is32 = true;
         break;
+    case UDS_DID_DEVICE_ID:
+        if (u->boot == NULL || boot_provisioned(u->boot, out, NULL) != 1) {
+            return UDS_NRC_CONDITIONS_NOT_CORRECT;   /* not provisioned */
+        }
+        if (cap < BOOT_DEVICE_ID_LEN) {
+            return UDS_NRC_RESPONSE_TOO_LONG;
+        }
+        *len = BOOT_DEVICE_ID_LEN;
+        return UDS_NRC_OK;
+    case UDS_DID_TRUSTED_KEYS:
+        if (u->boot == NULL) {
+            return UDS_NRC_REQUEST_OUT_OF_RANGE;
+        }
+        if (cap < 4u * u->boot->cfg.n_keys) {
+            return UDS_NRC_RESPONSE_TOO_LONG;
+        }
+        for (unsigned k = 0; k < u->boot->cfg.n_keys; k++) {
+            put_be32(&out[4u * k], u->boot->key_ids[k]);
+        }
+        *len = (uint16_t)(4u * u->boot->cfg.n_keys);
+        return UDS_NRC_OK;
+    case UDS_DID_REVOKED_KEYS: {
+        struct boot_revocation rev;
+        if (u->boot == NULL || boot_revocation_load(u->boot, &rev) != FH_OK) {
+            return UDS_NRC_CONDITIONS_NOT_CORRECT;
+        }
+        if (cap < 4u + 4u * rev.n_revoked) {
+            return UDS_NRC_RESPONSE_TOO_LONG;
+        }
+        put_be32(out, rev.seq);
+        for (unsigned i = 0; i < rev.n_revoked; i++) {
+            put_be32(&out[4u + 4u * i], rev.revoked[i]);
+        }
+        *len = (uint16_t)(4u + 4u * rev.n_revoked);
+        return UDS_NRC_OK;
+    }
     default:
         break;
     }
@@ -127,28 +163,62 @@ static uint8_t op_read_did(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, 
 static uint8_t op_write_did(void *ctx, uint16_t did, const uint8_t *data, uint16_t len)
 {
     struct boot_uds *u = ctx;
+    if (did == UDS_DID_PROVISION) {
+        /* hil provision: device id + secret, once; never readable back */
+        if (len != BOOT_DEVICE_ID_LEN + BOOT_SECRET_LEN) {
+            return UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
+        }
+        if (u->boot == NULL) {
+            return UDS_NRC_CONDITIONS_NOT_CORRECT;   /* no flash to keep it in */
+        }
+        const int err = boot_provision(u->boot, data, data + BOOT_DEVICE_ID_LEN);
+        return err == FH_OK          ? UDS_NRC_OK
+               : err == FH_ERR_STATE ? UDS_NRC_CONDITIONS_NOT_CORRECT
+                                     : UDS_NRC_GENERAL_PROGRAMMING_FAILURE;
+    }
     return u->app.write_did != NULL ? u->app.write_did(u->app.ctx, did, data, len)
                                     : UDS_NRC_REQUEST_OUT_OF_RANGE;
 }
 
-static void op_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
+static uint8_t op_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
 {
     struct boot_uds *u = ctx;
-    if (u->app.make_seed != NULL) {
-        u->app.make_seed(u->app.ctx, seed);
-    } else {
-        memset(seed, 0x5A, UDS_SEED_LEN);
+    /* Fail closed: no random source, or no secret to check a key against, is a refusal. */
+    if (u->app.make_seed == NULL || u->state == BOOT_PROG_VERIFYING) {
+        return UDS_NRC_CONDITIONS_NOT_CORRECT;   /* (the key shares the SHA-256 of a check) */
     }
+    const int prov = u->boot != NULL ? boot_provisioned(u->boot, NULL, NULL) : 0;
+    if (prov < 0 || (prov == 0 && u->app.compute_key == NULL)) {
+        return UDS_NRC_CONDITIONS_NOT_CORRECT;
+    }
+    return u->app.make_seed(u->app.ctx, seed);
 }
 
-static void op_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+static uint8_t op_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
 {
     struct boot_uds *u = ctx;
-    if (u->app.compute_key != NULL) {
-        u->app.compute_key(u->app.ctx, seed, key);
-    } else {
-        memset(key, 0, UDS_KEY_LEN);
+    if (u->state == BOOT_PROG_VERIFYING) {
+        return UDS_NRC_CONDITIONS_NOT_CORRECT;
     }
+    uint8_t secret[BOOT_SECRET_LEN];
+    const int prov = u->boot != NULL ? boot_provisioned(u->boot, NULL, secret) : 0;
+    if (prov == 1) {
+        /* key = SHA-256(secret || seed)[0:key_len], protocols/uds.toml */
+        uint8_t h[BOOT_SHA256_LEN];
+        const struct boot_crypto *c = &u->boot->crypto;
+        c->ops->sha256_begin(c->ctx);
+        c->ops->sha256_update(c->ctx, secret, BOOT_SECRET_LEN);
+        c->ops->sha256_update(c->ctx, seed, UDS_SEED_LEN);
+        c->ops->sha256_end(c->ctx, h);
+        memcpy(key, h, UDS_KEY_LEN);
+        memset(secret, 0, sizeof secret);
+        memset(h, 0, sizeof h);
+        return UDS_NRC_OK;
+    }
+    if (prov == 0 && u->app.compute_key != NULL) {
+        return u->app.compute_key(u->app.ctx, seed, key);
+    }
+    return UDS_NRC_CONDITIONS_NOT_CORRECT;
 }
 
 static uint8_t op_load_attempts(void *ctx)
@@ -219,6 +289,18 @@ static uint8_t op_routine_start(void *ctx, uint16_t rid, const uint8_t *opt, uin
         u->pending_rid = UDS_RID_CHECK_MEMORY;
         return UDS_NRC_RESPONSE_PENDING;
     }
+    case UDS_RID_UPDATE_KEYS: {
+        if (opt_len != KEY_UPDATE_SIZE) {
+            return UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
+        }
+        if (u->state == BOOT_PROG_VERIFYING) {
+            return UDS_NRC_CONDITIONS_NOT_CORRECT;
+        }
+        u->last_verdict = (uint8_t)boot_key_update(u->boot, opt);
+        out[0] = u->last_verdict;   /* the routine ran: its verdict is the status record */
+        *len = 1u;
+        return UDS_NRC_OK;
+    }
     case UDS_RID_CHECK_DEPENDENCIES: {
         if (opt_len != 0u) {
             return UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
@@ -243,7 +325,8 @@ static uint8_t op_routine_results(void *ctx, uint16_t rid, uint8_t *out, uint16_
                                   uint16_t *len)
 {
     struct boot_uds *u = ctx;
-    if (rid != UDS_RID_ERASE && rid != UDS_RID_CHECK_MEMORY && rid != UDS_RID_CHECK_DEPENDENCIES) {
+    if (rid != UDS_RID_ERASE && rid != UDS_RID_CHECK_MEMORY && rid != UDS_RID_CHECK_DEPENDENCIES &&
+        rid != UDS_RID_UPDATE_KEYS) {
         return UDS_NRC_REQUEST_OUT_OF_RANGE;
     }
     if (cap < 1u) {

@@ -2,9 +2,11 @@
  * forcehil boot: the programming side of the UDS server. Implements uds_server_ops for
  * the download of an image into the inactive slot (erase with the header as option
  * record, RequestDownload/TransferData into flash words, checkMemory, checkDependencies
- * which marks it bootable), the boot identification DIDs and the persisted
- * SecurityAccess attempts; everything else (parameter DIDs, session conditions, seed
- * and key, reset) goes to the application's hooks.
+ * which marks it bootable), the boot identification DIDs, the persisted SecurityAccess
+ * attempts, the key from the provisioned per-device secret (SHA-256(secret || seed)),
+ * provisioning (a write-once DID) and signed key updates (a routine); everything else
+ * (parameter DIDs, session conditions, the seed's random source, reset) goes to the
+ * application's hooks.
  */
 #ifndef FH_BOOT_UDS_H
 #define FH_BOOT_UDS_H
@@ -19,12 +21,16 @@
 #define BOOT_UDS_VERIFY_BYTES_PER_POLL 4096u
 
 struct boot_uds_app {
-    /* all optional */
+    /* all optional; SecurityAccess fails closed: without make_seed, or without a
+     * provisioned secret and without compute_key, it is refused (0x22) */
     uint8_t (*session_check)(void *ctx, uint8_t session);
     uint8_t (*read_did)(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, uint16_t *len);
     uint8_t (*write_did)(void *ctx, uint16_t did, const uint8_t *data, uint16_t len);
-    void (*make_seed)(void *ctx, uint8_t seed[UDS_SEED_LEN]);
-    void (*compute_key)(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN]);
+    /* the seed from the port's random source; UDS_NRC_OK, or an NRC if it has none */
+    uint8_t (*make_seed)(void *ctx, uint8_t seed[UDS_SEED_LEN]);
+    /* test builds only: the key of a drive that was never provisioned (a provisioned
+     * secret always takes precedence); production builds leave it NULL */
+    uint8_t (*compute_key)(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN]);
     void (*reset)(void *ctx, uint8_t reset_type);
     void *ctx;
 };

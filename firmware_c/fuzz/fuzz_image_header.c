@@ -16,7 +16,8 @@
 
 #define SECTOR 256u
 #define SLOT (8u * SECTOR)
-#define FLASH_SIZE (2u * SECTOR + 2u * SLOT)
+#define META (BOOT_META_SECTORS * SECTOR)
+#define FLASH_SIZE (META + 2u * SLOT)
 #define BOARD 0x46480001u
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -83,13 +84,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     flash_fake_init(&ff, &fl, mem, FLASH_SIZE, SECTOR, 8u);
     /* slot 0: the input as it stands (header, payload, anything up to the trailer) */
     const size_t n = size < SLOT ? size : SLOT;
-    memcpy(mem + 2u * SECTOR, data, n);
+    memcpy(mem + META, data, n);
     static struct boot boot;
     const struct boot_crypto crypto = { .ops = &crypto_ops, .ctx = NULL };
     const struct boot_config cfg = {
         .geo = { .sector_size = SECTOR, .meta_offset = 0u,
-                 .slot_offset = { 2u * SECTOR, 2u * SECTOR + SLOT }, .slot_size = SLOT },
-        .board_id = BOARD,
+                 .slot_offset = { META, META + SLOT }, .slot_size = SLOT },
+        .board_id = BOARD, .n_keys = 1,   /* key id 0: the fake SHA-256 of a zero key */
     };
     if (boot_init(&boot, &cfg, &fl, &crypto) != FH_OK) {
         __builtin_trap();
@@ -97,6 +98,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     (void)boot_check_header(&boot, &h, 0u);
     struct image_header out;
     (void)boot_verify_slot(&boot, 0, 0u, &out);
+    if (size >= KEY_UPDATE_SIZE) {   /* the same bytes as a key update (fake signature rule) */
+        (void)boot_key_update(&boot, data);
+        struct boot_revocation rev;
+        (void)boot_revocation_load(&boot, &rev);
+    }
     struct boot_decision dec;
     (void)boot_select(&boot, &dec);
     return 0;

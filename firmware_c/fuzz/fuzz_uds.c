@@ -35,20 +35,22 @@ static uint8_t app_write_did(void *ctx, uint16_t did, const uint8_t *d, uint16_t
     return drive_uds_write_did(ctx, did, d, len);
 }
 
-static void app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
+static uint8_t app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
 {
     (void)ctx;
     for (unsigned i = 0; i < UDS_SEED_LEN; i++) {
         seed[i] = (uint8_t)(0x11u * (i + 1u));
     }
+    return 0;
 }
 
-static void app_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+static uint8_t app_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
 {
     (void)ctx;
     for (unsigned i = 0; i < UDS_KEY_LEN; i++) {
         key[i] = (uint8_t)(seed[i % UDS_SEED_LEN] ^ 0x5au);
     }
+    return 0;
 }
 
 static void feed(struct uds_server *s, uint32_t id, const uint8_t *req, uint16_t len,

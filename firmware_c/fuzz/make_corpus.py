@@ -34,8 +34,8 @@ def uds_req(dt_ms: int, req: bytes) -> bytes:
 
 def header(payload_len: int, sig0: int) -> bytes:
     h = bytearray(128)
-    struct.pack_into("<IHHIBBBBII", h, 0, 0x4D494846, 1, 128, 0x46480001, 1, 0, 0, 0, 0,
-                     payload_len)
+    struct.pack_into("<IHHIBBBBII", h, 0, 0x4D494846, 2, 128, 0x46480001, 1, 0, 0, 0, 0,
+                     payload_len)   # header version 2, key id 0 (the harness's one key)
     h[64] = sig0
     return bytes(h)
 

@@ -218,7 +218,11 @@ static uint8_t do_security(struct uds_server *s, const uint8_t *req, uint16_t n,
         if (s->unlocked) {
             memset(&s->resp[2], 0, UDS_SEED_LEN);   /* already unlocked: zero seed */
         } else {
-            s->ops->make_seed(s->ctx, s->seed);
+            s->seed_sent = false;
+            const uint8_t nrc = s->ops->make_seed(s->ctx, s->seed);
+            if (nrc != UDS_NRC_OK) {
+                return nrc;   /* no seed, no key: refused, never a constant */
+            }
             s->seed_sent = true;
             memcpy(&s->resp[2], s->seed, UDS_SEED_LEN);
         }
@@ -233,7 +237,10 @@ static uint8_t do_security(struct uds_server *s, const uint8_t *req, uint16_t n,
     }
     s->seed_sent = false;   /* one key per seed */
     uint8_t key[UDS_KEY_LEN];
-    s->ops->compute_key(s->ctx, s->seed, key);
+    const uint8_t knrc = s->ops->compute_key(s->ctx, s->seed, key);
+    if (knrc != UDS_NRC_OK) {
+        return knrc;
+    }
     if (keys_equal(key, &req[2], UDS_KEY_LEN)) {
         s->unlocked = true;
         if (s->attempts != 0u) {

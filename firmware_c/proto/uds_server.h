@@ -48,8 +48,9 @@ struct uds_server_ops {
     void (*session_ended)(void *ctx);                       /* left a non-default session */
     uint8_t (*read_did)(void *ctx, uint16_t did, uint8_t *out, uint16_t cap, uint16_t *len);
     uint8_t (*write_did)(void *ctx, uint16_t did, const uint8_t *data, uint16_t len);
-    void (*make_seed)(void *ctx, uint8_t seed[UDS_SEED_LEN]);
-    void (*compute_key)(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN]);
+    /* UDS_NRC_OK, or the NRC that refuses SecurityAccess (no random source, no secret) */
+    uint8_t (*make_seed)(void *ctx, uint8_t seed[UDS_SEED_LEN]);
+    uint8_t (*compute_key)(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN]);
     uint8_t (*load_attempts)(void *ctx);                    /* failed keys so far */
     void (*store_attempts)(void *ctx, uint8_t attempts);
     uint8_t (*routine_start)(void *ctx, uint16_t rid, const uint8_t *opt, uint16_t opt_len,

@@ -14,8 +14,8 @@
 #ifndef FORCEHIL_BOARD_ID
 #define FORCEHIL_BOARD_ID 0x46480001u
 #endif
-#ifndef FORCEHIL_PUBKEY_HEX
-#error "FORCEHIL_PUBKEY_HEX (64 hex digits) must be set by the build"
+#if !defined(FORCEHIL_PUBKEYS) || !defined(FORCEHIL_N_PUBKEYS)
+#error "FORCEHIL_PUBKEYS and FORCEHIL_N_PUBKEYS (cmake/trusted_keys.cmake) must be set by the build"
 #endif
 
 #define ENV_SLOT "FORCEHIL_BOOT_SLOT"
@@ -24,29 +24,7 @@
 
 extern char **environ;
 
-static int hexval(char c)
-{
-    if (c >= '0' && c <= '9') return c - '0';
-    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-    return -1;
-}
-
-static int parse_pubkey(uint8_t out[BOOT_PUBKEY_LEN])
-{
-    const char *hex = FORCEHIL_PUBKEY_HEX;
-    if (strlen(hex) != 2u * BOOT_PUBKEY_LEN) {
-        return FH_ERR_PARSE;
-    }
-    for (unsigned i = 0; i < BOOT_PUBKEY_LEN; i++) {
-        const int hi = hexval(hex[2 * i]), lo = hexval(hex[2 * i + 1]);
-        if (hi < 0 || lo < 0) {
-            return FH_ERR_PARSE;
-        }
-        out[i] = (uint8_t)(hi << 4 | lo);
-    }
-    return FH_OK;
-}
+static const uint8_t g_pubkeys[FORCEHIL_N_PUBKEYS][BOOT_PUBKEY_LEN] = { FORCEHIL_PUBKEYS };
 
 /* Copy the payload of a slot into an anonymous file and exec it; returns on failure. */
 static void exec_slot(struct boot_stage *bs, const struct boot_decision *d, char **argv)
@@ -102,12 +80,9 @@ static int open_flash(struct boot_stage *bs, const char *path, char *detail, siz
     struct boot_config cfg = {
         .geo = { .sector_size = BOARD_SECTOR_SIZE, .meta_offset = BOARD_META_OFFSET,
                  .slot_offset = { BOARD_SLOT_A, BOARD_SLOT_B }, .slot_size = BOARD_SLOT_SIZE },
-        .board_id = FORCEHIL_BOARD_ID,
+        .board_id = FORCEHIL_BOARD_ID, .n_keys = FORCEHIL_N_PUBKEYS,
     };
-    if (parse_pubkey(cfg.pubkey) != FH_OK) {
-        (void)snprintf(detail, detail_len, "built with a malformed public key");
-        return FH_ERR_PARSE;
-    }
+    memcpy(cfg.pubkeys, g_pubkeys, sizeof g_pubkeys);
     return boot_init(&bs->boot, &cfg, &bs->flash, &crypto);
 }
 

@@ -20,13 +20,13 @@
 #include "boot.h"
 #include "flash_file.h"
 
-/* Flash map of the Linux board: 4 KiB sectors, 8-byte words, 2 metadata sectors,
- * two 512 KiB slots. */
+/* Flash map of the Linux board: 4 KiB sectors, 8-byte words, BOOT_META_SECTORS metadata
+ * sectors, two 512 KiB slots. */
 #define BOARD_SECTOR_SIZE 4096u
 #define BOARD_WORD_SIZE 8u
 #define BOARD_META_OFFSET 0u
 #define BOARD_SLOT_SIZE (512u * 1024u)
-#define BOARD_SLOT_A (2u * BOARD_SECTOR_SIZE)
+#define BOARD_SLOT_A (BOOT_META_SECTORS * BOARD_SECTOR_SIZE)
 #define BOARD_SLOT_B (BOARD_SLOT_A + BOARD_SLOT_SIZE)
 #define BOARD_FLASH_SIZE (BOARD_SLOT_B + BOARD_SLOT_SIZE)
 

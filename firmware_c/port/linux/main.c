@@ -35,7 +35,11 @@
 #define PARAM_FILE_MAX (64u * 1024u)
 #define MAX_SETS 64
 
-#ifndef FORCEHIL_SECURITY_SECRET
+#if defined(FORCEHIL_PRODUCTION) && defined(FORCEHIL_TEST_HOOKS)
+#error "a production build has no test hooks"
+#endif
+#if defined(FORCEHIL_TEST_HOOKS) && !defined(FORCEHIL_SECURITY_SECRET)
+/* TEST builds only: the key of a drive never provisioned (hil provision replaces it) */
 #define FORCEHIL_SECURITY_SECRET "forcehil-TEST-ONLY-security-secret"
 #endif
 
@@ -137,19 +141,23 @@ static int apply_set(struct param_set *ps, const char *arg)
     return 0;
 }
 
-static void app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
+static uint8_t app_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
 {
     (void)ctx;
-    crypto_sodium_seed(seed, UDS_SEED_LEN);
+    crypto_sodium_seed(seed, UDS_SEED_LEN);   /* the kernel's random source */
+    return UDS_NRC_OK;
 }
 
-static void app_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+#ifdef FORCEHIL_TEST_HOOKS
+static uint8_t app_test_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
 {
     (void)ctx;
     static const char secret[] = FORCEHIL_SECURITY_SECRET;
     crypto_sodium_key((const uint8_t *)secret, sizeof secret - 1u, seed, UDS_SEED_LEN, key,
                       UDS_KEY_LEN);
+    return UDS_NRC_OK;
 }
+#endif
 
 static void app_reset(void *ctx, uint8_t type)
 {
@@ -280,7 +288,10 @@ int main(int argc, char **argv)
     static struct uds_server uds;
     const struct boot_uds_app app = {
         .session_check = drive_hook_session_check, .read_did = drive_hook_read_did,
-        .write_did = drive_hook_write_did, .make_seed = app_make_seed, .compute_key = app_compute_key,
+        .write_did = drive_hook_write_did, .make_seed = app_make_seed,
+#ifdef FORCEHIL_TEST_HOOKS
+        .compute_key = app_test_key,
+#endif
         .reset = app_reset, .ctx = &drive,
     };
     boot_uds_init(&bu, flash_path != NULL ? &bs.boot : NULL, &app,
@@ -297,13 +308,15 @@ int main(int argc, char **argv)
     (void)drive_start(&drive, now);   /* if refused, the 100 ms heartbeat sends the next */
     if (flash_path != NULL && bs.trial) {
         /* Self-test passed (parameters, CAN, control core up): keep this image. The
-         * test hook below stands for an image that dies before it gets here. */
+         * test hook below (test builds only) stands for an image that dies before. */
+#ifdef FORCEHIL_TEST_HOOKS
         const char *fail_env = getenv("FORCEHIL_TEST_FAIL_SELFTEST");
         if (fail_env != NULL && fail_env[0] == '1') {
             fprintf(stderr, PROG ": self-test failed (FORCEHIL_TEST_FAIL_SELFTEST)\n");
             can_socketcan_close(&sc);
             return 3;
         }
+#endif
         bu.running_on_trial = boot_stage_confirm(&bs) != FH_OK;
     }
 

@@ -39,8 +39,8 @@ static uint8_t m_write(void *c, uint16_t did, const uint8_t *d, uint16_t len)
     if (did != 0x1234u) return UDS_NRC_REQUEST_OUT_OF_RANGE;
     return len == 2u ? 0 : UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
 }
-static void m_seed(void *c, uint8_t *s) { (void)c; for (unsigned i = 0; i < UDS_SEED_LEN; i++) s[i] = (uint8_t)(i + 1); }
-static void m_key(void *c, const uint8_t *s, uint8_t *k) { (void)c; for (unsigned i = 0; i < UDS_KEY_LEN; i++) k[i] = (uint8_t)(s[i] ^ 0xA5u); }
+static uint8_t m_seed(void *c, uint8_t *s) { (void)c; for (unsigned i = 0; i < UDS_SEED_LEN; i++) s[i] = (uint8_t)(i + 1); return 0; }
+static uint8_t m_key(void *c, const uint8_t *s, uint8_t *k) { (void)c; for (unsigned i = 0; i < UDS_KEY_LEN; i++) k[i] = (uint8_t)(s[i] ^ 0xA5u); return 0; }
 static uint8_t m_load(void *c) { (void)c; return stored_attempts; }
 static void m_store(void *c, uint8_t n) { (void)c; stored_attempts = n; }
 static uint8_t m_rstart(void *c, uint16_t rid, const uint8_t *o, uint16_t ol, uint8_t *out, uint16_t cap, uint16_t *len)
