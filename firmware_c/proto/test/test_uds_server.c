@@ -1,6 +1,8 @@
 /* UDS server: every wrong order, length, range, counter and key gets its ISO 14229 NRC.
  * A mock application (ops), a mock transport (port/fake CAN, our ISO-TP as the tester)
  * and simulated time. */
+#include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "can_fake.h"
@@ -433,10 +435,61 @@ static void test_functional_addressing(void)
     NRC(0x11, 0x85, 0x01);
 }
 
+
+/* Attack table, SecurityAccess brute force: an attacker who sends a wrong key whenever the
+ * drive hands out a seed, for an hour of simulated time, keeping the session open, once
+ * going straight on and once power-cycling the drive after every wrong key. Returns the
+ * keys the drive checked per second. */
+static double brute_force_keys_per_s(bool power_cycle)
+{
+    setup();
+    POS(0x10, 0x02);
+    const uint64_t span_ns = 3600ull * 1000u * MS, t0 = now_ns;
+    unsigned tried = 0;
+    while (now_ns - t0 < span_ns) {
+        uint8_t o[64];
+        const uint8_t s[] = { 0x27, 0x01 };
+        uint16_t n = req(s, sizeof s, o);
+        if (n == 2u + UDS_SEED_LEN && o[0] == 0x67) {
+            uint8_t k[2 + UDS_KEY_LEN] = { 0x27, 0x02 };
+            m_key(NULL, &o[2], &k[2]);
+            k[2] ^= 1u;                                  /* any key but the right one */
+            n = req(k, sizeof k, o);
+            CHECK(n == 3u && o[0] == 0x7F && (o[2] == 0x35 || o[2] == 0x36));
+            tried++;
+            if (power_cycle) {
+                server_boot();
+                POS(0x10, 0x02);
+            }
+        } else {
+            CHECK(n == 3u && o[0] == 0x7F && o[2] == 0x37);   /* the delay runs */
+        }
+        now_ns += 100u * MS;
+    }
+    /* at most the attempts before the limit, then one per delay */
+    CHECK(tried <= UDS_MAX_ATTEMPTS + 3600u * 1000u / UDS_DELAY_MS + 1u);
+    return tried / 3600.0;
+}
+
+static void test_brute_force(void)
+{
+    const double straight = brute_force_keys_per_s(false);
+    const double cycled = brute_force_keys_per_s(true);
+    const double rate = straight > cycled ? straight : cycled;
+    /* the attacker's expected time is half of this: the key space over the best rate */
+    const double space = ldexp(1.0, 8 * (int)UDS_KEY_LEN);
+    const double years = space / rate / (365.25 * 86400.0);
+    printf("  brute force: %.4f keys/s going on, %.4f keys/s power-cycling; 2^%u keys "
+           "exhausted in %.3g years\n", straight, cycled, 8u * UDS_KEY_LEN, years);
+    CHECK(rate > 0.0);
+    CHECK(years > 1e9);
+}
+
 int main(void)
 {
     test_sessions_and_lengths();
     test_security();
+    test_brute_force();
     test_download();
     test_pending_and_reset();
     test_subfunction_echo_and_suppress();
