@@ -56,7 +56,7 @@ test-c: system-deps
 mcu: system-deps venv
 	cmake -S $(MCU_PORT) -B $(MCU_BUILD) -DCMAKE_BUILD_TYPE=Release \
 	  -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/$(MCU_PORT)/toolchain-arm-none-eabi.cmake \
-	  -DFH_PYTHON=$(CURDIR)/$(PY) >/dev/null
+	  -DFORCEHIL_PRODUCTION=OFF -DFH_PYTHON=$(CURDIR)/$(PY) >/dev/null
 	cmake --build $(MCU_BUILD) -j2
 
 test-mcu: mcu

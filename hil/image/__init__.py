@@ -2,8 +2,11 @@
 
 An image is a 128-byte header followed by the payload (for the Linux port, a
 forcehil-fw executable). The Ed25519 signature covers the header up to the signature
-field, then the payload. Keys are hex text files: a private key holds the 32-byte
-Ed25519 seed, a public key the 32-byte verify key (``#`` lines are comments).
+field, then the payload; the header names the signing key by its key id (the first 4
+bytes of SHA-256 of the public key, little-endian). Keys are hex text files: a private
+key holds the 32-byte Ed25519 seed, a public key the 32-byte verify key (``#`` lines are
+comments). Signing goes through a signer (hil.image.signers): a key file, a PKCS#11
+token or an external command, so that a private key can stay in an HSM.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import nacl.signing
 
 import protocols
 from hil.errors import HilError
+from hil.image.signers import LocalKeySigner, Signer, SignerError, read_hex_key, verify_signature
 
 DEFAULT_BOARD_ID = protocols.load_boards()["linux"]
 _KIND = {"u8": "B", "u16": "H", "u32": "I"}
@@ -50,11 +54,12 @@ class ImageHeader:
     payload_len: int
     payload_sha256: bytes
     signature: bytes = b"\0" * 64
+    key_id: int = 0
     magic: int = field(default_factory=lambda: int(layout()["header"]["magic"]))
     header_version: int = field(default_factory=lambda: int(layout()["header"]["version"]))
     header_size: int = field(default_factory=header_size)
     flags: int = 0
-    reserved: bytes = b"\0" * 8
+    reserved: bytes = b"\0" * 4
 
     @property
     def version(self) -> str:
@@ -122,17 +127,9 @@ def parse_version(text: str) -> tuple[int, int, int]:
 
 def _read_hex_key(path: Path, what: str) -> bytes:
     try:
-        text = path.read_text()
-    except OSError as e:
-        raise ImageError(f"{path}: cannot read {what}: {e.strerror}") from e
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
-    try:
-        key = bytes.fromhex(lines[0]) if lines else b""
-    except ValueError:
-        key = b""
-    if len(key) != 32:
-        raise ImageError(f"{path}: not a {what} (expected 64 hex digits)")
-    return key
+        return read_hex_key(path, what)
+    except SignerError as e:
+        raise ImageError(str(e)) from e
 
 
 def load_signing_key(path: Path) -> nacl.signing.SigningKey:
@@ -145,6 +142,13 @@ def load_verify_key(path: Path) -> nacl.signing.VerifyKey:
     if "private" in text.lower() or "signing key" in text.lower():
         return load_signing_key(path).verify_key
     return nacl.signing.VerifyKey(_read_hex_key(path, "Ed25519 public key"))
+
+
+def key_id(public_key: bytes) -> int:
+    """A key's id in image headers and key updates: SHA-256(public key)[0:4], little-endian."""
+    if len(public_key) != 32:
+        raise ImageError(f"an Ed25519 public key has 32 bytes, not {len(public_key)}")
+    return int.from_bytes(hashlib.sha256(public_key).digest()[:4], "little")
 
 
 def keygen(out: Path, force: bool = False) -> tuple[Path, Path]:
@@ -162,7 +166,7 @@ def keygen(out: Path, force: bool = False) -> tuple[Path, Path]:
     return out, pub
 
 
-def build(payload: bytes, version: str, key: nacl.signing.SigningKey | None,
+def build(payload: bytes, version: str, key: nacl.signing.SigningKey | Signer | None,
           board_id: int = DEFAULT_BOARD_ID, rollback_counter: int = 0) -> Image:
     """Wrap a payload into an image; unsigned when key is None."""
     major, minor, patch = parse_version(version)
@@ -171,7 +175,21 @@ def build(payload: bytes, version: str, key: nacl.signing.SigningKey | None,
                       payload_sha256=hashlib.sha256(payload).digest())
     img = Image(hdr, payload)
     if key is not None:
-        hdr.signature = key.sign(img.signed_message()).signature
+        sign(img, key)
+    return img
+
+
+def sign(img: Image, key: nacl.signing.SigningKey | Signer) -> Image:
+    """Set the header's key id and signature (in place). The signature is checked with
+    the signer's public key before it is kept: a signer that answers with anything else
+    (a wrong key in the token, a broken command) is an error here, not on the drive."""
+    signer: Signer = LocalKeySigner(key) if isinstance(key, nacl.signing.SigningKey) else key
+    img.header.key_id = key_id(signer.public_key())
+    img.header.signature = b"\0" * 64
+    msg = img.signed_message()
+    sig = signer.sign(msg)
+    verify_signature(signer, msg, sig)
+    img.header.signature = sig
     return img
 
 
@@ -209,10 +227,16 @@ def verify(img: Image, key: nacl.signing.VerifyKey | None = None,
               h.payload_sha256.hex()),
         Check("signed", h.signed, "Ed25519" if h.signed else "unsigned (all-zero signature)"),
     ]
+    out.append(Check("key_id", True, f"0x{h.key_id:08X}"))
     if board_id is not None:
         out.append(Check("board_id", h.board_id == board_id,
                          f"0x{h.board_id:08X} (expected 0x{board_id:08X})"))
     if key is not None and h.signed:
+        kid = key_id(key.encode())
+        if kid != h.key_id:
+            out.append(Check("signature", False, f"signed by key 0x{h.key_id:08X}, the given "
+                             f"public key is 0x{kid:08X}"))
+            return out
         try:
             key.verify(img.signed_message(), h.signature)
             out.append(Check("signature", True, "valid for the given public key"))

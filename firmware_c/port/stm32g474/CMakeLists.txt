@@ -12,8 +12,12 @@ set(PORT ${CMAKE_CURRENT_SOURCE_DIR})
 
 set(FORCEHIL_FW_VERSION "1.0.0" CACHE STRING "Firmware version X.Y.Z")
 set(FORCEHIL_NODE_ID "1" CACHE STRING "CAN node id 1..15 of the images")
-set(FORCEHIL_PUBKEY_FILE "${REPO}/tests/data/keys/TEST_ONLY_ed25519.pub"
-    CACHE FILEPATH "Ed25519 public key (hex) the bootloader trusts; the default is a TEST key")
+# A drive in the field is this port's purpose: production is the default. The test
+# targets (`make mcu`, `make test-mcu`) pass -DFORCEHIL_PRODUCTION=OFF.
+option(FORCEHIL_PRODUCTION
+  "Production build: no TEST key, TEST secret or test hook; needs FORCEHIL_PUBKEY_FILES" ON)
+set(FORCEHIL_PUBKEY_FILES "" CACHE STRING
+    "Ed25519 public key files (hex, ;-separated, at most 4) the bootloader trusts; empty: the TEST key (test builds only)")
 set(FH_PYTHON "python3" CACHE STRING "Python for the fetch and the budget scripts")
 # Budgets (bytes): flash and RAM (.data + .bss + the stack reservation) of each image, and
 # the worst-case stack of the call graph against the reservation of board.h.
@@ -30,7 +34,7 @@ set(FW_VERSION_DEFS FW_VERSION_MAJOR=${CMAKE_MATCH_1} FW_VERSION_MINOR=${CMAKE_M
     FW_VERSION_PATCH=${CMAKE_MATCH_3})
 
 # one source each: the board id (protocols/boards.toml), the TEST SecurityAccess secret
-# (the Linux port's), the stack reservation (board.h), the public key file
+# (the Linux port's, test builds only), the stack reservation (board.h), the key files
 file(READ "${REPO}/protocols/boards.toml" FH_BOARDS)
 if(NOT FH_BOARDS MATCHES "\\[boards\\.stm32g474\\][^[]*board_id = (0x[0-9A-Fa-f]+)")
   message(FATAL_ERROR "protocols/boards.toml: no board_id in [boards.stm32g474]")
@@ -44,13 +48,16 @@ math(EXPR FH_STACK_SIZE "${FH_STACK_HEX}")
 if(MCU_STACK_BUDGET STREQUAL "")
   set(MCU_STACK_BUDGET ${FH_STACK_SIZE})
 endif()
-file(STRINGS "${FORCEHIL_PUBKEY_FILE}" FH_PUBKEY_LINES REGEX "^[0-9a-fA-F]+$")
-list(GET FH_PUBKEY_LINES 0 FH_PUBKEY_HEX)
-string(LENGTH "${FH_PUBKEY_HEX}" FH_PUBKEY_LEN)
-if(NOT FH_PUBKEY_LEN EQUAL 64)
-  message(FATAL_ERROR "${FORCEHIL_PUBKEY_FILE}: expected 64 hex digits, got ${FH_PUBKEY_LEN}")
+include(${FW}/cmake/trusted_keys.cmake)
+fh_trusted_keys(${FORCEHIL_PRODUCTION} "${REPO}" FH_PUBKEYS FH_N_PUBKEYS)
+if(FORCEHIL_PRODUCTION)
+  message(STATUS "forcehil: PRODUCTION build, ${FH_N_PUBKEYS} trusted key(s), no test hooks")
+  set(FH_SECURITY_DEFS FORCEHIL_PRODUCTION=1)
+else()
+  set(FH_SECURITY_DEFS FORCEHIL_TEST_HOOKS=1 "FORCEHIL_SECURITY_SECRET=${FH_SECRET}")
 endif()
-string(REGEX REPLACE "([0-9a-fA-F][0-9a-fA-F])" "0x\\1," FH_PUBKEY_BYTES "${FH_PUBKEY_HEX}")
+set(FH_KEY_DEFS "FORCEHIL_PUBKEYS=${FH_PUBKEYS}" FORCEHIL_N_PUBKEYS=${FH_N_PUBKEYS}
+    ${FH_SECURITY_DEFS})
 
 # libsodium from its source distribution (pinned, hash-checked), the subset used
 set(FH_DEPS_DIR "${CMAKE_BINARY_DIR}/_deps" CACHE PATH "where the fetched libsodium sources go")
@@ -124,7 +131,9 @@ function(fh_libs suffix opt)
   target_compile_options(mcu_port${suffix} PRIVATE ${opt})
   target_link_libraries(mcu_port${suffix} PUBLIC mcu_fw${suffix} mcu_sodium)
   target_compile_definitions(mcu_port${suffix} PRIVATE FORCEHIL_BOARD_ID=${FH_BOARD_ID}u
-    "FORCEHIL_PUBKEY_BYTES=${FH_PUBKEY_BYTES}" "FORCEHIL_SECURITY_SECRET=${FH_SECRET}")
+    ${FH_KEY_DEFS})
+  # the images' main_*.c see the same build kind (their compute_key hook)
+  target_compile_definitions(mcu_port${suffix} PUBLIC ${FH_SECURITY_DEFS})
 endfunction()
 set_source_files_properties(${FW}/proto/gen/forcehil_can.c PROPERTIES COMPILE_OPTIONS "-Wno-unused-function")
 fh_libs("" -O2)
@@ -194,18 +203,28 @@ add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/forcehil-app.bin
           forcehil-app-a.bin forcehil-app-b.bin -o forcehil-app.bin
   DEPENDS forcehil-app-a.elf forcehil-app-b.elf ${PORT}/payload.py
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR} VERBATIM)
-# the image: signed with FORCEHIL_SIGNING_KEY (a TEST key by default) by `hil image build`
-set(FORCEHIL_SIGNING_KEY "${REPO}/tests/data/keys/TEST_ONLY_ed25519.key" CACHE FILEPATH
-    "Ed25519 private key that signs build/mcu/forcehil-app.img (the default is a TEST key)")
-add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/forcehil-app.img
+# the image: a test build signs it with the TEST key; a production build leaves it
+# unsigned, for `hil image sign` where the private key lives (HSM, CI secret store)
+if(FORCEHIL_PRODUCTION)
+  set(FH_IMAGE ${CMAKE_BINARY_DIR}/forcehil-app.unsigned.img)
+  set(FH_SIGN_ARGS --unsigned)
+else()
+  set(FH_IMAGE ${CMAKE_BINARY_DIR}/forcehil-app.img)
+  set(FH_SIGN_ARGS --key ${REPO}/tests/data/keys/TEST_ONLY_ed25519.key)
+endif()
+add_custom_command(OUTPUT ${FH_IMAGE}
   COMMAND ${FH_PYTHON} -m hil.cli image build ${CMAKE_BINARY_DIR}/forcehil-app.bin
-          -o ${CMAKE_BINARY_DIR}/forcehil-app.img --version ${FORCEHIL_FW_VERSION}
-          --board stm32g474 --key ${FORCEHIL_SIGNING_KEY}
+          -o ${FH_IMAGE} --version ${FORCEHIL_FW_VERSION} --board stm32g474 ${FH_SIGN_ARGS}
   DEPENDS ${CMAKE_BINARY_DIR}/forcehil-app.bin ${REPO}/protocols/boards.toml
   WORKING_DIRECTORY ${REPO} VERBATIM)
-add_custom_target(forcehil-app-image ALL DEPENDS ${CMAKE_BINARY_DIR}/forcehil-app.img)
+add_custom_target(forcehil-app-image ALL DEPENDS ${FH_IMAGE})
 
-option(FORCEHIL_MCU_TESTS "Build the portable unit tests for QEMU (mps2-an386)" ON)
+if(FORCEHIL_PRODUCTION)
+  set(FH_MCU_TESTS_DEFAULT OFF)   # the target tests use TEST keys
+else()
+  set(FH_MCU_TESTS_DEFAULT ON)
+endif()
+option(FORCEHIL_MCU_TESTS "Build the portable unit tests for QEMU (mps2-an386)" ${FH_MCU_TESTS_DEFAULT})
 if(FORCEHIL_MCU_TESTS)
   enable_testing()
   add_subdirectory(test)

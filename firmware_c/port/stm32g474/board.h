@@ -19,12 +19,13 @@
 /* offsets from BOARD_FLASH_BASE */
 #define BOARD_BOOT_OFFSET 0x0               /* bootloader, flashed once by probe */
 #define BOARD_BOOT_SIZE 0xA000              /* 40 KiB: libsodium's Ed25519 alone is 13 KiB */
-#define BOARD_META_OFFSET 0xA000            /* 2 pages: SecurityAccess and anti-rollback logs */
-#define BOARD_PARAMS_OFFSET 0xC000          /* 1 page: reserved for persisted drive parameters */
-#define BOARD_SLOT_A_OFFSET 0xD000
-#define BOARD_SLOT_SIZE 0x39000             /* 228 KiB; the last page is the trailer */
-#define BOARD_SLOT_B_OFFSET 0x46000         /* BOARD_SLOT_A_OFFSET + BOARD_SLOT_SIZE */
-                                            /* ends at 0x7F000: the last page is spare */
+#define BOARD_META_OFFSET 0xA000            /* 5 pages (BOOT_META_SECTORS): SecurityAccess and
+                                               anti-rollback logs, provisioned secret, key updates */
+#define BOARD_PARAMS_OFFSET 0xF000          /* 1 page: reserved for persisted drive parameters */
+#define BOARD_SLOT_A_OFFSET 0x10000
+#define BOARD_SLOT_SIZE 0x37000             /* 220 KiB; the last page is the trailer */
+#define BOARD_SLOT_B_OFFSET 0x47000         /* BOARD_SLOT_A_OFFSET + BOARD_SLOT_SIZE */
+                                            /* ends at 0x7E000: the last 2 pages are spare */
 
 /*
  * An image must run from whichever slot it is downloaded into, and the part executes

@@ -7,14 +7,17 @@
 #include "crypto_sodium.h"
 #include "startup.h"
 
-#ifndef FORCEHIL_PUBKEY_BYTES
-#error "FORCEHIL_PUBKEY_BYTES (32 comma-separated bytes) must be set by the build"
+#if !defined(FORCEHIL_PUBKEYS) || !defined(FORCEHIL_N_PUBKEYS)
+#error "FORCEHIL_PUBKEYS and FORCEHIL_N_PUBKEYS (cmake/trusted_keys.cmake) must be set by the build"
 #endif
 #ifndef FORCEHIL_BOARD_ID
 #error "FORCEHIL_BOARD_ID must be set by the build"
 #endif
+#if defined(FORCEHIL_PRODUCTION) && (defined(FORCEHIL_TEST_HOOKS) || defined(FORCEHIL_SECURITY_SECRET))
+#error "a production build has no test hooks and no compiled-in secret"
+#endif
 
-static const uint8_t g_pubkey[BOOT_PUBKEY_LEN] = { FORCEHIL_PUBKEY_BYTES };
+static const uint8_t g_pubkeys[FORCEHIL_N_PUBKEYS][BOOT_PUBKEY_LEN] = { FORCEHIL_PUBKEYS };
 
 void board_boot_config(struct boot_config *cfg)
 {
@@ -22,10 +25,10 @@ void board_boot_config(struct boot_config *cfg)
         .geo = { .sector_size = BOARD_PAGE_SIZE, .meta_offset = BOARD_META_OFFSET,
                  .slot_offset = { BOARD_SLOT_A_OFFSET, BOARD_SLOT_B_OFFSET },
                  .slot_size = BOARD_SLOT_SIZE },
-        .board_id = FORCEHIL_BOARD_ID,
+        .board_id = FORCEHIL_BOARD_ID, .n_keys = FORCEHIL_N_PUBKEYS,
     };
     *cfg = c;
-    memcpy(cfg->pubkey, g_pubkey, sizeof g_pubkey);
+    memcpy(cfg->pubkeys, g_pubkeys, sizeof g_pubkeys);
 }
 
 #ifndef BOARD_CONFIG_ONLY
@@ -55,19 +58,23 @@ void crypto_mcu_random(uint8_t *out, size_t len)
     }
 }
 
-void board_uds_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
+uint8_t board_uds_make_seed(void *ctx, uint8_t seed[UDS_SEED_LEN])
 {
     (void)ctx;
     crypto_mcu_random(seed, UDS_SEED_LEN);
+    return UDS_NRC_OK;
 }
 
-void board_uds_compute_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
+#ifdef FORCEHIL_TEST_HOOKS
+uint8_t board_uds_test_key(void *ctx, const uint8_t seed[UDS_SEED_LEN], uint8_t key[UDS_KEY_LEN])
 {
     (void)ctx;
     static const char secret[] = FORCEHIL_SECURITY_SECRET;
     crypto_sodium_key((const uint8_t *)secret, sizeof secret - 1u, seed, UDS_SEED_LEN, key,
                       UDS_KEY_LEN);
+    return UDS_NRC_OK;
 }
+#endif
 void board_uds_reset(void *ctx, uint8_t type)
 {
     (void)ctx;

@@ -128,7 +128,7 @@ int main(void)
     const struct boot_uds_app app = {
         .session_check = drive_hook_session_check, .read_did = drive_hook_read_did,
         .write_did = drive_hook_write_did, .make_seed = board_uds_make_seed,
-        .compute_key = board_uds_compute_key, .reset = board_uds_reset, .ctx = &g_drive,
+        .compute_key = BOARD_UDS_TEST_KEY, .reset = board_uds_reset, .ctx = &g_drive,
     };
     boot_uds_init(&g_bu, &g_boot, &app, slot, trial != 0u, FW_VERSION_MAJOR, FW_VERSION_MINOR,
                   FW_VERSION_PATCH);

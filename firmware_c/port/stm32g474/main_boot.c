@@ -65,7 +65,7 @@ int main(void)
         hw_reset();
     }
     const struct boot_uds_app app = {
-        .make_seed = board_uds_make_seed, .compute_key = board_uds_compute_key,
+        .make_seed = board_uds_make_seed, .compute_key = BOARD_UDS_TEST_KEY,
         .reset = board_uds_reset,
     };
     boot_uds_init(&g_bu, &g_boot, &app, BOOT_SLOT_NONE, false, 0u, 0u, 0u);

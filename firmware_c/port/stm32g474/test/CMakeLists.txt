@@ -79,7 +79,7 @@ target_link_options(tick_bench PRIVATE -u _printf_float)
 # the signed MCU image of `make mcu` through this board's boot code (board_boot.c's map)
 add_library(mcu_test_board STATIC ${PORT}/board_boot.c)
 target_compile_definitions(mcu_test_board PUBLIC BOARD_CONFIG_ONLY FORCEHIL_BOARD_ID=${FH_BOARD_ID}u
-  "FORCEHIL_PUBKEY_BYTES=${FH_PUBKEY_BYTES}" "FORCEHIL_SECURITY_SECRET=${FH_SECRET}")
+  ${FH_KEY_DEFS})
 target_link_libraries(mcu_test_board PUBLIC mcu_fw)
 fh_mcu_test(test_image_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_image_mcu.c mcu_test_board
   mcu_fake mcu_test_crypto)

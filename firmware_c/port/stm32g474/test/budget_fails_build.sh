@@ -5,6 +5,7 @@
 set -u
 port=$1 probe=$2 toolchain=$3 python=$4 deps=$5
 cmake -S "$port" -B "$probe" -DCMAKE_TOOLCHAIN_FILE="$toolchain" -DFH_PYTHON="$python" \
+  -DFORCEHIL_PRODUCTION=OFF \
     -DFH_DEPS_DIR="$deps" -DFORCEHIL_MCU_TESTS=OFF -DMCU_APP_RAM_BUDGET=8192 >/dev/null || exit 1
 if cmake --build "$probe" -j2 --target forcehil-app-a.elf >"$probe/build.txt" 2>&1; then
     echo "the build passed with an 8192 B RAM budget: the budget is not enforced"
