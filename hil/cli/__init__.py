@@ -17,6 +17,8 @@ SUBCOMMANDS = [
     "flash",
     "image",
     "keygen",
+    "keys",
+    "provision",
     "param",
     "trace",
     "analyze",

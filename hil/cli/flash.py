@@ -17,18 +17,24 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--skip-local-checks", action="store_true",
                    help="send the image even if its header is wrong here (tests the drive)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--security-master", type=Path,
+                   help="master secret of provisioned drives (default "
+                        "$FORCEHIL_SECURITY_MASTER_FILE)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from hil import image as img_mod
     from hil.errors import HilError
+    from hil.flash import security
     from hil.flash.client import flash_image, text_progress
     from hil.flash.errors import FlashError
 
     image = img_mod.read(args.image)
     try:
-        rep = flash_image(bus_options(args), image, local_checks=not args.skip_local_checks,
+        rep = flash_image(bus_options(args), image,
+                          master=security.load_master(args.security_master),
+                          local_checks=not args.skip_local_checks,
                           progress=None if args.no_progress else text_progress(),
                           request_timeout_s=args.timeout_s, boot_timeout_s=args.boot_timeout_s)
     except (FlashError, HilError) as e:

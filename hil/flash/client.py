@@ -25,7 +25,8 @@ from udsoncan.common.dids import DataIdentifier  # noqa: F401  (udsoncan's DID n
 import protocols
 from hil import image as img_mod
 from hil.flash import errors as fe
-from hil.flash.uds import BusOptions, uds_client
+from hil.flash import security
+from hil.flash.uds import BusOptions, security_key, uds_client
 
 Progress = Callable[[int, int, int, int], None]   # (block, blocks, bytes, total)
 
@@ -46,6 +47,8 @@ _VERDICT_ERROR: dict[str, type[fe.FlashError]] = {
     "bad_signature": fe.BadSignatureError,
     "flash_error": fe.ProgrammingFailureError,
     "incomplete": fe.CorruptImageError,
+    "unknown_key": fe.UnknownKeyError,
+    "revoked_key": fe.RevokedKeyError,
 }
 _VERDICT_TEXT = {
     "bad_magic": "not a forcehil image (bad magic)",
@@ -58,6 +61,10 @@ _VERDICT_TEXT = {
     "bad_signature": "signature does not verify with the drive's key",
     "flash_error": "flash read error on the drive",
     "incomplete": "incomplete",
+    "unknown_key": "signed by a key the drive does not trust",
+    "revoked_key": "signed by a key the drive has revoked",
+    "stale_update": "not newer than the drive's key list, or un-revokes a key",
+    "last_key": "would revoke every key the drive trusts",
 }
 
 
@@ -68,6 +75,28 @@ class DriveInfo:
     slot_capacity: int
     rollback_min: int
     running_slot: int
+    trusted_keys: list[int] | None = None   # key ids; None: the drive does not say
+    revoked_keys: list[int] | None = None
+    key_seq: int = 0
+
+
+@dataclass
+class KeyState:
+    trusted: list[int]
+    seq: int
+    revoked: list[int]
+
+
+def read_keys(client: udsoncan.client.Client) -> KeyState:
+    """The drive's trusted key ids and the revocation list in force."""
+    try:
+        t = bytes(client.read_data_by_identifier_first(DID["trusted_keys"]))
+        r = bytes(client.read_data_by_identifier_first(DID["revoked_keys"]))
+    except Exception as e:
+        _fail("identify (ReadDataByIdentifier keys)", e)
+    return KeyState([int.from_bytes(t[i:i + 4], "big") for i in range(0, len(t), 4)],
+                    int.from_bytes(r[:4], "big"),
+                    [int.from_bytes(r[i:i + 4], "big") for i in range(4, len(r), 4)])
 
 
 @dataclass
@@ -105,7 +134,7 @@ def _fail(step: str, e: Exception, block: int | None = None) -> NoReturn:
     raise fe.FlashError(f"{where}: {e}") from e
 
 
-def read_info(client: udsoncan.client.Client) -> DriveInfo:
+def read_info(client: udsoncan.client.Client, with_keys: bool = False) -> DriveInfo:
     try:
         # The version is variable length: it can only be the last DID of a request.
         r = client.read_data_by_identifier([DID["board_id"], DID["slot_capacity"],
@@ -114,9 +143,13 @@ def read_info(client: udsoncan.client.Client) -> DriveInfo:
     except Exception as e:
         _fail("identify (ReadDataByIdentifier)", e)
     v = r.service_data.values
-    return DriveInfo(version=v[DID["sw_version"]], board_id=v[DID["board_id"]],
+    info = DriveInfo(version=v[DID["sw_version"]], board_id=v[DID["board_id"]],
                      slot_capacity=v[DID["slot_capacity"]], rollback_min=v[DID["rollback_min"]],
                      running_slot=v[DID["running_slot"]])
+    if with_keys:
+        k = read_keys(client)
+        info.trusted_keys, info.revoked_keys, info.key_seq = k.trusted, k.revoked, k.seq
+    return info
 
 
 def check_header(image: img_mod.Image, info: DriveInfo) -> None:
@@ -141,6 +174,12 @@ def check_header(image: img_mod.Image, info: DriveInfo) -> None:
     if h.rollback_counter < info.rollback_min:
         raise fe.RollbackRefusedError(f"local check: anti-rollback counter {h.rollback_counter} is "
                                  f"below the drive's {info.rollback_min}")
+    if info.trusted_keys is not None and h.key_id not in info.trusted_keys:
+        raise fe.UnknownKeyError(f"local check: signed by key 0x{h.key_id:08X}, the drive trusts "
+                                 f"{', '.join(f'0x{k:08X}' for k in info.trusted_keys)}")
+    if info.revoked_keys is not None and h.key_id in info.revoked_keys:
+        raise fe.RevokedKeyError(f"local check: signed by key 0x{h.key_id:08X}, which the drive "
+                                 f"has revoked (key list {info.key_seq})")
 
 
 def _routine_status(resp: udsoncan.Response) -> int:
@@ -178,7 +217,39 @@ def wait_for_version(opts: BusOptions, version: str, timeout_s: float,
         f"after reset: no answer from the drive within {timeout_s:g} s ({err})")
 
 
+def use_drive_secret(c: udsoncan.client.Client, secret: bytes | None,
+                     master: bytes | None) -> None:
+    """Unlock with the given secret, else the provisioned drive's derived one, else (a
+    drive never provisioned, test builds) the client's TEST secret."""
+    if secret is None:
+        try:
+            dev = security.read_device_id(c)
+        except Exception as e:
+            _fail("identify (device id)", e)
+        secret = security.secret_for(dev, master if master is not None
+                                     else security.load_master(None), "SecurityAccess")
+    if secret is not None:
+        key_secret = secret
+        c.set_config("security_algo",
+                     lambda level, seed, params: security_key(bytes(seed), key_secret))
+
+
+def unlock(c: udsoncan.client.Client) -> None:
+    try:
+        c.unlock_security_access(int(UDS["security"]["level"]))
+    except uexc.NegativeResponseException as e:
+        if e.response.code == 0x22:
+            raise fe.SecurityDeniedError(
+                "SecurityAccess: drive answered negative response 0x22 (conditionsNotCorrect): "
+                "it has no secret to check a key against (a production drive that was never "
+                "provisioned: hil provision)") from e
+        _fail("SecurityAccess", e)
+    except Exception as e:
+        _fail("SecurityAccess", e)
+
+
 def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None = None,
+                master: bytes | None = None,
                 local_checks: bool = True, progress: Progress | None = None,
                 request_timeout_s: float = 5.0, boot_timeout_s: float = 30.0,
                 reset: bool = True) -> FlashReport:
@@ -187,9 +258,10 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
     steps: dict[str, float] = {}
     data = image.to_bytes()
     with uds_client(opts, secret, request_timeout_s) as c:
-        old = read_info(c)
+        old = read_info(c, with_keys=local_checks)
         if local_checks:
             check_header(image, old)
+        use_drive_secret(c, secret, master)
         ts = time.monotonic()
         for step, sess in (("DiagnosticSessionControl extended", 3),
                            ("DiagnosticSessionControl programming", 2)):
@@ -197,10 +269,7 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
                 c.change_session(sess)
             except Exception as e:
                 _fail(step, e)
-        try:
-            c.unlock_security_access(int(UDS["security"]["level"]))
-        except Exception as e:
-            _fail("SecurityAccess", e)
+        unlock(c)
         steps["session_security_s"] = time.monotonic() - ts
         ts = time.monotonic()
         try:
@@ -286,3 +355,32 @@ def text_progress(stream=sys.stderr) -> Progress:
             last_pct[0] = pct
             stream.write(line + "\n")
     return show
+
+
+def push_key_update(opts: BusOptions, update: bytes, *, secret: bytes | None = None,
+                    master: bytes | None = None, request_timeout_s: float = 5.0) -> KeyState:
+    """Send a signed key update (programming session, SecurityAccess); returns the key
+    list the drive then holds. Raises KeyUpdateRefusedError with the drive's verdict."""
+    with uds_client(opts, secret, request_timeout_s) as c:
+        use_drive_secret(c, secret, master)
+        for step, sess in (("DiagnosticSessionControl extended", 3),
+                           ("DiagnosticSessionControl programming", 2)):
+            try:
+                c.change_session(sess)
+            except Exception as e:
+                _fail(step, e)
+        unlock(c)
+        try:
+            status = _routine_status(c.start_routine(RID["update_keys"], update))
+        except Exception as e:
+            _fail("RoutineControl update_keys", e)
+        if status != 0:
+            name = VERDICTS.get(status, str(status))
+            raise fe.KeyUpdateRefusedError(
+                f"update_keys (drive): key update refused: {_VERDICT_TEXT.get(name, name)}")
+        state = read_keys(c)
+        try:
+            c.change_session(1)
+        except Exception as e:
+            _fail("DiagnosticSessionControl default", e)
+        return state

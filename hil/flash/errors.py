@@ -41,6 +41,24 @@ class CorruptImageError(ImageRejectedError):
     exit_code = 15
 
 
+class UnknownKeyError(ImageRejectedError):
+    """Signed by a key the drive does not trust (its key id is not among the drive's)."""
+
+    exit_code = 16
+
+
+class RevokedKeyError(ImageRejectedError):
+    """Signed by a key the drive has revoked."""
+
+    exit_code = 17
+
+
+class KeyUpdateRefusedError(FlashError):
+    """A key update the drive refused (stale, forged, unknown signer, last key)."""
+
+    exit_code = 18
+
+
 class NoResponseError(FlashError):
     """The drive did not answer in time."""
 

@@ -24,8 +24,9 @@ import protocols
 from hil import rig
 from hil.rig import BusConfig
 
-# The drive's SecurityAccess secret. This default is the TEST ONLY one the Linux port
-# is built with (FORCEHIL_SECURITY_SECRET); a real drive has its own.
+# The SecurityAccess secret of a drive that was never provisioned: the TEST ONLY one that
+# test builds fall back to (FORCEHIL_SECURITY_SECRET). A provisioned drive has its own
+# (hil.flash.security); a production build has no fallback.
 TEST_SECURITY_SECRET = b"forcehil-TEST-ONLY-security-secret"
 SECRET_ENV = "FORCEHIL_SECURITY_SECRET"
 
@@ -69,6 +70,24 @@ class _Ascii(udsoncan.DidCodec):
         raise udsoncan.DidCodec.ReadAllRemainingData
 
 
+class _Raw(udsoncan.DidCodec):
+    """Bytes as they are: a fixed length, or (None) all that remains."""
+
+    def __init__(self, length: int | None) -> None:
+        self.length = length
+
+    def encode(self, value: bytes) -> bytes:
+        return bytes(value)
+
+    def decode(self, payload: bytes) -> bytes:
+        return bytes(payload)
+
+    def __len__(self) -> int:
+        if self.length is None:
+            raise udsoncan.DidCodec.ReadAllRemainingData
+        return self.length
+
+
 class _Scalar(udsoncan.DidCodec):
     """One struct value (udsoncan's pack strings decode to tuples)."""
 
@@ -88,6 +107,7 @@ class _Scalar(udsoncan.DidCodec):
 def did_codecs() -> dict[int, object]:
     """Codecs for every data identifier of protocols/ (params: float32 big-endian)."""
     d = protocols.load_uds()["dids"]
+    sec = protocols.load_uds()["security"]
     codecs: dict[int, object] = {
         d["sw_version"]: _Ascii(),
         d["active_session"]: _Scalar(">B"),
@@ -97,6 +117,10 @@ def did_codecs() -> dict[int, object]:
         d["rollback_min"]: _Scalar(">I"),
         d["last_verdict"]: _Scalar(">B"),
         d["drive_state"]: _Scalar(">B"),
+        d["device_id"]: _Raw(int(sec["device_id_len"])),
+        d["provision"]: _Raw(int(sec["device_id_len"]) + int(sec["secret_len"])),
+        d["trusted_keys"]: _Raw(None),
+        d["revoked_keys"]: _Raw(None),
     }
     for p in protocols.load_params().values():
         codecs[p.did] = _Scalar(">f")

@@ -227,7 +227,6 @@ def verify(img: Image, key: nacl.signing.VerifyKey | None = None,
               h.payload_sha256.hex()),
         Check("signed", h.signed, "Ed25519" if h.signed else "unsigned (all-zero signature)"),
     ]
-    out.append(Check("key_id", True, f"0x{h.key_id:08X}"))
     if board_id is not None:
         out.append(Check("board_id", h.board_id == board_id,
                          f"0x{h.board_id:08X} (expected 0x{board_id:08X})"))
