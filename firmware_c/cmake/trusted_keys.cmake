@@ -33,8 +33,10 @@ function(fh_trusted_keys production repo out_init out_count)
         "-DFORCEHIL_PUBKEY_FILES=release.pub[;standby.pub] (public keys made with `hil keygen`, "
         "their private halves kept off the build machine: docs/security.md)")
     endif()
-    set(files "${repo}/tests/data/keys/TEST_ONLY_ed25519.pub")
-    message(STATUS "forcehil: TEST build, trusting the TEST key ${files}")
+    # two TEST keys, so that the tests can revoke one and go on with the other
+    set(files "${repo}/tests/data/keys/TEST_ONLY_ed25519.pub"
+              "${repo}/tests/data/keys/TEST_ONLY_second_ed25519.pub")
+    message(STATUS "forcehil: TEST build, trusting the TEST keys ${files}")
   endif()
   list(LENGTH files n)
   if(n GREATER FH_MAX_TRUSTED_KEYS)

@@ -145,9 +145,18 @@ def test_refusals_each_with_its_class(drive: Drive, payloads, key) -> None:
             assert ei.value.exit_code == code
             assert ("local check" in str(ei.value)) == local
             assert _flash_hash(drive) == before, "nothing may be erased"
+    untrusted = img_mod.build(p, "3.0.0", other, rollback_counter=1)
+    for local in (True, False):   # a key the drive does not trust: refused before any erase
+        before = _flash_hash(drive)
+        with pytest.raises(fe.UnknownKeyError) as ei:
+            flash_image(OPTS, untrusted, local_checks=local, request_timeout_s=TIMEOUT_S)
+        assert ei.value.exit_code == 16
+        assert _flash_hash(drive) == before, "nothing may be erased"
+    # ... and one that claims a trusted key's id: found by the signature check
+    forged = img_mod.build(p, "3.0.0", other, rollback_counter=1)
+    forged.header.key_id = img_mod.key_id(key.verify_key.encode())
     with pytest.raises(fe.BadSignatureError) as ei:
-        flash_image(OPTS, img_mod.build(p, "3.0.0", other, rollback_counter=1),
-                    request_timeout_s=TIMEOUT_S)
+        flash_image(OPTS, forged, request_timeout_s=TIMEOUT_S)
     assert ei.value.exit_code == 11
     assert drive.version() == "2.0.0"
 

@@ -1,0 +1,82 @@
+"""Signing through a signer (hil.image.signers): key file, external command; the key id
+in the header; a signer that answers with a wrong signature is refused here."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hil import image as img_mod
+from hil.image import signers
+
+ROOT = Path(__file__).resolve().parents[2]
+KEYS = ROOT / "tests" / "data" / "keys"
+SIGNER = Path(__file__).parent / "data" / "env_signer.py"
+PUB = img_mod.load_verify_key(KEYS / "TEST_ONLY_ed25519.pub")
+
+
+def _hil(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    import os
+    return subprocess.run([sys.executable, "-m", "hil.cli", *args], capture_output=True,
+                          text=True, cwd=ROOT, env={**os.environ, **(env or {})})
+
+
+def test_key_id_is_sha256_of_the_public_key() -> None:
+    import hashlib
+    pk = PUB.encode()
+    assert img_mod.key_id(pk) == int.from_bytes(hashlib.sha256(pk).digest()[:4], "little")
+    other = img_mod.load_verify_key(KEYS / "TEST_ONLY_other_ed25519.pub").encode()
+    assert img_mod.key_id(pk) != img_mod.key_id(other)
+
+
+def test_command_signer_signs_like_the_key_file(tmp_path: Path) -> None:
+    env_key = {"SIGNER_KEY_FILE": str(KEYS / "TEST_ONLY_ed25519.key")}
+    unsigned = tmp_path / "fw.img"
+    r = _hil("image", "build", str(SIGNER), "-o", str(unsigned), "--version", "1.2.3",
+             "--unsigned")
+    assert r.returncode == 0, r.stderr
+    by_cmd, by_file = tmp_path / "cmd.img", tmp_path / "file.img"
+    r = _hil("image", "sign", str(unsigned), "-o", str(by_cmd), "--signer-cmd",
+             f"{sys.executable} {SIGNER}", "--pubkey", str(KEYS / "TEST_ONLY_ed25519.pub"),
+             env=env_key)
+    assert r.returncode == 0, r.stderr
+    assert f"key 0x{img_mod.key_id(PUB.encode()):08X}" in r.stdout
+    r = _hil("image", "sign", str(unsigned), "-o", str(by_file), "--key",
+             str(KEYS / "TEST_ONLY_ed25519.key"))
+    assert r.returncode == 0, r.stderr
+    # Ed25519 is deterministic: the same key gives the same image either way
+    assert by_cmd.read_bytes() == by_file.read_bytes()
+    img = img_mod.read(by_cmd)
+    assert all(c.ok for c in img_mod.verify(img, PUB))
+    r = _hil("image", "inspect", str(by_cmd), "--pubkey",
+             str(KEYS / "TEST_ONLY_other_ed25519.pub"))
+    assert r.returncode == 1 and "signed by key" in r.stdout
+
+
+def test_command_signer_errors_name_the_command(tmp_path: Path) -> None:
+    img = img_mod.build(b"p" * 100, "1.0.0", None)
+    env_wrong = {"SIGNER_KEY_FILE": str(KEYS / "TEST_ONLY_other_ed25519.key")}
+    import os
+    os.environ.update(env_wrong)
+    try:
+        s = signers.CommandSigner(f"{sys.executable} {SIGNER}", KEYS / "TEST_ONLY_ed25519.pub")
+        with pytest.raises(signers.SignerError, match="does not verify with its public key"):
+            img_mod.sign(img, s)
+    finally:
+        del os.environ["SIGNER_KEY_FILE"]
+    with pytest.raises(signers.SignerError, match=r"exit status 3: boom"):
+        img_mod.sign(img, signers.CommandSigner(
+            f"{sys.executable} -c \"import sys; sys.stderr.write('boom'); sys.exit(3)\"",
+            KEYS / "TEST_ONLY_ed25519.pub"))
+    with pytest.raises(signers.SignerError, match="expected a 64-byte signature"):
+        img_mod.sign(img, signers.CommandSigner(f"{sys.executable} -c \"print('ab')\"",
+                                                KEYS / "TEST_ONLY_ed25519.pub"))
+    with pytest.raises(signers.SignerError, match="not found"):
+        img_mod.sign(img, signers.CommandSigner("no-such-signer-xyz",
+                                                KEYS / "TEST_ONLY_ed25519.pub"))
+    assert not img.header.signed   # nothing half-signed is left behind
+    r = _hil("image", "sign", str(tmp_path / "x.img"), "--signer-cmd", "true")
+    assert r.returncode == 2 and "--signer-cmd needs --pubkey" in r.stderr
