@@ -80,3 +80,47 @@ def test_command_signer_errors_name_the_command(tmp_path: Path) -> None:
     assert not img.header.signed   # nothing half-signed is left behind
     r = _hil("image", "sign", str(tmp_path / "x.img"), "--signer-cmd", "true")
     assert r.returncode == 2 and "--signer-cmd needs --pubkey" in r.stderr
+
+
+SOFTHSM = Path("/usr/lib/softhsm/libsofthsm2.so")
+
+
+def test_pkcs11_signer_with_softhsm2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A key pair made inside a SoftHSM2 token (the private key never leaves it) signs an
+    image through `hil image sign --pkcs11-module`; the signature verifies with the public
+    key the token reports, and the header names that key's id."""
+    import pkcs11
+    from pkcs11.util.ec import encode_named_curve_parameters
+
+    assert SOFTHSM.exists(), "softhsm2 is a system package of the project (install-system-deps)"
+    (tmp_path / "tokens").mkdir()
+    conf = tmp_path / "softhsm2.conf"
+    conf.write_text(f"directories.tokendir = {tmp_path / 'tokens'}\nobjectstore.backend = file\n"
+                    "log.level = ERROR\n")
+    env = {"SOFTHSM2_CONF": str(conf), "FORCEHIL_PKCS11_PIN": "1234"}
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    r = subprocess.run(["softhsm2-util", "--init-token", "--free", "--label", "release",
+                        "--pin", "1234", "--so-pin", "5678"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    token = pkcs11.lib(str(SOFTHSM)).get_token(token_label="release")
+    with token.open(user_pin="1234", rw=True) as s:
+        ed25519 = s.create_domain_parameters(pkcs11.KeyType.EC_EDWARDS, {
+            pkcs11.Attribute.EC_PARAMS: encode_named_curve_parameters("1.3.101.112")},
+            local=True)
+        ed25519.generate_keypair(mechanism=pkcs11.Mechanism.EC_EDWARDS_KEY_PAIR_GEN,
+                                 store=True, label="fw-signing")
+    unsigned = tmp_path / "fw.img"
+    unsigned.write_bytes(img_mod.build(b"payload" * 100, "4.5.6", None).to_bytes())
+    r = _hil("image", "sign", str(unsigned), "--pkcs11-module", str(SOFTHSM),
+             "--pkcs11-token", "release", "--pkcs11-key", "fw-signing", env=env)
+    assert r.returncode == 0, r.stderr
+    signer = signers.Pkcs11Signer(SOFTHSM, "release", "fw-signing")
+    img = img_mod.read(unsigned)
+    assert img.header.key_id == img_mod.key_id(signer.public_key())
+    import nacl.signing
+    nacl.signing.VerifyKey(signer.public_key()).verify(img.signed_message(), img.header.signature)
+    # a wrong key label is an error naming it
+    r = _hil("image", "sign", str(unsigned), "--pkcs11-module", str(SOFTHSM),
+             "--pkcs11-token", "release", "--pkcs11-key", "no-such-key", env=env)
+    assert r.returncode == 2 and "'no-such-key'" in r.stderr
