@@ -167,6 +167,9 @@ target_compile_definitions(test_drive PRIVATE
 fh_test(test_isotp proto/test/test_isotp.c fh_proto fh_port_fake)
 fh_test(test_uds_server proto/test/test_uds_server.c fh_proto fh_port_fake)
 fh_test(test_boot boot/test/test_boot.c fh_boot fh_port_fake fh_port_linux_boot)
+target_compile_definitions(test_boot PRIVATE
+  SECURITY_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/../protocols/vectors/security.txt"
+  TEST_KEYS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../tests/data/keys")
 
 # CLI behaviour without a CAN bus: --help, --version, bad options/parameters, no interface
 add_test(NAME test_cli

@@ -124,3 +124,29 @@ def test_pkcs11_signer_with_softhsm2(tmp_path: Path, monkeypatch: pytest.MonkeyP
     r = _hil("image", "sign", str(unsigned), "--pkcs11-module", str(SOFTHSM),
              "--pkcs11-token", "release", "--pkcs11-key", "no-such-key", env=env)
     assert r.returncode == 2 and "'no-such-key'" in r.stderr
+
+
+def _vectors() -> dict[str, bytes]:
+    out = {}
+    for line in (ROOT / "protocols" / "vectors" / "security.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, hexbytes = line.split()
+            out[name] = bytes.fromhex(hexbytes)
+    return out
+
+
+def test_shared_vectors_key_update_and_image() -> None:
+    """Byte for byte what firmware_c/boot/test/test_boot.c takes (test_shared_vectors)."""
+    from hil.image import keyupdate
+    v = _vectors()
+    root = signers.KeyFileSigner(KEYS / "TEST_ONLY_ed25519.key")
+    second = img_mod.load_verify_key(KEYS / "TEST_ONLY_second_ed25519.pub").encode()
+    assert keyupdate.make(img_mod.DEFAULT_BOARD_ID, 7, [img_mod.key_id(second)], root) == \
+        v["key_update"]
+    parsed = keyupdate.KeyUpdate.unpack(v["key_update"])
+    assert parsed.seq == 7 and parsed.revoked == [img_mod.key_id(second)]
+    assert keyupdate.verify(v["key_update"], root.public_key())
+    img = img_mod.build(bytes(range(256)) * 4, "1.2.3",
+                        img_mod.load_signing_key(KEYS / "TEST_ONLY_ed25519.key"),
+                        rollback_counter=5)
+    assert img.to_bytes() == v["image"]

@@ -2,6 +2,7 @@
  * flash operation of an update (erase, each word of each block, the BOOTABLE record,
  * the first boot's TRIAL record, CONFIRMED) must always come back to a running image. */
 #include <sodium.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -443,6 +444,81 @@ static void test_security_hooks(void)
     CHECK(memcmp(key, h, UDS_KEY_LEN) == 0);
 }
 
+/* protocols/vectors/security.txt: the bytes hil/image makes must be taken here. */
+static int hexval(char c)
+{
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+}
+
+static uint32_t read_hex_line(const char *path, const char *name, uint8_t *out, uint32_t cap)
+{
+    static char text[16384];
+    FILE *f = fopen(path, "r");
+    CHECK(f != NULL);
+    if (f == NULL) {
+        return 0;
+    }
+    const size_t n = fread(text, 1, sizeof text - 1u, f);
+    fclose(f);
+    text[n] = '\0';
+    const size_t nl = strlen(name);
+    for (char *line = text; line != NULL && *line != '\0';) {
+        char *next = strchr(line, '\n');
+        if (strncmp(line, name, nl) == 0 && line[nl] == ' ') {
+            uint32_t k = 0;
+            for (const char *h = line + nl + 1; hexval(h[0]) >= 0 && hexval(h[1]) >= 0 && k < cap;
+                 h += 2) {
+                out[k++] = (uint8_t)(hexval(h[0]) << 4 | hexval(h[1]));
+            }
+            return k;
+        }
+        line = next != NULL ? next + 1 : NULL;
+    }
+    return 0;
+}
+
+static void test_shared_vectors(void)
+{
+    uint8_t saved[32], saved2[32];
+    memcpy(saved, pk, 32);
+    memcpy(saved2, pk2, 32);
+    /* the public keys as the test build trusts them */
+    FILE *f = NULL;
+    const char *files[2] = { TEST_KEYS_DIR "/TEST_ONLY_ed25519.pub",
+                             TEST_KEYS_DIR "/TEST_ONLY_second_ed25519.pub" };
+    uint8_t *dst[2] = { pk, pk2 };
+    for (int i = 0; i < 2; i++) {
+        char buf[256] = "";
+        f = fopen(files[i], "r");
+        CHECK(f != NULL);
+        while (f != NULL && fgets(buf, sizeof buf, f) != NULL && buf[0] == '#') {
+        }
+        if (f != NULL) {
+            fclose(f);
+        }
+        for (int k = 0; k < 32; k++) {
+            dst[i][k] = (uint8_t)(hexval(buf[2 * k]) << 4 | hexval(buf[2 * k + 1]));
+        }
+    }
+    setup();
+    static uint8_t img[4096];
+    uint8_t upd[KEY_UPDATE_SIZE];
+    CHECK_EQ_INT(read_hex_line(SECURITY_VECTORS_PATH, "key_update", upd, sizeof upd), KEY_UPDATE_SIZE);
+    const uint32_t len = read_hex_line(SECURITY_VECTORS_PATH, "image", img, sizeof img);
+    CHECK_EQ_INT(len, IMAGE_HEADER_SIZE + 1024u);
+    struct image_header h;
+    CHECK_EQ_INT(image_header_parse(img, &h), IMAGE_VERDICT_OK);
+    CHECK(h.key_id == key_id(pk) && h.rollback_counter == 5u && h.fw_minor == 2u);
+    CHECK_EQ_INT(program(BOOT_SLOT_NONE, img, len), 0);
+    CHECK_EQ_INT(boot_key_update(&boot, upd), IMAGE_VERDICT_OK);
+    struct boot_revocation rev;
+    CHECK_EQ_INT(boot_revocation_load(&boot, &rev), 0);
+    CHECK(rev.seq == 7u && rev.n_revoked == 1u && rev.revoked[0] == key_id(pk2));
+    CHECK_EQ_INT(boot_verify_slot(&boot, 0, 0, NULL), IMAGE_VERDICT_OK);   /* its key is not revoked */
+    memcpy(pk, saved, 32);
+    memcpy(pk2, saved2, 32);
+}
+
 int main(void)
 {
     if (sodium_init() < 0) {
@@ -457,5 +533,6 @@ int main(void)
     test_key_revocation();
     test_provisioning();
     test_security_hooks();
+    test_shared_vectors();
     return fh_test_done("test_boot");
 }
