@@ -46,7 +46,7 @@ def test_bad_master_file_is_named(tmp_path: Path) -> None:
 
 
 def test_a_provisioned_drive_needs_the_master() -> None:
-    with pytest.raises(fe.SecurityDeniedError, match="provisioned .*--security-master"):
+    with pytest.raises(fe.SecurityDeniedError, match=r"provisioned .*--security-master"):
         security.secret_for(b"\x01" * 16, None, "SecurityAccess")
     assert security.secret_for(None, None, "x") is None   # unprovisioned: the TEST secret
 
