@@ -54,8 +54,8 @@ endif()
 
 # proto: generated codec + typed wrappers + parameters
 add_library(fh_proto STATIC
-  proto/gen/forcehil_can.c proto/gen/params_table.c proto/frames.c proto/params.c
-  proto/core_params.c
+  proto/gen/forcehil_can.c proto/gen/params_table.c proto/gen/e2e_table.c proto/e2e.c
+  proto/frames.c proto/params.c proto/core_params.c
   proto/isotp.c proto/uds_server.c)
 target_include_directories(fh_proto PUBLIC proto proto/gen port)
 target_link_libraries(fh_proto PUBLIC fh_core)
@@ -128,7 +128,8 @@ target_link_libraries(lockstep_peer PRIVATE fh_proto)
 
 # the lockstep loop's clean path in C for plant_emulator.lockstep (ctypes); bit-identical
 # with the Python plant only without contracted multiply-adds
-add_library(forcehil_lockstep SHARED tools/lockstep_block.c)
+add_library(forcehil_lockstep SHARED tools/lockstep_block.c proto/e2e.c proto/gen/e2e_table.c)
+target_include_directories(forcehil_lockstep PRIVATE proto proto/gen)
 target_compile_options(forcehil_lockstep PRIVATE -ffp-contract=off)
 if(M_LIB)
   target_link_libraries(forcehil_lockstep PRIVATE ${M_LIB})
@@ -157,7 +158,8 @@ fh_test(test_rfob core/test/test_rfob.c fh_core)
 fh_test(test_closed_loop core/test/test_closed_loop.c fh_core)
 fh_test(test_frames proto/test/test_frames.c fh_proto)
 target_compile_definitions(test_frames PRIVATE
-  FRAMES_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/../protocols/vectors/frames.txt")
+  FRAMES_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/../protocols/vectors/frames.txt"
+  E2E_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/../protocols/vectors/e2e.txt")
 fh_test(test_params proto/test/test_params.c fh_proto)
 fh_test(test_drive app/test/test_drive.c fh_app fh_port_fake)
 target_compile_definitions(test_drive PRIVATE

@@ -4,13 +4,17 @@ cantools encodes a frame in tens of microseconds; the lockstep loop needs a few.
 codec packs and unpacks little-endian integer signals with plain integer arithmetic,
 using each signal's start bit, length, sign and scale as the DBC states them, so no
 layout is written twice. Tests hold it to cantools and to protocols/vectors/.
+
+The E2E-protected messages (protocols/e2e.toml) get their CRC on encoding, for the
+identifier of ``node_id`` (node 1, the DBC's, unless told) or the ``can_id`` given.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from protocols import load_db
+from protocols import frame_id, load_db
+from protocols.e2e import Protection, protection
 
 
 @dataclass(frozen=True)
@@ -26,9 +30,11 @@ class _Sig:
 
 
 class MessageCodec:
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, node_id: int = 1) -> None:
         msg = load_db().get_message_by_name(name)
         self.name = name
+        self.e2e: Protection | None = protection(name)
+        self.can_id = frame_id(name, node_id)
         self.length = msg.length
         self.signals: list[_Sig] = []
         for s in msg.signals:
@@ -40,7 +46,8 @@ class MessageCodec:
             ))
         self._by_name = {s.name: s for s in self.signals}
 
-    def encode(self, values: dict[str, float]) -> bytes:
+    def encode(self, values: dict[str, float], can_id: int | None = None) -> bytes:
+        """The frame's data; a protected message's CRC is computed (any given is ignored)."""
         word = 0
         for s in self.signals:
             raw = round((values.get(s.name, 0.0) - s.offset) / s.scale)
@@ -49,7 +56,16 @@ class MessageCodec:
             if not lo <= raw <= hi:
                 raise ValueError(f"{self.name}.{s.name}: {values.get(s.name)!r} does not fit")
             word |= (raw & s.mask) << s.start
-        return word.to_bytes(self.length, "little")
+        data = word.to_bytes(self.length, "little")
+        if self.e2e is not None:
+            data = self.e2e.protect(self.can_id if can_id is None else can_id, data)
+        return data
+
+    def e2e_problem(self, data: bytes, can_id: int | None = None) -> str | None:
+        """Why this frame fails its E2E check (None: it passes, or is not protected)."""
+        if self.e2e is None:
+            return None
+        return self.e2e.problem(self.can_id if can_id is None else can_id, data)
 
     def decode(self, data: bytes) -> dict[str, float]:
         if len(data) != self.length:

@@ -172,6 +172,14 @@ static void on_command(struct drive *d, const struct fh_can_frame *f, uint64_t n
         count(&d->counters.malformed);
         return;
     }
+    const bool can_act = c.mode == FRAMES_MODE_FORCE && d->state != FRAMES_STATE_FAULT;
+    const uint32_t ahead = ((uint32_t)c.seq - d->last_seq) & FRAMES_SEQ_MASK;
+    if (can_act && d->have_seq && (ahead == 0u || ahead > E2E_COMMAND_COUNTER_MAX_DELTA)) {
+        count(&d->counters.late);   /* a copy, or stale: the newer command stands */
+        return;
+    }
+    d->have_seq = true;
+    d->last_seq = c.seq;
     if (d->state == FRAMES_STATE_FAULT) {
         /* Clearing only returns to IDLE: enabling needs a FORCE command of its own. */
         if (c.clear_fault) {
@@ -298,8 +306,10 @@ static void late_sensor(struct drive *d, const struct frames_sensor *s)
 static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t now_ns, int *err)
 {
     struct frames_sensor s;
-    if (frames_unpack_sensor(f, d->node_id, &s) != FH_OK) {
-        untrusted_sensor(d, FRAMES_FAULT_SENSOR_CORRUPT);
+    const int uerr = frames_unpack_sensor(f, d->node_id, &s);
+    if (uerr != FH_OK) {
+        untrusted_sensor(d, uerr == FH_ERR_CRC ? FRAMES_FAULT_SENSOR_CRC
+                                               : FRAMES_FAULT_SENSOR_CORRUPT);
         return;
     }
     uint32_t gap = 0;

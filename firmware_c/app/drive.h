@@ -31,6 +31,12 @@
 #define DRIVE_SENSOR_HISTORY 32u       /* accepted (tick, position) pairs remembered */
 #define DRIVE_REORDER_TICKS 2u         /* a late frame this close behind may be reordered */
 #define DRIVE_CONFLICT_RUN 3u          /* unexplained interleaved late frames -> CONFLICT */
+/* E2E (protocols/e2e.toml): a frame failing its CRC is malformed and never acted on; a
+ * run of DRIVE_SENSOR_BAD_RUN SENSORs faults SENSOR_CRC. SENSOR's alive counter is its tick
+ * (the checks above). COMMAND's is seq: a FORCE command is taken only 1..MAX_DELTA ahead of
+ * the last COMMAND taken (else it is a copy or stale: counted late, ignored); a command that
+ * cannot make the drive act (DISABLE, or any in FAULT) is taken whatever its seq and
+ * restarts the sequence, so a host that restarted is heard. */
 
 struct drive_config {
     uint8_t node_id;               /* 1..15 */
@@ -68,6 +74,8 @@ struct drive {
     uint32_t hist_len, hist_next;
     uint32_t conflict_count, conflict_window;  /* unexplained late frames, ticks left */
     bool stop_pending;        /* FAULT entered with no ACTUATION sent since: send a zero */
+    bool have_seq;            /* a COMMAND was taken: last_seq is its seq */
+    uint8_t last_seq;
     float force_cmd_max_n;
 
     bool have_tick;

@@ -17,6 +17,7 @@ const char *fh_err_str(int err)
     case FH_ERR_FULL: return "full";
     case FH_ERR_NOT_WHOLE: return "not a whole number";
     case FH_ERR_STATE: return "wrong state";
+    case FH_ERR_CRC: return "E2E CRC mismatch";
     default: return "unknown error";
     }
 }

@@ -21,7 +21,8 @@ enum fh_err {
     FH_ERR_NO_DEVICE = -10,    /* interface missing */
     FH_ERR_FULL = -11,         /* queue or buffer full */
     FH_ERR_NOT_WHOLE = -12,    /* int parameter given a fractional value */
-    FH_ERR_STATE = -13         /* call not allowed in the current state */
+    FH_ERR_STATE = -13,        /* call not allowed in the current state */
+    FH_ERR_CRC = -14           /* frame fails its E2E CRC (protocols/e2e.toml) */
 };
 
 /** Short name of a code, for logs. Never NULL. */

@@ -4,6 +4,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "e2e.h"
 #include "fh_err.h"
 #include "forcehil_can.h"
 
@@ -99,6 +100,21 @@ static int gen_result(int rc)
     return rc < 0 ? FH_ERR_INVAL : FH_OK;
 }
 
+/* E2E: the CRC goes in last, over everything else the frame carries. */
+static int protect(struct fh_can_frame *f, int rc, unsigned crc_byte)
+{
+    if (rc < 0) {
+        return FH_ERR_INVAL;
+    }
+    f->data[crc_byte] = e2e_frame_crc(f->id, f->data, crc_byte);
+    return FH_OK;
+}
+
+static int check_crc(const struct fh_can_frame *f, unsigned crc_byte)
+{
+    return f->data[crc_byte] == e2e_frame_crc(f->id, f->data, crc_byte) ? FH_OK : FH_ERR_CRC;
+}
+
 int frames_pack_command(struct fh_can_frame *f, uint8_t node_id, const struct frames_command *m)
 {
     int err = begin_pack(f, node_id, m, FRAMES_MSG_COMMAND);
@@ -112,12 +128,15 @@ int frames_pack_command(struct fh_can_frame *f, uint8_t node_id, const struct fr
         .force_cmd_n = forcehil_can_command_force_cmd_n_encode(
             clampf(m->force_cmd_n, -2147.48f, 2147.48f)),
     };
-    return gen_result(forcehil_can_command_pack(f->data, &g, sizeof f->data));
+    return protect(f, forcehil_can_command_pack(f->data, &g, sizeof f->data), E2E_COMMAND_CRC_BYTE);
 }
 
 int frames_unpack_command(const struct fh_can_frame *f, uint8_t node_id, struct frames_command *m)
 {
     int err = begin_unpack(f, node_id, m, FRAMES_MSG_COMMAND);
+    if (err == FH_OK) {
+        err = check_crc(f, E2E_COMMAND_CRC_BYTE);
+    }
     if (err != FH_OK) {
         return err;
     }
@@ -146,12 +165,15 @@ int frames_pack_sensor(struct fh_can_frame *f, uint8_t node_id, const struct fra
         raw = 549755813887LL;
     }
     struct forcehil_can_sensor_t g = { .tick = m->tick & FRAMES_TICK_MASK, .pos_m = raw };
-    return gen_result(forcehil_can_sensor_pack(f->data, &g, sizeof f->data));
+    return protect(f, forcehil_can_sensor_pack(f->data, &g, sizeof f->data), E2E_SENSOR_CRC_BYTE);
 }
 
 int frames_unpack_sensor(const struct fh_can_frame *f, uint8_t node_id, struct frames_sensor *m)
 {
     int err = begin_unpack(f, node_id, m, FRAMES_MSG_SENSOR);
+    if (err == FH_OK) {
+        err = check_crc(f, E2E_SENSOR_CRC_BYTE);
+    }
     if (err != FH_OK) {
         return err;
     }
@@ -178,12 +200,16 @@ int frames_pack_actuation(struct fh_can_frame *f, uint8_t node_id, const struct 
         .saturated = m->saturated ? 1u : 0u,
         .state = (uint8_t)(m->state & 0x0fu),
     };
-    return gen_result(forcehil_can_actuation_pack(f->data, &g, sizeof f->data));
+    return protect(f, forcehil_can_actuation_pack(f->data, &g, sizeof f->data),
+                   E2E_ACTUATION_CRC_BYTE);
 }
 
 int frames_unpack_actuation(const struct fh_can_frame *f, uint8_t node_id, struct frames_actuation *m)
 {
     int err = begin_unpack(f, node_id, m, FRAMES_MSG_ACTUATION);
+    if (err == FH_OK) {
+        err = check_crc(f, E2E_ACTUATION_CRC_BYTE);
+    }
     if (err != FH_OK) {
         return err;
     }

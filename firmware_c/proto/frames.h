@@ -9,6 +9,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "e2e_params.h"
 #include "fh_can_frame.h"
 #include "forcehil_can.h"
 
@@ -28,8 +29,9 @@ enum frames_msg {
 };
 
 /* Wire values: the DBC's value tables, through the generated codec's macros. */
-#define FRAMES_TICK_MASK 0xffffffu   /* SENSOR.tick and ACTUATION.tick: 24 bits */
-#define FRAMES_TICK_HALF 0x800000u   /* a tick this far back or more is "ahead" */
+#define FRAMES_TICK_MASK E2E_SENSOR_COUNTER_MASK       /* SENSOR.tick, ACTUATION.tick */
+#define FRAMES_TICK_HALF ((FRAMES_TICK_MASK >> 1) + 1u) /* this far back or more is "ahead" */
+#define FRAMES_SEQ_MASK E2E_COMMAND_COUNTER_MASK        /* COMMAND.seq */
 enum frames_mode { FRAMES_MODE_DISABLE = FORCEHIL_CAN_COMMAND_MODE_DISABLE_CHOICE,
                    FRAMES_MODE_FORCE = FORCEHIL_CAN_COMMAND_MODE_FORCE_CHOICE };
 enum frames_state { FRAMES_STATE_BOOT = FORCEHIL_CAN_STATUS_STATE_BOOT_CHOICE,
@@ -44,6 +46,7 @@ enum frames_fault {
     FRAMES_FAULT_SENSOR_IMPLAUSIBLE = FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_IMPLAUSIBLE_CHOICE,
     FRAMES_FAULT_SENSOR_SEQUENCE = FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_SEQUENCE_CHOICE,
     FRAMES_FAULT_SENSOR_CONFLICT = FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_CONFLICT_CHOICE,
+    FRAMES_FAULT_SENSOR_CRC = FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_CRC_CHOICE,
     FRAMES_FAULT_NUMERIC = FORCEHIL_CAN_STATUS_FAULT_CODE_NUMERIC_CHOICE,
     FRAMES_FAULT_COMMAND_INVALID = FORCEHIL_CAN_STATUS_FAULT_CODE_COMMAND_INVALID_CHOICE,
     FRAMES_FAULT_BUS_FLOOD = FORCEHIL_CAN_STATUS_FAULT_CODE_BUS_FLOOD_CHOICE,
@@ -57,7 +60,7 @@ struct frames_command {
 };
 
 struct frames_sensor {
-    uint32_t tick;         /* 24-bit */
+    uint32_t tick;         /* FRAMES_TICK_MASK bits: the E2E alive counter */
     int64_t pos_raw;       /* encoder counts of 1e-11 m; a float cannot hold them */
 };
 
@@ -109,10 +112,11 @@ int frames_id(enum frames_msg msg, uint8_t node_id, uint32_t *id);
  */
 int frames_classify(uint32_t id, uint8_t node_id, enum frames_msg *msg);
 
-/* pack: @retval 0 frame filled (id, dlc 8, data); FH_ERR_INVAL NULL pointer;
- *       FH_ERR_RANGE bad node_id.
+/* pack: @retval 0 frame filled (id, dlc 8, data; SENSOR, ACTUATION and COMMAND with
+ *       their E2E CRC); FH_ERR_INVAL NULL pointer; FH_ERR_RANGE bad node_id.
  * unpack: @retval 0 decoded; FH_ERR_INVAL NULL pointer; FH_ERR_RANGE bad node_id;
- *       FH_ERR_ID identifier is not this message of node_id; FH_ERR_DLC dlc != 8. */
+ *       FH_ERR_ID identifier is not this message of node_id; FH_ERR_DLC dlc != 8;
+ *       FH_ERR_CRC a protected message whose CRC does not hold (*m untouched). */
 int frames_pack_command(struct fh_can_frame *f, uint8_t node_id, const struct frames_command *m);
 int frames_unpack_command(const struct fh_can_frame *f, uint8_t node_id, struct frames_command *m);
 int frames_pack_sensor(struct fh_can_frame *f, uint8_t node_id, const struct frames_sensor *m);

@@ -31,7 +31,7 @@
 #include "frames.h"
 
 #define SOCK_BUF_BYTES (1 << 20)
-#define TICK_MASK 0xFFFFFFu /* SENSOR.tick is 24 bits */
+#define TICK_MASK FRAMES_TICK_MASK
 
 struct opts {
     const char *mode;

@@ -12,6 +12,7 @@
 static struct can_fake fake;
 static struct clock_fake clk;
 static struct drive drv;
+static uint8_t next_seq;   /* the host's COMMAND counter: command() advances it */
 
 static void setup(uint64_t watchdog_timeout_ns)
 {
@@ -30,6 +31,7 @@ static void setup(uint64_t watchdog_timeout_ns)
     cfg.fw_major = 1;
     cfg.fw_minor = 2;
     cfg.fw_patch = 3;
+    next_seq = 1;
     CHECK_EQ_INT(drive_init(&drv, &cfg, &can, &hc), FH_OK);
     CHECK_EQ_INT(drv.state, FRAMES_STATE_BOOT);
 }
@@ -49,12 +51,18 @@ static int sensor(uint32_t tick, int64_t pos_raw, uint64_t now)
     return drive_on_frame(&drv, f.id, f.data, f.dlc, now);
 }
 
-static int command(uint8_t mode, bool clear, float force_n, uint64_t now)
+static int command_seq(uint8_t mode, bool clear, float force_n, uint8_t seq, uint64_t now)
 {
     struct fh_can_frame f;
-    const struct frames_command c = { .mode = mode, .clear_fault = clear, .force_cmd_n = force_n };
+    const struct frames_command c = { .mode = mode, .clear_fault = clear, .seq = seq,
+                                      .force_cmd_n = force_n };
     CHECK_EQ_INT(frames_pack_command(&f, NODE, &c), FH_OK);
     return drive_on_frame(&drv, f.id, f.data, f.dlc, now);
+}
+
+static int command(uint8_t mode, bool clear, float force_n, uint64_t now)
+{
+    return command_seq(mode, clear, force_n, next_seq++, now);
 }
 
 /* Next sent frame must be msg; returns it. */
@@ -216,16 +224,16 @@ static void test_counters(void)
     CHECK_EQ_INT(c.late, 2);
     CHECK_EQ_INT(c.missing, 3);
     CHECK_EQ_INT(c.malformed, 3);
-    /* 24-bit wrap: 0xFFFFFF -> 0 is the next tick; ticks half the circle back are late */
+    /* tick wrap: FRAMES_TICK_MASK -> 0 is the next tick; ticks behind it are late */
     setup(0);
     (void)drive_start(&drv, clk.now_ns);
-    CHECK_EQ_INT(sensor(0xFFFFFEu, 0, clk.now_ns), FH_OK);
-    CHECK_EQ_INT(sensor(0xFFFFFFu, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(FRAMES_TICK_MASK - 1u, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(FRAMES_TICK_MASK, 0, clk.now_ns), FH_OK);
     drain();
     CHECK_EQ_INT(sensor(0, 0, clk.now_ns), FH_OK);
     expect_act(0, FRAMES_STATE_IDLE);
     drain();
-    CHECK_EQ_INT(sensor(0xFFFFF0u, 0, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(FRAMES_TICK_MASK - 15u, 0, clk.now_ns), FH_OK);
     CHECK_EQ_INT(can_fake_pending(&fake), 0);
     CHECK_EQ_INT(drv.counters.missing, 0);
     CHECK_EQ_INT(drv.counters.late, 1);
@@ -395,7 +403,7 @@ static void test_untrusted_sensor_faults(void)
     drain();
 
     /* a corrupted tick far ahead: later frames look late; the run resyncs and faults */
-    CHECK_EQ_INT(sensor(21 + 0x400000u, -5000000000LL, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(sensor(21 + FRAMES_TICK_HALF / 2u, -5000000000LL, clk.now_ns), FH_OK);
     CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_SENSOR_GAP);
     clear_and_enable();
     uint32_t k = 22;
@@ -564,6 +572,105 @@ static void test_force_limit(void)
     CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
 }
 
+/* A SENSOR frame as the plant packed it, then bit `bit` of its data flipped. */
+static int sensor_flipped(uint32_t tick, int64_t pos_raw, unsigned bit, uint64_t now)
+{
+    struct fh_can_frame f;
+    const struct frames_sensor s = { .tick = tick, .pos_raw = pos_raw };
+    CHECK_EQ_INT(frames_pack_sensor(&f, NODE, &s), FH_OK);
+    f.data[bit / 8u] ^= (uint8_t)(1u << (bit % 8u));
+    return drive_on_frame(&drv, f.id, f.data, f.dlc, now);
+}
+
+static void test_e2e_sensor(void)
+{
+    /* the lowest position bit (16: SENSOR.pos_m starts there) is 10 pm: far inside the
+     * plausible step, so only the CRC can tell. Counted, never acted on, no fault. */
+    setup(0);
+    enable_and_run(1, 5);
+    const struct drive_counters c0 = drv.counters;
+    CHECK_EQ_INT(sensor_flipped(6, 5000000000LL, 16u, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    CHECK_EQ_INT(drv.pos_raw_last, 5000000000LL);
+    CHECK_EQ_INT(sensor(6, 5000000000LL, clk.now_ns), FH_OK);   /* the good one is taken */
+    expect_act(6, FRAMES_STATE_ENABLED);
+    drain();
+    CHECK_EQ_INT(drv.counters.malformed, c0.malformed + 1u);
+    CHECK_EQ_INT(drv.counters.late, c0.late);
+    /* a second writer with bad CRCs between the plant's frames: never a fault */
+    for (uint32_t k = 7; k < 7 + 3u * DRIVE_SENSOR_BAD_RUN; k++) {
+        CHECK_EQ_INT(sensor_flipped(k, 5000000000LL + 7, 60u, clk.now_ns), FH_OK);
+        CHECK_EQ_INT(sensor(k, 5000000000LL, clk.now_ns), FH_OK);
+        expect_act(k, FRAMES_STATE_ENABLED);
+        drain();
+    }
+    /* a run of them (the link corrupts every frame): SENSOR_CRC, zero current at once */
+    const uint32_t k = 7 + 3u * DRIVE_SENSOR_BAD_RUN;
+    for (uint32_t i = 0; i < DRIVE_SENSOR_BAD_RUN; i++) {
+        CHECK_EQ_INT(sensor_flipped(k + i, 5000000000LL, 16u + i, clk.now_ns), FH_OK);
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);
+    struct frames_actuation a = expect_act(k - 1u, FRAMES_STATE_FAULT);   /* the stop */
+    CHECK_EQ_INT(a.i_ref_a == 0.0f, 1);
+    CHECK_EQ_INT(last_status().fault_code, FRAMES_FAULT_SENSOR_CRC);
+    /* a good frame moved to another node's identifier fails too (the id is in the CRC) */
+    setup(0);
+    enable_and_run(1, 5);
+    struct fh_can_frame f;
+    const struct frames_sensor s = { .tick = 6, .pos_raw = 5000000000LL };
+    CHECK_EQ_INT(frames_pack_sensor(&f, NODE + 1u, &s), FH_OK);
+    CHECK_EQ_INT(drive_on_frame(&drv, id_of(FRAMES_MSG_SENSOR), f.data, f.dlc, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(drv.counters.malformed, 1);
+}
+
+static void test_e2e_command(void)
+{
+    setup(0);
+    enable_and_run(1, 5);   /* the FORCE command took seq 1 */
+    /* a bad CRC: counted malformed, ignored (the force stays), no fault */
+    struct fh_can_frame f;
+    const struct frames_command bad = { .mode = FRAMES_MODE_FORCE, .seq = 2, .force_cmd_n = 0.5f };
+    CHECK_EQ_INT(frames_pack_command(&f, NODE, &bad), FH_OK);
+    f.data[2] ^= 0x01u;
+    CHECK_EQ_INT(drive_on_frame(&drv, f.id, f.data, f.dlc, clk.now_ns), FH_OK);
+    CHECK_NEAR(drv.force_cmd_n, 0.1, 1e-6);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    CHECK_EQ_INT(drv.counters.malformed, 1);
+    /* ahead by 1..127: taken */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.2f, 2, clk.now_ns), FH_OK);
+    CHECK_NEAR(drv.force_cmd_n, 0.2, 1e-6);
+    /* a copy (same seq) and a stale one (a replay of seq 1): counted late, ignored */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.3f, 2, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.3f, 1, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.3f,
+                             (uint8_t)(2u + E2E_COMMAND_COUNTER_MAX_DELTA + 1u), clk.now_ns), FH_OK);
+    CHECK_NEAR(drv.force_cmd_n, 0.2, 1e-6);
+    CHECK_EQ_INT(drv.counters.late, 3);
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.3f,
+                             (uint8_t)(2u + E2E_COMMAND_COUNTER_MAX_DELTA), clk.now_ns), FH_OK);
+    CHECK_NEAR(drv.force_cmd_n, 0.3, 1e-6);
+    /* the sequence wraps: 255 -> 0 is one ahead */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.1f, 255, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.15f, 0, clk.now_ns), FH_OK);
+    CHECK_NEAR(drv.force_cmd_n, 0.15, 1e-6);
+    drain();
+    /* a host that restarted (its seq from 1 again, here stale): DISABLE, which can only stop
+     * the drive, is taken and restarts the sequence; its next FORCE enables again */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_DISABLE, true, 0.0f, 1, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.1f, 1, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);   /* a copy of seq 1: refused */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 0.1f, 2, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    /* in FAULT every command is taken (it can at most clear to IDLE) */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, false, 50.0f, 3, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_FAULT);   /* COMMAND_INVALID */
+    CHECK_EQ_INT(command_seq(FRAMES_MODE_FORCE, true, 0.1f, 3, clk.now_ns), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
+}
+
 int main(void)
 {
     test_boot_idle_status();
@@ -577,5 +684,7 @@ int main(void)
     test_second_sensor_stream();
     test_one_stream_degraded();
     test_force_limit();
+    test_e2e_sensor();
+    test_e2e_command();
     return fh_test_done("test_drive");
 }

@@ -114,6 +114,7 @@ set(FW_SOURCES
   ${FW}/core/qfilter.c ${FW}/core/lead_filter.c ${FW}/core/dob.c ${FW}/core/rfob.c
   ${FW}/core/force_ctrl.c ${FW}/core/core_step.c
   ${FW}/proto/gen/forcehil_can.c ${FW}/proto/gen/params_table.c ${FW}/proto/frames.c
+  ${FW}/proto/gen/e2e_table.c ${FW}/proto/e2e.c
   ${FW}/proto/params.c ${FW}/proto/core_params.c ${FW}/proto/isotp.c ${FW}/proto/uds_server.c
   ${FW}/boot/boot.c ${FW}/boot/boot_uds.c
   ${FW}/app/drive.c)

@@ -176,6 +176,7 @@ int forcehil_can_command_pack(
     dst_p[3] |= pack_right_shift_u32(force_cmd_n, 8u, 0xffu);
     dst_p[4] |= pack_right_shift_u32(force_cmd_n, 16u, 0xffu);
     dst_p[5] |= pack_right_shift_u32(force_cmd_n, 24u, 0xffu);
+    dst_p[7] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
 
     return (8);
 }
@@ -199,6 +200,7 @@ int forcehil_can_command_unpack(
     force_cmd_n |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
     force_cmd_n |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
     dst_p->force_cmd_n = (int32_t)force_cmd_n;
+    dst_p->crc = unpack_right_shift_u8(src_p[7], 0u, 0xffu);
 
     return (0);
 }
@@ -296,6 +298,28 @@ bool forcehil_can_command_force_cmd_n_is_in_phys_range(float value)
     return ((value >= -2147.483648f) && (value <= 2147.483647f));
 }
 
+uint8_t forcehil_can_command_crc_encode(float value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(roundf(value)));
+}
+
+float forcehil_can_command_crc_decode(uint8_t value)
+{
+    return ((float)value);
+}
+
+bool forcehil_can_command_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool forcehil_can_command_crc_is_in_phys_range(float value)
+{
+    return ((value >= 0.0f) && (value <= 255.0f));
+}
+
 int forcehil_can_sensor_pack(
     uint8_t *dst_p,
     const struct forcehil_can_sensor_t *src_p,
@@ -309,15 +333,15 @@ int forcehil_can_sensor_pack(
 
     memset(&dst_p[0], 0, 8);
 
-    dst_p[0] |= pack_left_shift_u32(src_p->tick, 0u, 0xffu);
-    dst_p[1] |= pack_right_shift_u32(src_p->tick, 8u, 0xffu);
-    dst_p[2] |= pack_right_shift_u32(src_p->tick, 16u, 0xffu);
+    dst_p[0] |= pack_left_shift_u16(src_p->tick, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->tick, 8u, 0xffu);
     pos_m = (uint64_t)src_p->pos_m;
-    dst_p[3] |= pack_left_shift_u64(pos_m, 0u, 0xffu);
-    dst_p[4] |= pack_right_shift_u64(pos_m, 8u, 0xffu);
-    dst_p[5] |= pack_right_shift_u64(pos_m, 16u, 0xffu);
-    dst_p[6] |= pack_right_shift_u64(pos_m, 24u, 0xffu);
-    dst_p[7] |= pack_right_shift_u64(pos_m, 32u, 0xffu);
+    dst_p[2] |= pack_left_shift_u64(pos_m, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u64(pos_m, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u64(pos_m, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u64(pos_m, 24u, 0xffu);
+    dst_p[6] |= pack_right_shift_u64(pos_m, 32u, 0xffu);
+    dst_p[7] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
 
     return (8);
 }
@@ -333,20 +357,20 @@ int forcehil_can_sensor_unpack(
         return (-EINVAL);
     }
 
-    dst_p->tick = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
-    dst_p->tick |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
-    dst_p->tick |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
-    pos_m = unpack_right_shift_u64(src_p[3], 0u, 0xffu);
-    pos_m |= unpack_left_shift_u64(src_p[4], 8u, 0xffu);
-    pos_m |= unpack_left_shift_u64(src_p[5], 16u, 0xffu);
-    pos_m |= unpack_left_shift_u64(src_p[6], 24u, 0xffu);
-    pos_m |= unpack_left_shift_u64(src_p[7], 32u, 0xffu);
+    dst_p->tick = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->tick |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    pos_m = unpack_right_shift_u64(src_p[2], 0u, 0xffu);
+    pos_m |= unpack_left_shift_u64(src_p[3], 8u, 0xffu);
+    pos_m |= unpack_left_shift_u64(src_p[4], 16u, 0xffu);
+    pos_m |= unpack_left_shift_u64(src_p[5], 24u, 0xffu);
+    pos_m |= unpack_left_shift_u64(src_p[6], 32u, 0xffu);
 
     if ((pos_m & (1ull << 39)) != 0ull) {
         pos_m |= 0xffffff0000000000ull;
     }
 
     dst_p->pos_m = (int64_t)pos_m;
+    dst_p->crc = unpack_right_shift_u8(src_p[7], 0u, 0xffu);
 
     return (0);
 }
@@ -360,24 +384,26 @@ int forcehil_can_sensor_init(struct forcehil_can_sensor_t *msg_p)
     return 0;
 }
 
-uint32_t forcehil_can_sensor_tick_encode(float value)
+uint16_t forcehil_can_sensor_tick_encode(float value)
 {
-    return (uint32_t)(cantools_unsigned_from_double(roundf(value)));
+    return (uint16_t)(cantools_unsigned_from_double(roundf(value)));
 }
 
-float forcehil_can_sensor_tick_decode(uint32_t value)
+float forcehil_can_sensor_tick_decode(uint16_t value)
 {
     return ((float)value);
 }
 
-bool forcehil_can_sensor_tick_is_in_range(uint32_t value)
+bool forcehil_can_sensor_tick_is_in_range(uint16_t value)
 {
-    return (value <= 16777215u);
+    (void)value;
+
+    return (true);
 }
 
 bool forcehil_can_sensor_tick_is_in_phys_range(float value)
 {
-    return ((value >= 0.0f) && (value <= 16777215.0f));
+    return ((value >= 0.0f) && (value <= 65535.0f));
 }
 
 int64_t forcehil_can_sensor_pos_m_encode(float value)
@@ -400,6 +426,28 @@ bool forcehil_can_sensor_pos_m_is_in_phys_range(float value)
     return ((value >= -5.49755813888f) && (value <= 5.49755813887f));
 }
 
+uint8_t forcehil_can_sensor_crc_encode(float value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(roundf(value)));
+}
+
+float forcehil_can_sensor_crc_decode(uint8_t value)
+{
+    return ((float)value);
+}
+
+bool forcehil_can_sensor_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool forcehil_can_sensor_crc_is_in_phys_range(float value)
+{
+    return ((value >= 0.0f) && (value <= 255.0f));
+}
+
 int forcehil_can_actuation_pack(
     uint8_t *dst_p,
     const struct forcehil_can_actuation_t *src_p,
@@ -413,16 +461,16 @@ int forcehil_can_actuation_pack(
 
     memset(&dst_p[0], 0, 8);
 
-    dst_p[0] |= pack_left_shift_u32(src_p->tick, 0u, 0xffu);
-    dst_p[1] |= pack_right_shift_u32(src_p->tick, 8u, 0xffu);
-    dst_p[2] |= pack_right_shift_u32(src_p->tick, 16u, 0xffu);
+    dst_p[0] |= pack_left_shift_u16(src_p->tick, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->tick, 8u, 0xffu);
     i_ref_a = (uint32_t)src_p->i_ref_a;
-    dst_p[3] |= pack_left_shift_u32(i_ref_a, 0u, 0xffu);
-    dst_p[4] |= pack_right_shift_u32(i_ref_a, 8u, 0xffu);
-    dst_p[5] |= pack_right_shift_u32(i_ref_a, 16u, 0xffu);
-    dst_p[6] |= pack_right_shift_u32(i_ref_a, 24u, 0xffu);
-    dst_p[7] |= pack_left_shift_u8(src_p->saturated, 0u, 0x01u);
-    dst_p[7] |= pack_left_shift_u8(src_p->state, 4u, 0xf0u);
+    dst_p[2] |= pack_left_shift_u32(i_ref_a, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(i_ref_a, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(i_ref_a, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(i_ref_a, 24u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->saturated, 0u, 0x01u);
+    dst_p[6] |= pack_left_shift_u8(src_p->state, 4u, 0xf0u);
+    dst_p[7] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
 
     return (8);
 }
@@ -438,16 +486,16 @@ int forcehil_can_actuation_unpack(
         return (-EINVAL);
     }
 
-    dst_p->tick = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
-    dst_p->tick |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
-    dst_p->tick |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
-    i_ref_a = unpack_right_shift_u32(src_p[3], 0u, 0xffu);
-    i_ref_a |= unpack_left_shift_u32(src_p[4], 8u, 0xffu);
-    i_ref_a |= unpack_left_shift_u32(src_p[5], 16u, 0xffu);
-    i_ref_a |= unpack_left_shift_u32(src_p[6], 24u, 0xffu);
+    dst_p->tick = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->tick |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    i_ref_a = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    i_ref_a |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    i_ref_a |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    i_ref_a |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
     dst_p->i_ref_a = (int32_t)i_ref_a;
-    dst_p->saturated = unpack_right_shift_u8(src_p[7], 0u, 0x01u);
-    dst_p->state = unpack_right_shift_u8(src_p[7], 4u, 0xf0u);
+    dst_p->saturated = unpack_right_shift_u8(src_p[6], 0u, 0x01u);
+    dst_p->state = unpack_right_shift_u8(src_p[6], 4u, 0xf0u);
+    dst_p->crc = unpack_right_shift_u8(src_p[7], 0u, 0xffu);
 
     return (0);
 }
@@ -461,24 +509,26 @@ int forcehil_can_actuation_init(struct forcehil_can_actuation_t *msg_p)
     return 0;
 }
 
-uint32_t forcehil_can_actuation_tick_encode(float value)
+uint16_t forcehil_can_actuation_tick_encode(float value)
 {
-    return (uint32_t)(cantools_unsigned_from_double(roundf(value)));
+    return (uint16_t)(cantools_unsigned_from_double(roundf(value)));
 }
 
-float forcehil_can_actuation_tick_decode(uint32_t value)
+float forcehil_can_actuation_tick_decode(uint16_t value)
 {
     return ((float)value);
 }
 
-bool forcehil_can_actuation_tick_is_in_range(uint32_t value)
+bool forcehil_can_actuation_tick_is_in_range(uint16_t value)
 {
-    return (value <= 16777215u);
+    (void)value;
+
+    return (true);
 }
 
 bool forcehil_can_actuation_tick_is_in_phys_range(float value)
 {
-    return ((value >= 0.0f) && (value <= 16777215.0f));
+    return ((value >= 0.0f) && (value <= 65535.0f));
 }
 
 int32_t forcehil_can_actuation_i_ref_a_encode(float value)
@@ -541,6 +591,28 @@ bool forcehil_can_actuation_state_is_in_range(uint8_t value)
 bool forcehil_can_actuation_state_is_in_phys_range(float value)
 {
     return ((value >= 0.0f) && (value <= 15.0f));
+}
+
+uint8_t forcehil_can_actuation_crc_encode(float value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(roundf(value)));
+}
+
+float forcehil_can_actuation_crc_decode(uint8_t value)
+{
+    return ((float)value);
+}
+
+bool forcehil_can_actuation_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool forcehil_can_actuation_crc_is_in_phys_range(float value)
+{
+    return ((value >= 0.0f) && (value <= 255.0f));
 }
 
 int forcehil_can_status_pack(

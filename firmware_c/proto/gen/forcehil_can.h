@@ -101,6 +101,7 @@ extern "C" {
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_IMPLAUSIBLE_CHOICE (19u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_SEQUENCE_CHOICE (20u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_CONFLICT_CHOICE (21u)
+#define FORCEHIL_CAN_STATUS_FAULT_CODE_SENSOR_CRC_CHOICE (22u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_NUMERIC_CHOICE (32u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_COMMAND_INVALID_CHOICE (48u)
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_BUS_FLOOD_CHOICE (64u)
@@ -121,12 +122,15 @@ extern "C" {
 #define FORCEHIL_CAN_COMMAND_CLEAR_FAULT_NAME "clear_fault"
 #define FORCEHIL_CAN_COMMAND_SEQ_NAME "seq"
 #define FORCEHIL_CAN_COMMAND_FORCE_CMD_N_NAME "force_cmd_n"
+#define FORCEHIL_CAN_COMMAND_CRC_NAME "crc"
 #define FORCEHIL_CAN_SENSOR_TICK_NAME "tick"
 #define FORCEHIL_CAN_SENSOR_POS_M_NAME "pos_m"
+#define FORCEHIL_CAN_SENSOR_CRC_NAME "crc"
 #define FORCEHIL_CAN_ACTUATION_TICK_NAME "tick"
 #define FORCEHIL_CAN_ACTUATION_I_REF_A_NAME "i_ref_a"
 #define FORCEHIL_CAN_ACTUATION_SATURATED_NAME "saturated"
 #define FORCEHIL_CAN_ACTUATION_STATE_NAME "state"
+#define FORCEHIL_CAN_ACTUATION_CRC_NAME "crc"
 #define FORCEHIL_CAN_STATUS_STATE_NAME "state"
 #define FORCEHIL_CAN_STATUS_FAULT_CODE_NAME "fault_code"
 #define FORCEHIL_CAN_STATUS_FW_MAJOR_NAME "fw_major"
@@ -167,7 +171,7 @@ struct forcehil_can_command_t {
     uint8_t clear_fault;
 
     /**
-     * Incremented by the host for each new COMMAND; wraps.
+     * E2E alive counter: incremented by the host for each new COMMAND, wraps. A FORCE command is taken only when seq is 1..127 ahead of the last COMMAND taken; DISABLE and clear_fault, which can only stop the drive, are taken whatever their seq and restart the sequence.
      *
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -181,24 +185,33 @@ struct forcehil_can_command_t {
      * Offset: 0
      */
     int32_t force_cmd_n;
+
+    /**
+     * E2E check: CRC-8/SAE-J1850 over the identifier (low byte, high byte) and data bytes 0-6 (protocols/e2e.toml).
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
 };
 
 /**
  * Signals in message SENSOR.
  *
- * Plant to drive, once per control tick: tick counter and encoder position.
+ * Plant to drive, once per control tick: tick counter and encoder position, E2E protected (crc, tick as the alive counter).
  *
  * All signal values are as on the CAN bus.
  */
 struct forcehil_can_sensor_t {
     /**
-     * Wraps modulo 2^24.
+     * The control tick modulo 2^16; also the frame's E2E alive counter: the drive acts only on a tick ahead of the last one it accepted.
      *
-     * Range: 0..16777215 (0..16777215 -)
+     * Range: 0..65535 (0..65535 -)
      * Scale: 1
      * Offset: 0
      */
-    uint32_t tick;
+    uint16_t tick;
 
     /**
      * Encoder position, already quantized to the encoder resolution.
@@ -208,6 +221,15 @@ struct forcehil_can_sensor_t {
      * Offset: 0
      */
     int64_t pos_m;
+
+    /**
+     * E2E check: CRC-8/SAE-J1850 over the identifier (low byte, high byte) and data bytes 0-6 (protocols/e2e.toml).
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
 };
 
 /**
@@ -219,11 +241,13 @@ struct forcehil_can_sensor_t {
  */
 struct forcehil_can_actuation_t {
     /**
-     * Range: 0..16777215 (0..16777215 -)
+     * The tick of the SENSOR frame answered (its alive counter, echoed).
+     *
+     * Range: 0..65535 (0..65535 -)
      * Scale: 1
      * Offset: 0
      */
-    uint32_t tick;
+    uint16_t tick;
 
     /**
      * Range: -2147483648..2147483647 (-214.74836..214.74836 A)
@@ -245,6 +269,15 @@ struct forcehil_can_actuation_t {
      * Offset: 0
      */
     uint8_t state;
+
+    /**
+     * E2E check: CRC-8/SAE-J1850 over the identifier (low byte, high byte) and data bytes 0-6 (protocols/e2e.toml).
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
 };
 
 /**
@@ -314,7 +347,7 @@ struct forcehil_can_status_t {
  */
 struct forcehil_can_status_counters_t {
     /**
-     * SENSOR frames whose tick was older than the last one accepted.
+     * SENSOR frames whose tick, and FORCE COMMAND frames whose seq, was not ahead of the last one accepted (copies, replays, stale frames).
      *
      * Range: 0..1048575 (0..1048575 -)
      * Scale: 1
@@ -332,7 +365,7 @@ struct forcehil_can_status_counters_t {
     uint32_t missing;
 
     /**
-     * Frames with a known identifier and a wrong length or invalid content.
+     * Frames with a known identifier and a wrong length, a failed CRC or invalid content.
      *
      * Range: 0..1048575 (0..1048575 -)
      * Scale: 1
@@ -629,6 +662,46 @@ bool forcehil_can_command_force_cmd_n_is_in_range(int32_t value);
 bool forcehil_can_command_force_cmd_n_is_in_phys_range(float value);
 
 /**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t forcehil_can_command_crc_encode(float value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+float forcehil_can_command_crc_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool forcehil_can_command_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool forcehil_can_command_crc_is_in_phys_range(float value);
+
+/**
  * Pack message SENSOR.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -672,7 +745,7 @@ int forcehil_can_sensor_init(struct forcehil_can_sensor_t *msg_p);
  *
  * @return Encoded signal.
  */
-uint32_t forcehil_can_sensor_tick_encode(float value);
+uint16_t forcehil_can_sensor_tick_encode(float value);
 
 /**
  * Decode given signal by applying scaling and offset.
@@ -681,7 +754,7 @@ uint32_t forcehil_can_sensor_tick_encode(float value);
  *
  * @return Decoded signal.
  */
-float forcehil_can_sensor_tick_decode(uint32_t value);
+float forcehil_can_sensor_tick_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -690,7 +763,7 @@ float forcehil_can_sensor_tick_decode(uint32_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool forcehil_can_sensor_tick_is_in_range(uint32_t value);
+bool forcehil_can_sensor_tick_is_in_range(uint16_t value);
 
 /**
  * Check that given physical value is in allowed range before encoding.
@@ -746,6 +819,46 @@ bool forcehil_can_sensor_pos_m_is_in_range(int64_t value);
 bool forcehil_can_sensor_pos_m_is_in_phys_range(float value);
 
 /**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t forcehil_can_sensor_crc_encode(float value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+float forcehil_can_sensor_crc_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool forcehil_can_sensor_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool forcehil_can_sensor_crc_is_in_phys_range(float value);
+
+/**
  * Pack message ACTUATION.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -789,7 +902,7 @@ int forcehil_can_actuation_init(struct forcehil_can_actuation_t *msg_p);
  *
  * @return Encoded signal.
  */
-uint32_t forcehil_can_actuation_tick_encode(float value);
+uint16_t forcehil_can_actuation_tick_encode(float value);
 
 /**
  * Decode given signal by applying scaling and offset.
@@ -798,7 +911,7 @@ uint32_t forcehil_can_actuation_tick_encode(float value);
  *
  * @return Decoded signal.
  */
-float forcehil_can_actuation_tick_decode(uint32_t value);
+float forcehil_can_actuation_tick_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -807,7 +920,7 @@ float forcehil_can_actuation_tick_decode(uint32_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool forcehil_can_actuation_tick_is_in_range(uint32_t value);
+bool forcehil_can_actuation_tick_is_in_range(uint16_t value);
 
 /**
  * Check that given physical value is in allowed range before encoding.
@@ -941,6 +1054,46 @@ bool forcehil_can_actuation_state_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool forcehil_can_actuation_state_is_in_phys_range(float value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t forcehil_can_actuation_crc_encode(float value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+float forcehil_can_actuation_crc_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool forcehil_can_actuation_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool forcehil_can_actuation_crc_is_in_phys_range(float value);
 
 /**
  * Pack message STATUS.

@@ -19,6 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "e2e.h"
 #include "fh_err.h"
 #include "fh_test.h"
 #include "forcehil_can.h"
@@ -26,6 +27,9 @@
 
 #ifndef FRAMES_VECTORS_PATH
 #error "FRAMES_VECTORS_PATH must name protocols/vectors/frames.txt"
+#endif
+#ifndef E2E_VECTORS_PATH
+#error "E2E_VECTORS_PATH must name protocols/vectors/e2e.txt"
 #endif
 
 struct sig {
@@ -49,6 +53,9 @@ W(command, mode, uint8_t)
 W(command, clear_fault, uint8_t)
 W(command, seq, uint8_t)
 W(command, force_cmd_n, int32_t)
+W(command, crc, uint8_t)
+W(sensor, crc, uint8_t)
+W(actuation, crc, uint8_t)
 W(sensor, tick, uint32_t)
 W(sensor, pos_m, int64_t)
 W(actuation, tick, uint32_t)
@@ -77,6 +84,9 @@ static const struct sig sigs[] = {
     S(COMMAND, command, clear_fault, uint8_t, 1, 0),
     S(COMMAND, command, seq, uint8_t, 1, 0),
     S(COMMAND, command, force_cmd_n, int32_t, 1e-6, 1),
+    S(COMMAND, command, crc, uint8_t, 1, 0),
+    S(SENSOR, sensor, crc, uint8_t, 1, 0),
+    S(ACTUATION, actuation, crc, uint8_t, 1, 0),
     S(SENSOR, sensor, tick, uint32_t, 1, 0),
     S(SENSOR, sensor, pos_m, int64_t, 1e-11, 1),
     S(ACTUATION, actuation, tick, uint32_t, 1, 0),
@@ -219,6 +229,15 @@ static int check_vector(char *line, unsigned lineno)
     int bad = memcmp(got, want, 8) != 0;
     CHECK(!bad);
     if (bad) printf("  line %u: %s bytes differ\n", lineno, msg);
+    /* the vector's CRC byte is the one the hand-written E2E code computes (node 1) */
+    const char *prot[] = { "SENSOR", "ACTUATION", "COMMAND" };
+    const enum frames_msg pm[] = { FRAMES_MSG_SENSOR, FRAMES_MSG_ACTUATION, FRAMES_MSG_COMMAND };
+    for (int i = 0; i < 3; i++) {
+        uint32_t id;
+        if (!strcmp(msg, prot[i]) && frames_id(pm[i], 1, &id) == FH_OK) {
+            CHECK_EQ_INT(e2e_frame_crc(id, want, 7u), want[7]);
+        }
+    }
     memset(&back, 0, sizeof back);
     CHECK_EQ_INT(unpack(msg, &back, want), 0);
     for (int i = 0; i < n; i++) {
@@ -256,6 +275,85 @@ static void test_vectors(void)
     printf("  %u vectors\n", vectors);
 }
 
+static int hex_bytes(const char *hex, uint8_t *out, size_t cap)
+{
+    if (!strcmp(hex, "-")) {
+        return 0;
+    }
+    const size_t n = strlen(hex) / 2;
+    if (n > cap || strlen(hex) % 2) {
+        return -1;
+    }
+    for (size_t i = 0; i < n; i++) {
+        char b[3] = { hex[2 * i], hex[2 * i + 1], 0 };
+        out[i] = (uint8_t)strtoul(b, NULL, 16);
+    }
+    return (int)n;
+}
+
+static int unpack_protected(const char *msg, const struct fh_can_frame *f, uint8_t node)
+{
+    struct frames_sensor s;
+    struct frames_actuation a;
+    struct frames_command c;
+    if (!strcmp(msg, "SENSOR")) return frames_unpack_sensor(f, node, &s);
+    if (!strcmp(msg, "ACTUATION")) return frames_unpack_actuation(f, node, &a);
+    if (!strcmp(msg, "COMMAND")) return frames_unpack_command(f, node, &c);
+    return FH_ERR_INVAL;
+}
+
+static enum frames_msg msg_of(const char *msg)
+{
+    return !strcmp(msg, "SENSOR") ? FRAMES_MSG_SENSOR
+         : !strcmp(msg, "ACTUATION") ? FRAMES_MSG_ACTUATION : FRAMES_MSG_COMMAND;
+}
+
+/* protocols/vectors/e2e.txt: the CRC itself, and frames valid for one node's id only;
+ * every single-bit error of such a frame is caught. */
+static void test_e2e_vectors(void)
+{
+    FILE *fp = fopen(E2E_VECTORS_PATH, "r");
+    CHECK(fp != NULL);
+    if (fp == NULL) {
+        return;
+    }
+    const uint8_t check[] = "123456789";
+    CHECK_EQ_INT(e2e_crc8(check, 9), E2E_CRC8_CHECK);
+    char line[512];
+    unsigned crcs = 0, frames = 0;
+    while (fgets(line, sizeof line, fp) != NULL) {
+        const char *kind = strtok(line, " \t\r\n");
+        if (kind == NULL || kind[0] == '#') continue;
+        if (!strcmp(kind, "CRC8")) {
+            uint8_t b[64];
+            const int n = hex_bytes(strtok(NULL, " \t\r\n"), b, sizeof b);
+            const unsigned want = (unsigned)strtoul(strtok(NULL, " \t\r\n"), NULL, 16);
+            CHECK(n >= 0);
+            CHECK_EQ_INT(e2e_crc8(n > 0 ? b : NULL, n > 0 ? (size_t)n : 0u), want);
+            crcs++;
+        } else if (!strcmp(kind, "FRAME")) {
+            const char *msg = strtok(NULL, " \t\r\n");
+            const uint8_t node = (uint8_t)strtoul(strtok(NULL, " \t\r\n"), NULL, 10);
+            struct fh_can_frame f = { .dlc = 8 };
+            CHECK_EQ_INT(hex_bytes(strtok(NULL, " \t\r\n"), f.data, 8), 8);
+            CHECK_EQ_INT(frames_id(msg_of(msg), node, &f.id), FH_OK);
+            CHECK_EQ_INT(unpack_protected(msg, &f, node), FH_OK);
+            for (unsigned bit = 0; bit < 64u; bit++) {
+                struct fh_can_frame g = f;
+                g.data[bit / 8u] ^= (uint8_t)(1u << (bit % 8u));
+                CHECK_EQ_INT(unpack_protected(msg, &g, node), FH_ERR_CRC);
+            }
+            uint32_t other;   /* the same data under node 1's identifier fails */
+            CHECK_EQ_INT(frames_id(msg_of(msg), 1, &other), FH_OK);
+            CHECK(e2e_frame_crc(other, f.data, 7u) != f.data[7]);
+            frames++;
+        }
+    }
+    fclose(fp);
+    CHECK(crcs >= 5 && frames >= 6);
+    printf("  %u CRC and %u frame E2E vectors\n", crcs, frames);
+}
+
 static void test_wrappers(void)
 {
     uint32_t id;
@@ -271,15 +369,19 @@ static void test_wrappers(void)
     CHECK_EQ_INT(frames_classify(0x13, 2, &m), FH_ERR_ID);
 
     struct fh_can_frame f;
-    const struct frames_sensor s = { .tick = 0x123456, .pos_raw = -549755813888LL };
+    const struct frames_sensor s = { .tick = 0x3456, .pos_raw = -549755813888LL };
     CHECK_EQ_INT(frames_pack_sensor(&f, 2, &s), FH_OK);
     CHECK_EQ_INT(f.id, 0x22);
     CHECK_EQ_INT(f.dlc, 8);
     struct frames_sensor s2;
     CHECK_EQ_INT(frames_unpack_sensor(&f, 2, &s2), FH_OK);
-    CHECK_EQ_INT(s2.tick, 0x123456);
+    CHECK_EQ_INT(s2.tick, 0x3456);
     CHECK_EQ_INT(s2.pos_raw, -549755813888LL);
     CHECK_EQ_INT(frames_unpack_sensor(&f, 1, &s2), FH_ERR_ID);
+    f.data[2] ^= 1u;   /* the lowest position bit: within any plausible step, caught by CRC */
+    CHECK_EQ_INT(frames_unpack_sensor(&f, 2, &s2), FH_ERR_CRC);
+    CHECK_EQ_INT(s2.tick, 0x3456);   /* untouched on failure */
+    f.data[2] ^= 1u;
     f.dlc = 7;
     CHECK_EQ_INT(frames_unpack_sensor(&f, 2, &s2), FH_ERR_DLC);
     /* position difference keeps encoder resolution far from zero */
@@ -320,6 +422,7 @@ static void test_wrappers(void)
 int main(void)
 {
     test_vectors();
+    test_e2e_vectors();
     test_wrappers();
     return fh_test_done("test_frames");
 }

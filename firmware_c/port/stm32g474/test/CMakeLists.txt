@@ -31,7 +31,8 @@ fh_mcu_test(test_rfob ${FW}/core/test/test_rfob.c mcu_fw)
 fh_mcu_test(test_closed_loop ${FW}/core/test/test_closed_loop.c mcu_fw)
 fh_mcu_test(test_frames ${FW}/proto/test/test_frames.c mcu_fw)
 target_compile_definitions(test_frames PRIVATE
-  FRAMES_VECTORS_PATH="${REPO}/protocols/vectors/frames.txt")
+  FRAMES_VECTORS_PATH="${REPO}/protocols/vectors/frames.txt"
+  E2E_VECTORS_PATH="${REPO}/protocols/vectors/e2e.txt")
 fh_mcu_test(test_params ${FW}/proto/test/test_params.c mcu_fw)
 fh_mcu_test(test_isotp ${FW}/proto/test/test_isotp.c mcu_fake)
 fh_mcu_test(test_uds_server ${FW}/proto/test/test_uds_server.c mcu_fake)
