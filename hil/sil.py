@@ -33,6 +33,7 @@ from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import drive_states, frame_id, load_params, tick_mask
 from protocols.codec import MessageCodec
+from protocols.e2e import crc_state, crc_table, load_e2e
 
 LIB_NAME = "libforcehil_sil.so"
 SIL_TARGET = "forcehil_core_shared"
@@ -285,7 +286,7 @@ def simulate(scn: Scenario) -> SilResult:
     _load_plant(cp, plant)
     out_ptr = cols.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
     pending = ctypes.c_int32(0)
-    command = MessageCodec("COMMAND")
+    command = MessageCodec("COMMAND", scn.node_id)
     fc = command.signal("force_cmd_n")
     seq = 0
     commands: list[Command] = []
@@ -397,6 +398,14 @@ def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> list[bytes]:
             continue
         raw = np.rint((np.asarray(v, dtype=float) - s.offset) / s.scale).astype(np.int64)
         word |= (raw.astype(np.uint64) & np.uint64(s.mask)) << np.uint64(s.start)
+    if codec.e2e is not None:  # the E2E CRC, as MessageCodec.encode sets it
+        table = np.asarray(crc_table(), dtype=np.uint8)
+        reg = np.full(n, crc_state(codec.can_id), dtype=np.uint8)
+        for i in range(codec.length):
+            if i != codec.e2e.crc_byte:
+                reg = table[reg ^ ((word >> np.uint64(8 * i)) & np.uint64(0xFF)).astype(np.uint8)]
+        reg ^= np.uint8(load_e2e()["crc"]["xorout"])
+        word |= reg.astype(np.uint64) << np.uint64(8 * codec.e2e.crc_byte)
     b = word.astype("<u8").tobytes()
     return [b[i:i + 8] for i in range(0, 8 * n, 8)]
 
@@ -412,10 +421,11 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
     ticks = np.arange(n)
     c = res.cols
     pos_raw_m = np.rint(c[ENC] / 1e-11) * 1e-11
-    sensor = _pack(MessageCodec("SENSOR"), {"tick": ticks & TICK_MASK, "pos_m": pos_raw_m})
+    s_codec, a_codec = MessageCodec("SENSOR", node), MessageCodec("ACTUATION", node)
+    sensor = _pack(s_codec, {"tick": ticks & s_codec.signal("tick").mask, "pos_m": pos_raw_m})
     state = c[STATE].astype(np.int64)  # as each ACTUATION carried it
-    act = _pack(MessageCodec("ACTUATION"), {
-        "tick": ticks & TICK_MASK, "i_ref_a": c[IREF],
+    act = _pack(a_codec, {
+        "tick": ticks & a_codec.signal("tick").mask, "i_ref_a": c[IREF],
         "saturated": (np.abs(c[IREF]) >= float(scn.firmware["i_max_a"]) - 1e-7)
         & (state == ENABLED), "state": state})
     tt = telemetry_ticks(scn, n)
@@ -472,7 +482,7 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
                 fa(Frame(k, w, cid, d, RX))
     # the end of a run: the host disables, the drive reports IDLE
     w = wall0_ns + round(n * period_ns)
-    fa(Frame(n, w, ids["COMMAND"], MessageCodec("COMMAND").encode(
+    fa(Frame(n, w, ids["COMMAND"], MessageCodec("COMMAND", node).encode(
         {"mode": 0, "clear_fault": 0, "seq": (len(res.commands) + 1) & 0xFF,
          "force_cmd_n": 0.0}), TX))
     if last_state == ENABLED:

@@ -8,9 +8,11 @@ to ``FaultInjector.start`` when it fires and runs a tick through ``FaultInjector
 only while a fault is open or its effects (delayed frames) are pending, so the fault-free
 path stays as it is.
 
-The injector predicts which SENSOR frames the drive accepts (ticks must increase) and
-waits only for those answers; for a frame it corrupted itself it cannot know, so it waits
-briefly and then holds the previous current, as the amplifier of a real drive would.
+The injector predicts which SENSOR frames the drive accepts (ticks must increase, the E2E
+CRC must hold) and waits only for those answers; for a frame it corrupted itself whose CRC
+still holds (a multi-bit corruption: one in 256) it cannot know, so it waits briefly and
+then holds the previous current, as the amplifier of a real drive would. A corrupted
+ACTUATION is applied only if its CRC still holds.
 """
 
 from __future__ import annotations
@@ -20,16 +22,22 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from protocols import tick_bits, tick_mask
+from protocols import frame_id, tick_mask
+from protocols.codec import MessageCodec
 
+_SENSOR = MessageCodec("SENSOR")
 TICK_MASK = tick_mask()
 TICK_HALF = (TICK_MASK + 1) >> 1
 FAULT_MESSAGES = ("SENSOR", "ACTUATION", "COMMAND")
-CORRUPTIONS = ("length", "bits", "value")
+CORRUPTIONS = ("length", "bits", "value", "low_bit")
+_POS = _SENSOR.signal("pos_m")
 # a flipped position bit at or above this one moves the encoder by >= 10.7 mm: beyond the
 # drive's plausible step (DRIVE_VEL_PLAUSIBLE_M_PER_S x period_s x ticks since the last good
 # frame) for every frame of a run the drive rejects, so always detectable
-VALUE_BIT_MIN = tick_bits() + 30
+VALUE_BIT_MIN = _POS.start + 30
+# "low_bit": one of the position's lowest bits (a jump of 10 pm to 5.2 um): well inside the
+# plausible step, so without the E2E CRC the drive would take it as a position
+LOW_BIT_SPAN = 20
 BABBLE_DATA = b"\xff" * 8  # as a COMMAND: mode 15, invalid
 
 
@@ -76,8 +84,10 @@ class FaultStats:
 class FaultInjector:
     """Open fault windows, frames held back, and the predicted drive tick sequence."""
 
-    def __init__(self, fired: list[tuple[int, str, str]]) -> None:
+    def __init__(self, fired: list[tuple[int, str, str]], node_id: int = 1) -> None:
         self.fired = fired  # the timeline's: window ends go there too
+        self._codecs = {m: MessageCodec(m, node_id) for m in ("SENSOR", "ACTUATION")}
+        self._ids = {m: frame_id(m, node_id) for m in ("SENSOR", "ACTUATION")}
         self.open: list[FaultSpec] = []
         self.delayed: list[tuple[int, int, str, bytes]] = []  # (due tick, seq, message, data)
         self.act_delayed: list[tuple[int, float]] = []  # (due tick, i_ref_a)
@@ -140,7 +150,15 @@ class FaultInjector:
             return data[: f.rng.randrange(0, 8)]  # classic CAN: 0..7 instead of 8
         w = int.from_bytes(data, "little")
         if f.corruption == "value":
-            w ^= 1 << f.rng.randrange(VALUE_BIT_MIN, 64)
+            # at the source (the encoder, before the frame is protected): its CRC holds,
+            # only the drive's plausibility check can tell
+            w ^= 1 << f.rng.randrange(VALUE_BIT_MIN, _POS.start + _POS.length)
+            codec = self._codecs.get(f.message)
+            out = w.to_bytes(8, "little")
+            return out if codec is None or codec.e2e is None else \
+                codec.e2e.protect(self._ids[f.message], out)
+        if f.corruption == "low_bit":
+            w ^= 1 << (_POS.start + f.rng.randrange(LOW_BIT_SPAN))
         else:
             for b in f.rng.sample(range(64), min(max(f.n_bits, 1), 64)):
                 w ^= 1 << b
@@ -162,6 +180,8 @@ class FaultInjector:
         if len(data) != 8:
             return ("none", -1)  # wrong length: never accepted
         t = int.from_bytes(data, "little") & TICK_MASK
+        if not clean and self._codecs["SENSOR"].e2e_problem(data) is not None:
+            return ("none", t)  # the drive's CRC check rejects it: its sequence stays
         if clean and self.acc is not None:
             diff = (t - self.acc) & TICK_MASK
             if 0 < diff < TICK_HALF:
@@ -198,8 +218,8 @@ class FaultInjector:
                 elif f.kind == "corrupt":
                     self.stats.count("corrupt ACTUATION")
                     bad = self._corrupt(f, data)
-                    if len(bad) != 8:
-                        i_ref_a = data = None
+                    if len(bad) != 8 or self._codecs["ACTUATION"].e2e_problem(bad) is not None:
+                        i_ref_a = data = None  # the plant's checks reject it: hold
                     else:
                         tick, i = decode(bad)
                         if tick != (k & TICK_MASK):

@@ -27,6 +27,7 @@ from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import drive_states, frame_id
 from protocols.codec import MessageCodec
+from protocols.e2e import crc_state, crc_word
 
 CAN_FRAME = struct.Struct("=IB3x8s")
 CAN_FRAME_Q = struct.Struct("=IB3xQ")  # the same, payload as one little-endian integer
@@ -90,7 +91,7 @@ class LockstepResult:
     ticks_done: int
     frames_tx: int
     frames_rx: int
-    stale_actuations: int
+    stale_actuations: int  # ACTUATIONs not applied: another tick's, or a failed CRC
     wall_s: float
     error: RigError | None = None
     faults: FaultStats | None = None  # None: the scenario injected no bus faults
@@ -118,8 +119,8 @@ class Bus:
             self.sock.setsockopt(socket.SOL_SOCKET, 33, RCVBUF_BYTES)  # SO_RCVBUFFORCE
         except OSError:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
-        self.command = MessageCodec("COMMAND")
-        self.status = MessageCodec("STATUS")
+        self.command = MessageCodec("COMMAND", node_id)
+        self.status = MessageCodec("STATUS", node_id)
         self.cmd_seq = 0
 
     def close(self) -> None:
@@ -158,6 +159,14 @@ class Bus:
             f" fault 0x{int(last['fault_code']):02x}")
         raise RigError("firmware", f"drive did not report {STATE_NAMES[want_state]} within "
                        f"{timeout_s:g} s on {self.channel} ({seen})")
+
+
+def _crc_note(bad_crc: int) -> str:
+    """What a timeout's message adds when ACTUATIONs came but failed their CRC."""
+    if not bad_crc:
+        return ""
+    return (f" ({bad_crc} ACTUATION frame(s) failed their E2E CRC: does the drive protect "
+            "its frames as protocols/e2e.toml says?)")
 
 
 def _c_block(sock: socket.socket, sensor_id: int, act_id: int) -> CBlock | None:
@@ -206,6 +215,13 @@ def run_lockstep(
         a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
     i_sign = 1 << (i_len - 1)
     state_shift = act.signal("state").start
+    # E2E (protocols/e2e.toml): SENSOR gets its CRC, an ACTUATION whose CRC fails is not
+    # applied (the identifier's share of each CRC is computed once)
+    assert sensor.e2e is not None and act.e2e is not None
+    s_crc_byte, a_crc_byte = sensor.e2e.crc_byte, act.e2e.crc_byte
+    s_crc_shift, a_crc_shift = 8 * s_crc_byte, 8 * a_crc_byte
+    s_crc0, a_crc0 = crc_state(sensor_id), crc_state(act_id)
+    bad_crc = 0
     perf = time.perf_counter_ns
     now_wall = time.monotonic_ns
     wall_clock = time.time_ns
@@ -227,7 +243,7 @@ def run_lockstep(
     drive_state = 0
     # Faults (plant_emulator.faults): None when the scenario has none, so the tick costs
     # one comparison more; the faulty tick runs only while a window is open or pending.
-    fx = FaultInjector(timeline.fired) if timeline.has_faults else None
+    fx = FaultInjector(timeline.fired, bus.node_id) if timeline.has_faults else None
     cmd_id = bus.ids["COMMAND"]
     maybe_timeout_s = ack_timeout_s / 5  # for an answer to a frame we corrupted ourselves
     drain_s = ack_timeout_s / 100  # the drive's reaction to a frame it does not answer
@@ -239,6 +255,19 @@ def run_lockstep(
         """The drive's zero-current frame on entering FAULT: the amplifier applies it
         whatever its tick, as a real one applies the last reference it got."""
         return dlc == 8 and (int.from_bytes(d, "little") >> state_shift) & state_mask == fault_state
+
+    def act_ok(d: bytes, dlc: int) -> bool:
+        """An ACTUATION of the right length whose E2E CRC holds; a failed one is counted."""
+        nonlocal bad_crc
+        if dlc != 8:
+            return False
+        w = int.from_bytes(d[:8], "little")
+        if crc_word(a_crc0, w, a_crc_byte) == (w >> a_crc_shift) & 0xFF:
+            return True
+        bad_crc += 1
+        assert fx is not None
+        fx.stats.count("ACTUATION failed its CRC")
+        return False
 
     def decode_act(d: bytes) -> tuple[int, float]:
         w = int.from_bytes(d, "little")
@@ -294,7 +323,7 @@ def run_lockstep(
                     frames_rx += 1
                     fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
                     if cid == act_id:
-                        if is_stop(d, dlc):
+                        if act_ok(d, dlc) and is_stop(d, dlc):
                             stop_seen = True
                         else:
                             stale += 1
@@ -322,7 +351,9 @@ def run_lockstep(
                     cid, dlc, d = unpack(buf)
                     frames_rx += 1
                     fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
-                    if cid == act_id and dlc == 8:
+                    if cid == act_id and not act_ok(d, dlc):
+                        stale += 1
+                    elif cid == act_id:
                         t = int.from_bytes(d, "little") & a_tick_mask
                         if t in wanted:
                             got = (d, t)
@@ -389,7 +420,8 @@ def run_lockstep(
                     elif got.status == TIMEOUT:
                         why = alive() if alive is not None else None
                         raise RigError("firmware", why or f"no ACTUATION for tick {k} within "
-                                       f"{ack_timeout_s:g} s", tick=k)
+                                       f"{ack_timeout_s:g} s" + _crc_note(bad_crc + cb.bad_crc),
+                                       tick=k)
                     elif got.status == IO_ERROR:
                         raise RigError("bus", f"tick {k}: {os.strerror(got.err)}", tick=k)
                     else:
@@ -421,6 +453,7 @@ def run_lockstep(
                     force_cmd = timeline.force_cmd_n
                 enc = round(state.pos_m / enc_r) * enc_r  # Plant.encoder_pos_m, inlined
                 word = (k & tick_mask) | ((round(enc / pos_scale) & pos_mask) << pos_shift)
+                word |= crc_word(s_crc0, word, s_crc_byte) << s_crc_shift
                 t0 = perf()
                 if fx is not None and fx.busy:
                     held = faulty_tick(k, word.to_bytes(8, "little"), cmds)
@@ -437,10 +470,14 @@ def run_lockstep(
                             why = alive() if alive is not None else None
                             raise RigError(
                                 "firmware",
-                                why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s",
-                                tick=k) from None
+                                why or f"no ACTUATION for tick {k} within {ack_timeout_s:g} s"
+                                + _crc_note(bad_crc), tick=k) from None
                         frames_rx += 1
                         if cid == act_id and dlc == 8:
+                            if crc_word(a_crc0, w, a_crc_byte) != (w >> a_crc_shift) & 0xFF:
+                                bad_crc += 1
+                                stale += 1
+                                continue
                             if (w & a_tick_mask) == want:
                                 raw = (w >> i_shift) & i_mask
                                 if raw & i_sign:

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
 LIB_ENV = "FORCEHIL_LOCKSTEP_LIB"
 LIB_NAME = "libforcehil_lockstep.so"
-ABI_VERSION = 1
+ABI_VERSION = 2
 DONE, HANDBACK, TIMEOUT, IO_ERROR = range(4)
 
 _d, _i32, _u32, _u64, _i64 = (ctypes.c_double, ctypes.c_int32, ctypes.c_uint32,
@@ -46,6 +46,7 @@ class _Wire(ctypes.Structure):
                 ("fd", _i32), ("sensor_id", _u32), ("act_id", _u32),
                 ("tick_mask", _u32), ("pos_shift", _u32), ("act_tick_mask", _u32),
                 ("i_shift", _u32), ("i_len", _u32), ("state_shift", _u32),
+                ("sensor_crc_byte", _u32), ("act_crc_byte", _u32),
                 ("pos_mask", _u64), ("i_mask", _u64), ("pos_scale", _d), ("i_scale", _d)]
 
 
@@ -59,7 +60,7 @@ class _Cols(ctypes.Structure):
 class _Result(ctypes.Structure):
     _fields_: ClassVar[list[tuple[str, Any]]] = [
                 ("ticks", _i32), ("status", _i32), ("err", _i32), ("drive_state", _i32),
-                ("frames_tx", _i64), ("frames_rx", _i64), ("stale", _i64),
+                ("frames_tx", _i64), ("frames_rx", _i64), ("stale", _i64), ("bad_crc", _i64),
                 ("i_ref_a", _d), ("latency_ns", _i64), ("wall_ns", _i64)]
 
 
@@ -113,9 +114,11 @@ class CBlock:
         sensor, act = MessageCodec("SENSOR"), MessageCodec("ACTUATION")
         s_tick, s_pos = sensor.signal("tick"), sensor.signal("pos_m")
         a_tick, a_i = act.signal("tick"), act.signal("i_ref_a")
+        assert sensor.e2e is not None and act.e2e is not None
         self.wire = _Wire(fd=fd, sensor_id=sensor_id, act_id=act_id, tick_mask=s_tick.mask,
                           pos_shift=s_pos.start, act_tick_mask=a_tick.mask, i_shift=a_i.start,
                           i_len=a_i.length, state_shift=act.signal("state").start,
+                          sensor_crc_byte=sensor.e2e.crc_byte, act_crc_byte=act.e2e.crc_byte,
                           pos_mask=s_pos.mask, i_mask=a_i.mask, pos_scale=s_pos.scale,
                           i_scale=a_i.scale)
         self.cap = cap
@@ -129,7 +132,7 @@ class CBlock:
         self.plant = _Plant()
         self.result = _Result()
         self._parts: object = None
-        self.frames_tx = self.frames_rx = self.stale = 0
+        self.frames_tx = self.frames_rx = self.stale = self.bad_crc = 0
 
     def run(self, plant: Plant, k0: int, n: int, rec: TickRecord, force_cmd: float,
             mass: float) -> BlockResult | None:
@@ -152,12 +155,13 @@ class CBlock:
         cp.in_contact = s.in_contact
         cp.saturated_ticks = 0
         r = self.result
-        r.frames_tx = r.frames_rx = r.stale = 0
+        r.frames_tx = r.frames_rx = r.stale = r.bad_crc = 0
         m = self._run(ctypes.byref(self.wire), ctypes.byref(cp), ctypes.byref(self.cols),
                       k0, n, ctypes.byref(r))
         self.frames_tx += r.frames_tx
         self.frames_rx += r.frames_rx
         self.stale += r.stale
+        self.bad_crc += r.bad_crc
         if m:
             s.pos_m, s.vel_m_per_s, s.current_a, s.deflection_m = (
                 cp.pos_m, cp.vel_m_per_s, cp.current_a, cp.deflection_m)

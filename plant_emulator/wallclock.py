@@ -34,6 +34,7 @@ from plant_emulator.lockstep import CAN_FRAME, Bus, Frame, LockstepResult, TickR
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols.codec import MessageCodec
+from protocols.e2e import crc_state, crc_word
 
 
 @dataclass
@@ -259,6 +260,9 @@ def run_wallclock(
     a_tick_mask, i_shift, i_mask, i_len, i_scale = (
         a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
     i_sign = 1 << (i_len - 1)
+    assert sensor.e2e is not None and act.e2e is not None  # E2E: protocols/e2e.toml
+    s_crc_byte, a_crc_byte = sensor.e2e.crc_byte, act.e2e.crc_byte
+    s_crc0, a_crc0 = crc_state(sensor_id), crc_state(act_id)
     now = time.monotonic_ns
     wall_clock = time.time_ns
     period = round(period_s * 1e9)
@@ -293,7 +297,9 @@ def run_wallclock(
                 force_cmd = timeline.force_cmd_n
             enc = plant.encoder_pos_m()
             raw_pos = round(enc / pos_scale)
-            data = ((k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)).to_bytes(8, "little")
+            word = (k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)
+            word |= crc_word(s_crc0, word, s_crc_byte) << (8 * s_crc_byte)
+            data = word.to_bytes(8, "little")
             frame = pack(sensor_id, 8, data)
             t = now()
             if t > due + period:
@@ -322,7 +328,8 @@ def run_wallclock(
                 frames_rx += 1
                 if cid == act_id and dlc == 8:
                     w = int.from_bytes(d, "little")
-                    if (w & a_tick_mask) == want:
+                    crc_ok = crc_word(a_crc0, w, a_crc_byte) == (w >> (8 * a_crc_byte)) & 0xFF
+                    if crc_ok and (w & a_tick_mask) == want:
                         raw = (w >> i_shift) & i_mask
                         if raw & i_sign:
                             raw -= 1 << i_len
@@ -330,7 +337,7 @@ def run_wallclock(
                         lat = t - t_sent
                         got = True
                         break
-                    stale += 1  # a late ACTUATION of an earlier tick: too late to use
+                    stale += 1  # an earlier tick's (too late to use), or a failed CRC
             if not got:
                 missed += 1
                 if now() - last_heard > silent_ns:

@@ -6,7 +6,9 @@
  * that tick (counting every frame the socket takes in), step the plant. The arithmetic is
  * plant_emulator.physics.Plant.step's fast path term by term (doubles, the same sums in
  * the same order, built with -ffp-contract=off), and the wire layout (shifts, masks,
- * scales) comes from the Python codec, so both paths give the same bits. A tick on which
+ * scales, the E2E CRC's byte) comes from the Python codec, so both paths give the same
+ * bits. SENSOR gets its CRC (proto/e2e.c); an ACTUATION whose CRC fails is never applied:
+ * it is counted (stale, bad_crc) and the wait goes on. A tick on which
  * the contact mode would change or the stroke would be left is handed back with its
  * ACTUATION: the Python plant locates the switch exactly.
  */
@@ -20,7 +22,9 @@
 #include <time.h>
 #include <unistd.h>
 
-#define LB_ABI_VERSION 1
+#include "e2e.h"
+
+#define LB_ABI_VERSION 2
 #define LB_BATCH 8 /* frames taken in per read: the tick's ACTUATION and what queued before */
 
 /* Keep in step with plant_emulator/lockstep_c.py (ctypes Structures). */
@@ -38,6 +42,7 @@ struct lb_wire {
     int32_t fd;
     uint32_t sensor_id, act_id;
     uint32_t tick_mask, pos_shift, act_tick_mask, i_shift, i_len, state_shift;
+    uint32_t sensor_crc_byte, act_crc_byte;
     uint64_t pos_mask, i_mask;
     double pos_scale, i_scale;
 };
@@ -54,7 +59,7 @@ struct lb_result {
     int32_t status;       /* enum lb_status */
     int32_t err;          /* errno of LB_IO_ERROR */
     int32_t drive_state;  /* the last ACTUATION's state (held) */
-    int64_t frames_tx, frames_rx, stale;
+    int64_t frames_tx, frames_rx, stale, bad_crc;
     double i_ref_a;       /* LB_HANDBACK: the ACTUATION of the tick handed back */
     int64_t latency_ns, wall_ns; /* LB_HANDBACK: that tick's */
 };
@@ -100,6 +105,7 @@ static int tick_io(const struct lb_wire *w, uint64_t sensor_word, uint32_t want,
     for (int i = 0; i < 8; i++) {
         out.data[i] = (uint8_t)(sensor_word >> (8 * i));
     }
+    out.data[w->sensor_crc_byte] = e2e_frame_crc(w->sensor_id, out.data, w->sensor_crc_byte);
     for (;;) {
         const ssize_t n = write(w->fd, &out, sizeof out);
         if (n == (ssize_t)sizeof out) {
@@ -140,6 +146,11 @@ static int tick_io(const struct lb_wire *w, uint64_t sensor_word, uint32_t want,
             r->frames_rx++;
             const struct can_frame *f = &in[i];
             if (found || (f->can_id & CAN_SFF_MASK) != w->act_id || f->can_dlc != 8) {
+                continue;
+            }
+            if (f->data[w->act_crc_byte] != e2e_frame_crc(w->act_id, f->data, w->act_crc_byte)) {
+                r->stale++;
+                r->bad_crc++;
                 continue;
             }
             const uint64_t word = le64(f->data);

@@ -76,7 +76,7 @@ class RunRecorder:
         self._order = itertools.count()
 
         self._reg("frames", frames_topic(bus), FRAME_SCHEMA_NAME, FRAME_SCHEMA)
-        self._codecs = {frame_id(m, node_id): MessageCodec(m)
+        self._codecs = {frame_id(m, node_id): MessageCodec(m, node_id)
                         for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}
         for m in DECODED_MESSAGES:
             self._reg(m, decoded_topic(bus, m), decoded_schema_name(m),
@@ -225,8 +225,8 @@ class RunRecorder:
 
     def _decoded(self, fr: Frame, t: int) -> None:
         codec = self._codecs[fr.can_id]
-        if len(fr.data) != codec.length:
-            return
+        if len(fr.data) != codec.length or codec.e2e_problem(fr.data) is not None:
+            return  # the drive takes no such frame: it stays in the raw frames only
         vals = codec.decode(fr.data)
         name = codec.name
         if name in ("TELEMETRY_FORCE", "TELEMETRY_CTRL"):

@@ -26,7 +26,8 @@ from hil.trace.format import (
     VERDICTS_TOPIC,
 )
 from hil.trace.model import Trace
-from protocols import frame_id, tick_mask
+from protocols import frame_id
+from protocols.codec import MessageCodec
 
 
 def trace_signals(trace: Trace) -> RunSignals:
@@ -138,7 +139,8 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     stale = 0
     period = trace.period_s
     act_id = frame_id("ACTUATION", trace.node_id)
-    mask = tick_mask()
+    act = MessageCodec("ACTUATION", trace.node_id)
+    mask = act.signal("tick").mask
     for topic in trace.topics:
         if topic.endswith(DECODED_INFIX + "STATUS_COUNTERS"):
             recs = trace.records(topic)
@@ -152,7 +154,9 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
             d = r.data
             tick = round(r.log_time_ns * 1e-9 / period)
             if d.get("id") == act_id and len(d.get("data", [])) == 8 and tick < scn.n_ticks:
-                if int.from_bytes(bytes(d["data"][:3]), "little") != tick & mask:
+                data = bytes(d["data"])
+                if act.e2e_problem(data) is not None or \
+                        int(act.decode(data)["tick"]) != tick & mask:
                     stale += 1
     loop = trace.metadata.get(LOOP_META_NAME, {})
     if "stale_actuations" in loop:  # the loop's own count: bus faults make frames ambiguous

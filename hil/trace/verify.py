@@ -241,6 +241,11 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                                           "TELEMETRY_CTRL")}
     plant_side = trace.plant_side_ids()
     counters_codec = MessageCodec("STATUS_COUNTERS")
+    sensor_codec, command_codec = MessageCodec("SENSOR", node), MessageCodec("COMMAND", node)
+    seq_mask = command_codec.signal("seq").mask
+    assert command_codec.e2e is not None and command_codec.e2e.max_delta is not None
+    seq_delta = command_codec.e2e.max_delta
+    last_seq: int | None = None
     bus = _bus_meta(trace, rep)
     drive_side = {frame_id(m, node) for m in (bus or {}).get("window_drive_messages",
                                                              DRIVE_SIDE_MESSAGES)}
@@ -268,7 +273,7 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                 if cid in drive_side:
                     last_drive_ns = max(last_drive_ns, r.publish_time_ns)
             if cid == ids["SENSOR"] and len(data) == SENSOR_LEN:
-                sensor_ticks.add(int.from_bytes(data[:3], "little"))
+                sensor_ticks.add(int(sensor_codec.decode(data)["tick"]))
                 sensor_times.append(r.publish_time_ns)
             # the loop counts what it sent and what its socket took in between these
             if lo is not None and hi is not None and lo < r.publish_time_ns <= hi:
@@ -278,10 +283,10 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                     win_rx += 1
             # what the drive should have counted (firmware_c/app: on_sensor, on_command)
             if cid == ids["SENSOR"]:
-                if len(data) != SENSOR_LEN:
+                if len(data) != SENSOR_LEN or sensor_codec.e2e_problem(data) is not None:
                     _count(derived, "malformed")
                     continue
-                tick = int.from_bytes(data[:3], "little")
+                tick = int(sensor_codec.decode(data)["tick"])
                 if last_tick is not None:
                     diff = (tick - last_tick) & TICK_MASK
                     if diff == 0 or diff >= (TICK_MASK + 1) >> 1:
@@ -290,8 +295,19 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                     _count(derived, "missing", diff - 1)
                 last_tick = tick
             elif cid == ids["COMMAND"]:
-                if len(data) != COMMAND_LEN or (data[0] & 0x0F) not in (0, 1):
+                cmd = command_codec.decode(data) if len(data) == COMMAND_LEN else None
+                if cmd is None or command_codec.e2e_problem(data) is not None or \
+                        int(cmd["mode"]) not in (0, 1):
                     _count(derived, "malformed")
+                    continue
+                # the seq rule (DBC COMMAND.seq); the drive also takes any command while in
+                # FAULT, which a run without injected faults, where this is compared, has not
+                seq = int(cmd["seq"])
+                if int(cmd["mode"]) == 1 and last_seq is not None and \
+                        not 0 < (seq - last_seq) & seq_mask <= seq_delta:
+                    _count(derived, "late")
+                    continue
+                last_seq = seq
             elif cid == ids["STATUS_COUNTERS"] and len(data) == counters_codec.length:
                 last_report = (counters_codec.decode(data), dict(derived), r.log_time_ns)
     rep.notes.append(f"frames: {tx} from the plant/host side, {rx} from the drive")

@@ -55,7 +55,7 @@ def test_fault_suite_safe_state_and_recovery(tmp_path, firmware_exe):
     assert "suite faults: PASS" in r.stdout
     assert _firmware_pids() == []
     runs = sorted(p.parent for p in tmp_path.glob("*/*/summary.json"))
-    assert len(runs) == 7
+    assert len(runs) == 8
     for run in runs:
         summary = json.loads((run / "summary.json").read_text())
         assert summary["verdict"] == "PASS", run

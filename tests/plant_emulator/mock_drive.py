@@ -65,11 +65,15 @@ class MockDrive(threading.Thread):
                 return
             cid, dlc, data = CAN_FRAME.unpack(buf)
             if cid == self.ids["COMMAND"]:
+                if dlc != 8 or self.cmd.e2e_problem(data[:dlc]) is not None:
+                    continue
                 c = self.cmd.decode(data[:dlc])
                 enabled, f_cmd = c["mode"] == 1, c["force_cmd_n"]
                 continue
             if cid != self.ids["SENSOR"]:
                 continue
+            if dlc != 8 or self.sensor.e2e_problem(data[:dlc]) is not None:
+                continue  # the drive's own check: never acted on
             s = self.sensor.decode(data[:dlc])
             if self.drop_after_tick is not None and s["tick"] > self.drop_after_tick:
                 return

@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from plant_emulator.faults import FaultInjector, FaultSpec
+from plant_emulator.faults import LOW_BIT_SPAN, VALUE_BIT_MIN, FaultInjector, FaultSpec
 from plant_emulator.lockstep import CAN_FRAME, TickRecord, run_lockstep
 from plant_emulator.physics import Plant, PlantParams
 from plant_emulator.timeline import Timeline, TimelineEvent
@@ -32,8 +32,12 @@ class _SentFrames:
         return getattr(self._sock, name)
 
 
+_SENSOR = MessageCodec("SENSOR")
+_POS = _SENSOR.signal("pos_m")
+
+
 def _sensor(tick: int) -> bytes:
-    return (tick | (1234 << 24)).to_bytes(8, "little")
+    return _SENSOR.encode({"tick": tick, "pos_m": 1234e-11})
 
 
 def test_outgoing_drop_duplicate_delay_reorder():
@@ -72,14 +76,46 @@ def test_corruption_modes():
     ((d, clean),) = fx.outgoing(0, "SENSOR", _sensor(0))
     assert len(d) < 8 and not clean
     assert fx.classify_sensor(d, clean) == ("none", -1)
+    # "value": a high position bit flipped at the source, the frame protected after it
     fx = FaultInjector([])
     fx.start(FaultSpec("corrupt", 0, 9, message="SENSOR", corruption="value", seed=1), 0)
     ((d, _),) = fx.outgoing(0, "SENSOR", _sensor(0))
-    diff = int.from_bytes(d, "little") ^ int.from_bytes(_sensor(0), "little")
-    assert diff.bit_count() == 1 and diff >= 1 << 54  # a position bit, a big jump
-    # a corrupted frame makes the drive's sequence unknown until an answer comes
+    diff = int.from_bytes(d[:7], "little") ^ int.from_bytes(_sensor(0)[:7], "little")
+    assert diff.bit_count() == 1 and diff >= 1 << VALUE_BIT_MIN  # a position bit, a big jump
+    assert _SENSOR.e2e_problem(d) is None
+    # its CRC holds: the drive's sequence is unknown until an answer comes
     assert fx.classify_sensor(d, False)[0] == "maybe"
     assert fx.classify_sensor(_sensor(1), True)[0] == "maybe"
+
+
+def test_low_bit_corruption_fails_the_crc_and_leaves_the_sequence_known():
+    fx = FaultInjector([])
+    fx.start(FaultSpec("corrupt", 0, 9, message="SENSOR", corruption="low_bit", seed=1), 0)
+    fx.acc = 4
+    for k in range(5, 25):
+        ((d, clean),) = fx.outgoing(k, "SENSOR", _sensor(k))
+        diff = int.from_bytes(d, "little") ^ int.from_bytes(_sensor(k), "little")
+        assert diff.bit_count() == 1
+        assert 1 << _POS.start <= diff < 1 << (_POS.start + LOW_BIT_SPAN)  # <= 5.2 um
+        assert "CRC" in (_SENSOR.e2e_problem(d) or "")
+        assert fx.classify_sensor(d, clean) == ("none", k)  # the drive will not answer it
+    assert fx.classify_sensor(_sensor(25), True) == ("expect", 25)
+
+
+def test_corrupted_actuation_is_not_applied():
+    act = MessageCodec("ACTUATION")
+    fx = FaultInjector([])
+    fx.start(FaultSpec("corrupt", 0, 9, message="ACTUATION", corruption="bits", n_bits=1,
+                       seed=3), 0)
+
+    def decode(d: bytes) -> tuple[int, float]:
+        v = act.decode(d)
+        return int(v["tick"]), float(v["i_ref_a"])
+
+    for k in range(5):
+        d = act.encode({"tick": k, "i_ref_a": 0.5, "state": 2})
+        assert fx.actuation(k, 0.5, d, decode) is None  # hold the previous current
+    assert fx.stats.corrupt_actuations == 0
 
 
 def test_silence_and_starving_babble_send_nothing():
@@ -94,6 +130,7 @@ def test_silence_and_starving_babble_send_nothing():
 class _PairBus:
     def __init__(self, sock: socket.socket) -> None:
         self.sock = sock
+        self.node_id = 1
         self.ids = {m: frame_id(m, 1) for m in ("SENSOR", "ACTUATION", "COMMAND")}
         self._cmd = MessageCodec("COMMAND")
 

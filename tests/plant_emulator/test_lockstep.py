@@ -18,6 +18,7 @@ class _PairBus:
 
     def __init__(self, sock: socket.socket) -> None:
         self.sock = sock
+        self.node_id = 1
         self.ids = {m: frame_id(m, 1) for m in ("SENSOR", "ACTUATION", "COMMAND")}
         from protocols.codec import MessageCodec
         self._cmd = MessageCodec("COMMAND")

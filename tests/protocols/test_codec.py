@@ -56,8 +56,12 @@ def test_fast_codec_agrees_with_cantools_on_random_frames(msg):
         got = c.decode(data)
         for k, v in ref.items():
             assert got[k] == pytest.approx(v, rel=1e-12, abs=1e-15)
-        # re-encoding keeps every signal bit (unused bits become 0)
-        assert db.encode_message(msg, got) == c.encode(got)
+        # re-encoding keeps every signal bit (unused bits become 0); a protected message
+        # gets its CRC computed, whatever the random frame carried
+        mine = c.encode(got)
+        if c.e2e is not None:
+            got["crc"] = mine[c.e2e.crc_byte]
+        assert db.encode_message(msg, got) == mine
 
 
 def test_fast_codec_rejects_values_that_do_not_fit():
