@@ -2,7 +2,10 @@
  * libFuzzer: the drive's frame path (drive_on_frame, drive_poll) with arbitrary
  * identifiers, lengths (also > 8), contents and clock steps, from IDLE or ENABLED.
  * Input: byte 0 picks the start (bit 0: enable first), then records of
- * [id_lo, id_hi | dlc << 3, dt_us, data x 8]: 11 bytes each.
+ * [id_lo, id_hi | dlc << 3, dt_us, flags, data x 8]: 12 bytes each. flags bit 0: set the
+ * E2E CRC of an 8-byte protected frame as its sender would (else a random frame passes
+ * the CRC one time in 256, and the state machine behind it is seldom reached); bit 1:
+ * a COMMAND's seq is the last one taken + 1 (so the counter check passes too).
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -10,11 +13,12 @@
 
 #include "can_fake.h"
 #include "drive.h"
+#include "e2e.h"
 #include "fh_err.h"
 #include "frames.h"
 
 #define NODE 1u
-#define REC_LEN 11u
+#define REC_LEN 12u
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -52,7 +56,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         const uint8_t dlc = (uint8_t)(r[1] >> 3);   /* 0..31: also invalid lengths */
         clk.now_ns += (uint64_t)r[2] * 1000u;
-        (void)drive_on_frame(&drv, id, r + 3, dlc, clk.now_ns);
+        uint8_t payload[8];
+        memcpy(payload, r + 4, sizeof payload);
+        if ((r[3] & 2u) && id == 0x011u) {
+            payload[1] = (uint8_t)(drv.last_seq + 1u);   /* COMMAND.seq: byte 1 */
+        }
+        if ((r[3] & 1u) && dlc == 8u && (id == 0x011u || id == 0x021u)) {
+            const unsigned cb = id == 0x011u ? E2E_COMMAND_CRC_BYTE : E2E_SENSOR_CRC_BYTE;
+            payload[cb] = e2e_frame_crc(id, payload, cb);
+        }
+        (void)drive_on_frame(&drv, id, payload, dlc, clk.now_ns);
         (void)drive_poll(&drv, clk.now_ns);
         /* the invariant that matters: outside ENABLED the current reference is 0 */
         if (drv.state != FRAMES_STATE_ENABLED && drv.i_ref_a != 0.0f) {

@@ -1,6 +1,7 @@
 """The drive as a node on a bus, tried from outside: raw frames from a second writer, a
-stream that stops, a force command beyond the limit, UDS TesterPresent and functional
-requests. The real firmware process on vcan; the test is the other nodes."""
+stream that stops, a force command beyond the limit, the E2E attack rows (a flipped low
+position bit, a second node's frames with a bad CRC or a stale counter), UDS TesterPresent
+and functional requests. The real firmware process on vcan; the test is the other nodes."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ FAULTS = {str(n): int(v) for v, n in protocols.load_db().get_message_by_name("ST
           .get_signal_by_name("fault_code").choices.items()}
 POS = 5e-3
 SPOOF = POS + 0.5e-3  # the second writer's position: 0.5 mm off
+TICK_MASK = MessageCodec("SENSOR").signal("tick").mask
 
 
 @dataclass
@@ -35,11 +37,21 @@ class Drive:
     sock: socket.socket
     codecs: dict[str, MessageCodec]
     ids: dict[str, int]
+    seq: int = 0  # the host's COMMAND counter (E2E: it must advance)
+
+    def frame(self, msg: str, **values: float) -> bytes:
+        """The data of msg with its E2E CRC for this node; COMMAND seq advances if not given."""
+        if msg == "COMMAND" and "seq" not in values:
+            self.seq = (self.seq + 1) & 0xFF
+            values["seq"] = self.seq
+        return self.codecs[msg].encode(values)
+
+    def send_raw(self, msg: str, data: bytes) -> float:
+        self.sock.send(FRAME.pack(self.ids[msg], len(data), data))
+        return time.monotonic()
 
     def send(self, msg: str, **values: float) -> float:
-        data = self.codecs[msg].encode(values)
-        self.sock.send(FRAME.pack(self.ids[msg], 8, data))
-        return time.monotonic()
+        return self.send_raw(msg, self.frame(msg, **values))
 
     def recv(self, timeout_s: float) -> tuple[int, bytes, float] | None:
         self.sock.settimeout(timeout_s)
@@ -73,7 +85,7 @@ class Drive:
         return out
 
     def enable(self, force_n: float = 0.1) -> None:
-        self.send("COMMAND", mode=1, clear_fault=0, seq=1, force_cmd_n=force_n)
+        self.send("COMMAND", mode=1, clear_fault=0, force_cmd_n=force_n)
         self.until("STATUS", lambda v: int(v["state"]) == STATES["ENABLED"])
 
 
@@ -81,7 +93,7 @@ def _start(firmware_exe: Path, *extra: str) -> Iterator[Drive]:
     sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
     sock.bind((CHANNEL,))
     msgs = ("COMMAND", "SENSOR", "ACTUATION", "STATUS", "STATUS_COUNTERS")
-    codecs = {m: MessageCodec(m) for m in msgs}
+    codecs = {m: MessageCodec(m, NODE) for m in msgs}
     ids = {m: protocols.frame_id(m, NODE) for m in (*msgs, "UDS_REQUEST", "UDS_RESPONSE")}
     proc = subprocess.Popen([str(firmware_exe), "--channel", CHANNEL, "--node-id", str(NODE),
                              *extra], text=True, stderr=subprocess.PIPE)
@@ -113,10 +125,10 @@ def test_second_sensor_writer_faults_with_zero_current(drive: Drive, offset: int
     faulted = None
     for step in range(10):
         drive.send("SENSOR", tick=k, pos_m=POS)
-        drive.send("SENSOR", tick=(k + offset) & 0xFFFFFF, pos_m=SPOOF)
+        drive.send("SENSOR", tick=(k + offset) & TICK_MASK, pos_m=SPOOF)
         for name, v in drive.drain(0.05):
             if name == "ACTUATION" and int(v["state"]) == STATES["ENABLED"] and \
-                    int(v["tick"]) == (k + offset) & 0xFFFFFF and offset > 0:
+                    int(v["tick"]) == (k + offset) & TICK_MASK and offset > 0:
                 acted_on_spoof += 1
             if name == "STATUS" and int(v["state"]) == STATES["FAULT"]:
                 faulted = (step, int(v["fault_code"]))
@@ -155,7 +167,7 @@ def test_lost_sensor_stream_commands_zero_at_once(firmware_exe: Path) -> None:
             delays.append((t - last) * 1e3)
             st, _ = drive.until("STATUS", lambda v: int(v["state"]) == STATES["FAULT"])
             assert int(st["fault_code"]) == FAULTS["SENSOR_TIMEOUT"]
-            drive.send("COMMAND", mode=0, clear_fault=1, seq=2, force_cmd_n=0.0)
+            drive.send("COMMAND", mode=0, clear_fault=1, force_cmd_n=0.0)
             drive.until("STATUS", lambda v: int(v["state"]) == STATES["IDLE"])
     print(f"zero ACTUATION after the last SENSOR, watchdog {timeout_ms:g} ms: "
           + ", ".join(f"{d:.2f}" for d in delays) + " ms")
@@ -168,10 +180,126 @@ def test_force_beyond_the_limit_is_refused(drive: Drive) -> None:
     drive.enable(force_n=0.1)
     drive.send("SENSOR", tick=7, pos_m=POS)
     drive.until("ACTUATION", lambda v: int(v["tick"]) == 7)
-    drive.send("COMMAND", mode=1, clear_fault=0, seq=3, force_cmd_n=2147.0)
+    drive.send("COMMAND", mode=1, clear_fault=0, force_cmd_n=2147.0)
     v, _ = drive.until("ACTUATION", lambda v: int(v["state"]) == STATES["FAULT"])
     assert float(v["i_ref_a"]) == 0.0 and int(v["tick"]) == 7
     st, _ = drive.until("STATUS", lambda v: int(v["state"]) == STATES["FAULT"])
+    assert int(st["fault_code"]) == FAULTS["COMMAND_INVALID"]
+
+
+# -- E2E (protocols/e2e.toml): the attack table's frame rows ------------------------------
+POS_BIT0 = MessageCodec("SENSOR").signal("pos_m").start  # SENSOR's lowest position bit
+
+
+@pytest.fixture
+def chatty(firmware_exe: Path) -> Iterator[Drive]:
+    """A drive that sends STATUS and STATUS_COUNTERS after every SENSOR it takes."""
+    yield from _start(firmware_exe, "--watchdog-timeout-ms", "500",
+                      "--set", "status_decimation=1")
+
+
+def _flip(data: bytes, bit: int) -> bytes:
+    return (int.from_bytes(data, "little") ^ (1 << bit)).to_bytes(len(data), "little")
+
+
+def _tick(drive: Drive, k: int, *extra: bytes, extra_msg: str = "SENSOR",
+          pos_m: float = POS) -> tuple[list[dict], dict]:
+    """The plant's SENSOR(k) and then other nodes' frames; (ACTUATIONs, last counters)."""
+    drive.send("SENSOR", tick=k, pos_m=pos_m)
+    for d in extra:
+        drive.send_raw(extra_msg, d)
+    acts, counters = [], {}
+    for name, v in drive.drain(0.1):
+        if name == "ACTUATION":
+            acts.append(v)
+        elif name == "STATUS_COUNTERS":
+            counters = v
+        elif name == "STATUS":
+            assert int(v["state"]) == STATES["ENABLED"], v
+    return acts, counters
+
+
+def test_flipped_low_position_bit_is_never_acted_on(chatty: Drive) -> None:
+    """A flip of one of the lowest position bits (10 pm to 40 pm: far inside the plausible
+    step) is caught by the CRC: no answer, counted malformed; three in a row fault."""
+    d = chatty
+    d.enable()
+    k = 1000
+    for _ in range(5):
+        acts, c0 = _tick(d, k)
+        k += 1
+    for bit in range(POS_BIT0, POS_BIT0 + 3):
+        good = d.frame("SENSOR", tick=k, pos_m=POS)
+        d.send_raw("SENSOR", _flip(good, bit))
+        assert [v for n, v in d.drain(0.1) if n == "ACTUATION"] == [], bit  # not answered
+        d.send_raw("SENSOR", good)
+        v, _ = d.until("ACTUATION", lambda v, t=k: int(v["tick"]) == t)
+        assert int(v["state"]) == STATES["ENABLED"]
+        k += 1
+    acts, c1 = _tick(d, k)
+    assert [int(v["tick"]) for v in acts] == [k]
+    assert int(c1["malformed"]) == int(c0["malformed"]) + 3
+    assert int(c1["late"]) == int(c0["late"])
+    k += 1
+    # a link that corrupts every frame: SENSOR_CRC, a zero ACTUATION for the last good tick
+    for i in range(3):
+        d.send_raw("SENSOR", _flip(d.frame("SENSOR", tick=k + i, pos_m=POS), POS_BIT0))
+    v, _ = d.until("ACTUATION", lambda v: int(v["state"]) == STATES["FAULT"])
+    assert float(v["i_ref_a"]) == 0.0 and int(v["tick"]) == k - 1
+    st, _ = d.until("STATUS", lambda v: int(v["state"]) == STATES["FAULT"])
+    assert int(st["fault_code"]) == FAULTS["SENSOR_CRC"]
+
+
+def test_second_node_sensor_bad_crc_or_stale_counter_is_not_acted_on(chatty: Drive) -> None:
+    """A second node sends, after each of the plant's SENSORs, the next tick with another
+    position and a bad CRC, and a replay of the plant's frame of 5 ticks before (a stale
+    counter, a valid CRC): neither is answered, both are counted, the drive stays ENABLED."""
+    d = chatty
+    d.enable()
+    k = 2000
+    sent: dict[int, bytes] = {}
+    for _ in range(6):
+        sent[k] = d.frame("SENSOR", tick=k, pos_m=POS)
+        _tick(d, k)
+        k += 1
+    _, c0 = _tick(d, k)
+    k += 1
+    for _ in range(10):
+        bad = _flip(d.frame("SENSOR", tick=k + 1, pos_m=SPOOF), 63)  # a CRC bit
+        acts, c1 = _tick(d, k, bad, sent[k - 7])
+        assert [(int(v["tick"]), int(v["state"])) for v in acts] == [(k, STATES["ENABLED"])]
+        sent[k] = d.frame("SENSOR", tick=k, pos_m=POS)
+        k += 1
+    _, c1 = _tick(d, k)
+    assert int(c1["malformed"]) - int(c0["malformed"]) == 10
+    assert int(c1["late"]) - int(c0["late"]) == 10
+
+
+def test_second_node_command_bad_crc_or_stale_counter_is_not_acted_on(chatty: Drive) -> None:
+    """Frames on the COMMAND identifier that the drive would fault on if it took them (a
+    force beyond the limit): with a bad CRC, as a copy of the host's last seq, behind it,
+    or too far ahead of it. None is taken; the host's next command is."""
+    d = chatty
+    d.enable()  # the host's seq 1
+    k = 3000
+    _, c0 = _tick(d, k)
+    cmd = d.codecs["COMMAND"]
+    attacks = [
+        _flip(cmd.encode({"mode": 1, "seq": 2, "force_cmd_n": 2147.0}), 20),  # bad CRC
+        cmd.encode({"mode": 1, "seq": 1, "force_cmd_n": 2147.0}),  # the host's last seq
+        cmd.encode({"mode": 1, "seq": 0, "force_cmd_n": 2147.0}),  # behind it
+        cmd.encode({"mode": 1, "seq": 129, "force_cmd_n": 2147.0}),  # 128 ahead: stale
+    ]
+    for a in attacks:
+        k += 1
+        acts, _ = _tick(d, k, a, extra_msg="COMMAND")
+        assert [int(v["state"]) for v in acts] == [STATES["ENABLED"]]
+    k += 1
+    _, c1 = _tick(d, k)
+    assert int(c1["malformed"]) - int(c0["malformed"]) == 1
+    assert int(c1["late"]) - int(c0["late"]) == 3
+    d.send("COMMAND", mode=1, clear_fault=0, force_cmd_n=2147.0)  # the host's seq 2
+    st, _ = d.until("STATUS", lambda v: int(v["state"]) == STATES["FAULT"])
     assert int(st["fault_code"]) == FAULTS["COMMAND_INVALID"]
 
 
