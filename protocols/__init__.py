@@ -1,7 +1,8 @@
 """The single source of truth for forcehil's wire formats.
 
-Files here are data read by both sides: the CAN database (``forcehil.dbc``), the drive
-parameter table (``params.toml``) and shared test vectors (``vectors/``). The firmware's
+Files here are data read by both sides: the CAN database (``forcehil.dbc``), the E2E
+protection of the control frames (``e2e.toml``, ``e2e.py``), the drive parameter table
+(``params.toml``) and shared test vectors (``vectors/``). The firmware's
 C codec and parameter table are generated from them by ``codegen.py``.
 """
 

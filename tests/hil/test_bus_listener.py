@@ -81,7 +81,7 @@ def test_every_frame_in_the_tick_it_arrived_in(tmp_path: Path) -> None:
     seen = 0
     for log_ns, fr in frames:
         if fr["id"] in (s_id, a_id):
-            tick = int.from_bytes(bytes(fr["data"][:3]), "little")
+            tick = int(MessageCodec("SENSOR").decode(bytes(fr["data"]))["tick"])  # = ACTUATION's
             assert log_ns == round(tick * TS * 1e9), (tick, log_ns)
             seen += 1
     assert seen == n + n_act

@@ -235,7 +235,7 @@ struct forcehil_can_sensor_t {
 /**
  * Signals in message ACTUATION.
  *
- * Drive to plant, one per SENSOR frame: the current reference for the same tick, held by the amplifier until the next one. On entering FAULT without a SENSOR to answer (timeout, untrusted frames, a conflicting stream, an invalid command) the drive sends one at once with i_ref_a 0, state FAULT and the last accepted tick: an amplifier applies a FAULT frame whatever its tick.
+ * Drive to plant, one per SENSOR frame: the current reference for the same tick, held by the amplifier until the next one. On entering FAULT without a SENSOR to answer (timeout, untrusted frames, a conflicting stream, an invalid command) the drive sends one at once with i_ref_a 0, state FAULT and the last accepted tick: an amplifier applies a FAULT frame whose CRC holds whatever its tick.
  *
  * All signal values are as on the CAN bus.
  */
