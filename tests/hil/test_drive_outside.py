@@ -263,6 +263,7 @@ def test_second_node_sensor_bad_crc_or_stale_counter_is_not_acted_on(chatty: Dri
         sent[k] = d.frame("SENSOR", tick=k, pos_m=POS)
         _tick(d, k)
         k += 1
+    sent[k] = d.frame("SENSOR", tick=k, pos_m=POS)
     _, c0 = _tick(d, k)
     k += 1
     for _ in range(10):
