@@ -201,13 +201,18 @@ def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> 
         raw = _merge(braw, raw)
         del raw["scenario"]["base"]
         source = bsource + b"\n# ---- " + path.name.encode() + b" ----\n" + source
-    for dotted, value in (overrides or {}).items():
+    apply_overrides(raw, overrides or {})
+    return parse_scenario(path, raw, source)
+
+
+def apply_overrides(raw: dict[str, Any], overrides: dict[str, Any]) -> None:
+    """Set dotted keys (``plant.mass_kg``) in a scenario's table, in place."""
+    for dotted, value in overrides.items():
         *parents, leaf = dotted.split(".")
         d = raw
         for p in parents:
             d = d.setdefault(p, {})
         d[leaf] = value
-    return parse_scenario(path, raw, source)
 
 
 def scenario_table_from_source(path: Path | str, source: bytes,
