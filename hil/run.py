@@ -139,11 +139,14 @@ class LockstepLoop:
 def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  ack_timeout_s: float | None = None, quiet: bool = False,
                  loop: TickLoop | None = None, drive: str = "spawn",
-                 progress: Callable[[int, int], None] | None = None) -> RunOutcome:
+                 progress: Callable[[int, int], None] | None = None,
+                 metadata: dict[str, str] | None = None) -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
     ``loop`` paces the ticks (default LockstepLoop; hil.wallclock_run's by the clock). ``drive``:
     "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
-    scenario's node id (checked, its parameters set over UDS, left disabled)."""
+    scenario's node id (checked, its parameters set over UDS, left disabled). ``metadata``:
+    more of the trace's metadata (where it ran: a labgrid place)."""
+    extra_metadata = dict(metadata or {})
     if drive not in ("spawn", "external"):
         raise ValueError(f"drive must be 'spawn' or 'external', got {drive!r}")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -166,7 +169,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     t_wall0 = time.monotonic()
     loop = loop or LockstepLoop()
     metadata = run_metadata(scn, mode=loop.mode, firmware=str(exe) if exe else "external",
-                            channel=channel, in_vm=in_vm, drive=drive)
+                            channel=channel, in_vm=in_vm, drive=drive, **extra_metadata)
     stop: list[str] = []
     plant: Plant | None = None
     frames_after = [0, 0]  # sent, received after the loop (its own counters stop there)

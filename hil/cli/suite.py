@@ -15,9 +15,13 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.cli.common import add_bus_args, run_where_vcan
+
+if TYPE_CHECKING:
+    from hil.run import RunOutcome
+    from hil.scale.places import PlaceLease
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -26,6 +30,15 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs)")
     p.add_argument("--no-report", action="store_true", help="skip the JUnit and HTML reports")
     add_bus_args(p)
+    g = p.add_argument_group("labgrid places (instead of --channel; docs/scale-out.md)")
+    g.add_argument("--place", action="append", metavar="NAME",
+                   help="run on this labgrid place (repeat for more: runs in parallel)")
+    g.add_argument("--places", metavar="FILTER",
+                   help="run on every free place with these tags, e.g. tag=forcehil")
+    g.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="labgrid coordinator (default: $LG_COORDINATOR, else 127.0.0.1:20408)")
+    g.add_argument("--wait", type=float, default=0.0, metavar="S",
+                   help="wait up to S s for a place someone else holds (default: refuse)")
     p.set_defaults(func=run)
 
 
@@ -56,6 +69,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[type-arg]
+    from hil.scale.places import held
+
+    with held(args) as lease:
+        return _run_suites_on(args, suites, lease)
+
+
+def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-arg]
+                   lease: PlaceLease | None) -> int:
     from hil.modes import RunTarget
     from hil.modes import run as run_in
     from hil.report import checks_table, verdict_table
@@ -65,6 +86,12 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
 
     # --node-id applies to every run of the suite, the search's probes too
     target = RunTarget("lockstep", args.channel, args.drive, args.node_id)
+    if lease is not None:  # searches probe one after another: on the first place
+        from hil.scale.places import run_on_places
+        first = lease.places[0]
+        target = RunTarget("lockstep", first.channel, first.drive, args.node_id)
+        print("places: " + ", ".join(f"{p.name} ({p.channel}, node {p.node_id}, {p.drive})"
+                                     for p in lease.places))
     worst = 0
     for suite in suites:
         out = args.out / suite.name
@@ -72,7 +99,17 @@ def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[
         total = len(suite.scenarios) + sum(sd.probes for sd in suite.searches)
         bar = Progress(total, f"suite {suite.name}")
         done = 0
-        for scn in suite.scenarios:
+        if lease is not None and suite.scenarios:
+            def ended(name: str, place: str, o: RunOutcome, b: Progress = bar) -> None:
+                nonlocal done
+                done += 1
+                b.update(done, f"{name} on {place}: {o.verdict}")
+            outcomes = run_on_places(lease, suite.scenarios, out, ended)
+            if any(o.summary.get("interrupted") for o in outcomes.values()):
+                bar.close()
+                print("interrupted", file=sys.stderr)
+                return 130
+        for scn in suite.scenarios if lease is None else []:
             bar.update(done, f"{scn.name}: starting the rig")
             o = run_in(scn, out / scn.name, dataclasses.replace(
                 target, progress=_run_progress(bar, scn.name)))
