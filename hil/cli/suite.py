@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 from hil.cli.common import add_bus_args, run_where_vcan
 
 if TYPE_CHECKING:
-    from hil.run import RunOutcome
+    from hil.outcome import RunOutcome
     from hil.scale.places import PlaceLease
 
 
