@@ -98,6 +98,9 @@ class Scenario:
     source: bytes = field(repr=False, default=b"")
     overrides: dict[str, Any] = field(default_factory=dict)  # `--set` on top of the file
     notes: list[str] = field(default_factory=list)  # what the user should know: defaults used
+    # the drive power-cycled before the run: through a labgrid place's power switch
+    # (hil suite --place); a spawned drive starts anew for every run anyway
+    power_cycle: bool = False
 
     @property
     def period_s(self) -> float:
@@ -318,7 +321,7 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
         raise ScenarioError(path, "scenario", "missing table [scenario]")
     sc = _table(path, "scenario", raw["scenario"])
     _unknown(path, "scenario.", sc, {"name", "description", "duration_s", "node_id", "base",
-                                     "bitrate_bps"})
+                                     "bitrate_bps", "power_cycle"})
     if "duration_s" not in sc:
         raise ScenarioError(path, "scenario.duration_s", "missing value")
     duration = _num(path, "scenario.duration_s", sc["duration_s"], positive=True)
@@ -335,6 +338,11 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
             NODE_ID_MIN <= node_id <= NODE_ID_MAX):
         raise ScenarioError(path, "scenario.node_id", f"must be an integer in "
                             f"[{NODE_ID_MIN}, {NODE_ID_MAX}], got {node_id!r}")
+
+    power_cycle = sc.get("power_cycle", False)
+    if not isinstance(power_cycle, bool):
+        raise ScenarioError(path, "scenario.power_cycle", f"must be true or false, got "
+                            f"{power_cycle!r}")
 
     # plant
     pl = _table(path, "plant", raw.get("plant", {}))
@@ -439,7 +447,8 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
 
     return Scenario(path=path, name=name, description=str(sc.get("description", "")),
                     duration_s=duration, node_id=node_id, plant=plant, firmware=firmware,
-                    events=events, specs=specs, source=source, notes=notes)
+                    events=events, specs=specs, source=source, notes=notes,
+                    power_cycle=power_cycle)
 
 
 def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:

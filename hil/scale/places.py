@@ -125,31 +125,46 @@ class PlaceLease:
         self.close()
 
 
-def _runner(place: Place, holder: str, jobs: Any, results: Any, out: str) -> None:
-    from hil.run import run_scenario
+def _runner(place: Place, holder: str, jobs: Any, results: Any, reply: Any, out: str) -> None:
+    from hil.run import RunOutcome, run_scenario
 
     while True:
         item = jobs.get()
         if item is None:
             return
         scn: Scenario = dataclasses.replace(item, node_id=place.node_id)
+        if scn.power_cycle:  # the keeper's pipe is the parent's: it asks for us
+            results.put(("power_cycle", place.name, scn.name, None))
+            error = reply.get()
+            if error is not None:
+                results.put(("done", place.name, item.name, RunOutcome(
+                    scn.name, Path(out) / scn.name, "ERROR", error=error)))
+                continue
         o = run_scenario(scn, Path(out) / scn.name, channel=place.channel, drive=place.drive,
                          metadata=place.metadata(holder))
         o.summary.setdefault("labgrid_place", place.name)
-        results.put((item.name, place.name, o))
+        results.put(("done", place.name, item.name, o))
 
 
 def run_on_places(lease: PlaceLease, scenarios: list[Scenario], out: Path,
                   done: Callable[[str, str, Any], None]) -> dict[str, Any]:
     """Every scenario once, on whichever place is free next; ``done(name, place, outcome)``
     as each ends. Returns the outcomes by scenario name, in the scenarios' order."""
+    unpowered = [p.name for p in lease.places if not p.power]
+    asking = [s.name for s in scenarios if s.power_cycle]
+    if asking and unpowered:
+        raise PlaceError(f"scenario {asking[0]} asks for a power cycle; place(s) "
+                         f"{', '.join(unpowered)} have no power switch (a labgrid power "
+                         "resource in the rig's group)")
     ctx = mp.get_context("fork")
     jobs, results = ctx.Queue(), ctx.Queue()
+    replies = {p.name: ctx.Queue() for p in lease.places}
     for scn in scenarios:
         jobs.put(scn)
     for _ in lease.places:
         jobs.put(None)
-    procs = [ctx.Process(target=_runner, args=(p, lease.holder, jobs, results, str(out)),
+    procs = [ctx.Process(target=_runner, args=(p, lease.holder, jobs, results,
+                                               replies[p.name], str(out)),
                          name=f"place-{p.name}") for p in lease.places]
     for p in procs:
         p.start()
@@ -157,12 +172,19 @@ def run_on_places(lease: PlaceLease, scenarios: list[Scenario], out: Path,
     try:
         while len(got) < len(scenarios):
             try:
-                name, place, o = results.get(timeout=1.0)
+                kind, place, name, o = results.get(timeout=1.0)
             except Exception:  # queue.Empty: is anyone still running?
                 if not any(p.is_alive() for p in procs):
                     dead = [f"{p.name} (exit {p.exitcode})" for p in procs]
                     raise PlaceError(f"the place runners ended with scenarios left: "
                                      f"{', '.join(dead)}") from None
+                continue
+            if kind == "power_cycle":
+                try:
+                    lease.power_cycle(place)
+                    replies[place].put(None)
+                except PlaceError as e:
+                    replies[place].put(f"power cycle on place {place}: {e}")
                 continue
             got[name] = o
             done(name, place, o)

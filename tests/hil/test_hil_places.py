@@ -26,6 +26,58 @@ TABLE1 = ROOT / "scenarios" / "paper" / "table1"
 pytestmark = pytest.mark.hil
 BIN = Path(sys.executable).parent
 RIGS = {"rig-a": "vcan0", "rig-b": "vcan1"}
+POWERED = ("rig-p", "vcan2")  # a drive the harness does not start, behind a power switch
+
+
+class Relay:
+    """The power switch of rig-p: an HTTP relay in the protocol of labgrid's `simplerest`
+    power backend (GET /relay/0/1 on, /relay/0/0 off, /relay/0 state), switching the
+    drive's power: the Linux firmware process on vcan2, as a network PDU switches a board.
+    """
+
+    def __init__(self, firmware: Path, log: Path) -> None:
+        import http.server
+
+        self.firmware, self.log = firmware, log
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.switched: list[int] = []
+        relay = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self) -> None:
+                parts = self.path.strip("/").split("/")
+                if len(parts) == 3:
+                    relay.set(parts[2] == "1")
+                body = b"1" if relay.proc is not None else b"0"
+                self.send_response(200)
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, *a: object) -> None:
+                pass
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.port = self.server.server_address[1]
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+        self.set(True)
+
+    def set(self, on: bool) -> None:
+        if on and self.proc is None:
+            with self.log.open("a") as f:
+                self.proc = subprocess.Popen(
+                    [str(self.firmware), "--channel", POWERED[1], "--node-id", "1",
+                     "--watchdog-timeout-ms", "60000"], stdout=f, stderr=subprocess.STDOUT)
+            self.switched.append(1)
+        elif not on and self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+            self.proc = None
+            self.switched.append(0)
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.set(False)
 
 
 def _free_port() -> int:
@@ -70,7 +122,7 @@ class Lab:
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterator[
-        tuple[str, Lab, Path]]:
+        tuple[str, Lab, Path, Relay]]:
     d = tmp_path_factory.mktemp("lab")
     address = f"127.0.0.1:{_free_port()}"
     procs = []
@@ -82,6 +134,14 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
         procs.append(subprocess.Popen(argv, cwd=d, stdout=f, stderr=subprocess.STDOUT))
 
     start([str(BIN / "labgrid-coordinator"), "-l", address], "coordinator")
+    relay = Relay(firmware_exe, d / "rig-p-firmware.log")
+    (d / "exp-rig-p.yaml").write_text(
+        f"{POWERED[0]}:\n  ForcehilCANPort:\n    channel: {POWERED[1]}\n    node_id: 1\n"
+        "    drive: external\n  NetworkPowerPort:\n    model: simplerest\n"
+        f"    host: 'http://127.0.0.1:{relay.port}/relay/{{index}}/{{value}}'\n"
+        "    index: 0\n")
+    start([str(BIN / "labgrid-exporter"), "-c", address, "-n", "exp-rig-p",
+           str(d / "exp-rig-p.yaml")], "exp-rig-p")
     for rig, channel in RIGS.items():
         exp = f"exp-{rig}"
         (d / f"{exp}.yaml").write_text(
@@ -99,7 +159,8 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(1)
-        want = {f"exp-{r}/{r}/ForcehilCANPort" for r in RIGS}
+        want = {f"exp-{r}/{r}/ForcehilCANPort" for r in [*RIGS, POWERED[0]]}
+        want.add("exp-rig-p/rig-p/NetworkPowerPort")
         while not want <= admin.resources():
             assert time.monotonic() < deadline, (admin.resources(), [
                 (d / f"{n}.log").read_text() for n in ("coordinator", "exp-rig-a")])
@@ -108,8 +169,12 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
             admin.do("add_place", rig)
             admin.do("add_match", rig, patterns=[f"exp-{rig}/{rig}/ForcehilCANPort"])
             admin.do("set_tags", rig, tags=["tag=forcehil", f"bus={RIGS[rig]}"])
-        yield address, admin, d
+        admin.do("add_place", "rig-p")
+        admin.do("add_match", "rig-p", patterns=["exp-rig-p/rig-p/*"])
+        admin.do("set_tags", "rig-p", tags=["tag=powered"])  # not in --places tag=forcehil
+        yield address, admin, d, relay
     finally:
+        relay.close()
         for p in procs:
             p.terminate()
         for p in procs:
@@ -124,13 +189,13 @@ def _hil(args: list[str], d: Path, name: str, **kw: Any) -> subprocess.Popen[byt
                             stderr=err, **kw)
 
 
-def _tiny_suite(d: Path, duration_s: float) -> Path:
+def _tiny_suite(d: Path, duration_s: float, power_cycle: bool = False) -> Path:
     """One short Table 1 scenario, its specs needing no model prediction."""
-    f = d / f"tiny_{duration_s:g}" / "suite.toml"
+    f = d / f"tiny_{duration_s:g}_{power_cycle}" / "suite.toml"
     f.parent.mkdir(exist_ok=True)
     (f.parent / "step.toml").write_text(
         f'[scenario]\nbase = "{(TABLE1 / "base.toml").as_posix()}"\nname = "step"\n'
-        f"duration_s = {duration_s}\n"
+        f"duration_s = {duration_s}\npower_cycle = {str(power_cycle).lower()}\n"
         '[firmware]\nmass_rfob_kg = 1.0\n'
         '[[specs]]\nname = "reaches"\nkind = "steady_state"\nsignal = "force_true_n"\n'
         f'window_s = [{duration_s * 0.8:g}, {duration_s:g}]\nexpected = 0.1\n'
@@ -139,8 +204,8 @@ def _tiny_suite(d: Path, duration_s: float) -> Path:
     return f
 
 
-def test_table1_suite_across_two_places(lab: tuple[str, Lab, Path]) -> None:
-    address, admin, d = lab
+def test_table1_suite_across_two_places(lab: tuple[str, Lab, Path, Relay]) -> None:
+    address, admin, d, _ = lab
     out = d / "t1"
     t0 = time.monotonic()
     p = _hil(["suite", "paper/table1", "--out", str(out), "--no-report",
@@ -166,8 +231,8 @@ def test_table1_suite_across_two_places(lab: tuple[str, Lab, Path]) -> None:
 
 
 def test_place_held_by_someone_else_is_refused_then_waited_for(
-        lab: tuple[str, Lab, Path]) -> None:
-    address, admin, d = lab
+        lab: tuple[str, Lab, Path, Relay]) -> None:
+    address, admin, d, _ = lab
 
     def alice(what: str) -> None:  # another engineer, with labgrid's own command line
         subprocess.run([str(BIN / "labgrid-client"), "-x", address, "-p", "rig-a", what],
@@ -198,8 +263,8 @@ def test_place_held_by_someone_else_is_refused_then_waited_for(
     assert admin.holder("rig-a") is None
 
 
-def test_unknown_place_is_named(lab: tuple[str, Lab, Path]) -> None:
-    address, _, d = lab
+def test_unknown_place_is_named(lab: tuple[str, Lab, Path, Relay]) -> None:
+    address, _, d, _ = lab
     p = _hil(["suite", str(_tiny_suite(d, 0.2)), "--out", str(d / "unknown"), "--runs-only",
               "--place", "rig-z", "--coordinator", address], d, "unknown")
     assert p.wait(600) == 2
@@ -207,8 +272,8 @@ def test_unknown_place_is_named(lab: tuple[str, Lab, Path]) -> None:
     assert "--place rig-z: unknown place (known: rig-a, rig-b)" in err, err
 
 
-def test_killed_run_releases_its_places(lab: tuple[str, Lab, Path]) -> None:
-    address, admin, d = lab
+def test_killed_run_releases_its_places(lab: tuple[str, Lab, Path, Relay]) -> None:
+    address, admin, d, _ = lab
     p = _hil(["suite", str(_tiny_suite(d, 5.0)), "--out", str(d / "killed"), "--runs-only",
               "--place", "rig-b", "--coordinator", address], d, "killed",
              start_new_session=True)
@@ -229,3 +294,29 @@ def test_killed_run_releases_its_places(lab: tuple[str, Lab, Path]) -> None:
             os.killpg(p.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+
+
+def test_scenario_asking_for_a_power_cycle_gets_one(lab: tuple[str, Lab, Path, Relay]) -> None:
+    """rig-p: an external drive behind a power switch. The scenario asks for a power cycle:
+    the place's labgrid power driver (NetworkPowerDriver, simplerest) switches the drive
+    off and on before the run, and the run meets the drive that booted anew."""
+    address, admin, d, relay = lab
+    suite = _tiny_suite(d, 0.2, power_cycle=True)
+    before = list(relay.switched)
+    pid_before = relay.proc.pid if relay.proc else None
+    p = _hil(["suite", str(suite), "--out", str(d / "powered"), "--runs-only",
+              "--place", "rig-p", "--coordinator", address], d, "powered")
+    assert p.wait(600) == 0, (d / "powered.stderr").read_text()
+    assert relay.switched[len(before):] == [0, 1]  # off, then on: one cycle
+    assert relay.proc is not None and relay.proc.pid != pid_before
+    md = json.loads((d / "powered" / "tiny" / "step" / "summary.json").read_text())["metadata"]
+    assert md["labgrid_place"] == "rig-p" and md["drive"] == "external"
+    assert admin.holder("rig-p") is None
+
+    # a place without a power switch cannot give one: refused before any run
+    p = _hil(["suite", str(suite), "--out", str(d / "unpowered"), "--runs-only",
+              "--place", "rig-a", "--coordinator", address], d, "unpowered")
+    assert p.wait(600) == 2
+    err = (d / "unpowered.stderr").read_text()
+    assert "asks for a power cycle" in err and "rig-a have no power switch" in err, err
+    assert admin.holder("rig-a") is None
