@@ -114,3 +114,35 @@ def test_unreachable_scheduler_is_a_message_not_a_traceback(tmp_path: Path) -> N
     assert "tcp://127.0.0.1:1" in text and "no Dask scheduler" in text
     assert "Traceback" not in text
     assert not (tmp_path / "o" / "sweep.json").exists()
+
+
+def test_failed_cases_traces_land_where_asked(tmp_path: Path) -> None:
+    """--traces failed: by default the workers send the case folders back under --out;
+    with traces_to, the workers write them into that (shared) folder instead."""
+    base = (ROOT / "scenarios" / "paper" / "table1" / "base.toml").as_posix()
+    f = tmp_path / "mc.toml"
+    f.write_text(f'[scenario]\nbase = "{base}"\nname = "mc"\nduration_s = 0.3\n'
+                 '[[specs]]\nname = "overshoot"\nkind = "overshoot"\nsignal = "force_true_n"\n'
+                 'expected = "ideal"\nmax_pct = 1.0\n'  # Table 1 overshoots ~47 %: fails
+                 '[sweep]\nkind = "grid"\n[[sweep.params]]\nkey = "firmware.mass_rfob_kg"\n'
+                 'values = [0.8, 1.0, 1.2]\n')
+    sd = load_sweep(f)
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster):
+        out = tmp_path / "client"
+        s = run_sweep_sil(sd, out, traces="failed",
+                          executor=make_executor(cluster.scheduler_address))
+        assert s["failed"] == 3 and s["case_dirs"] == str(out), s
+        for c in sd.cases:
+            assert (out / c.name / "trace.mcap").stat().st_size > 0
+            assert json.loads((out / c.name / "summary.json").read_text())["mode"] == "sil"
+        shared, out2 = tmp_path / "shared", tmp_path / "client2"
+        s2 = run_sweep_sil(sd, out2, traces="failed",
+                           executor=make_executor(cluster.scheduler_address, traces_to=shared))
+    assert s2["case_dirs"] == str(shared) and s2["matrix"] == s["matrix"]
+    assert sorted(p.parent.name for p in shared.glob("*/trace.mcap")) == [
+        c.name for c in sd.cases]
+    assert not list(out2.glob("case_*"))  # only sweep.json on the client
+    assert (out2 / "sweep.json").exists()
