@@ -156,7 +156,8 @@ def make_executor(address: str, *, batch: int | None = None, traces_to: Path | N
 
         from hil.scenario import load_scenario
 
-        source = load_scenario(sd.path).source
+        base = load_scenario(sd.path)
+        source = base.source
         with connect(address) as client:
             try:
                 client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
@@ -165,8 +166,7 @@ def make_executor(address: str, *, batch: int | None = None, traces_to: Path | N
                                    f"(none joined within {CONNECT_TIMEOUT_S:g} s)") from None
             nthreads = client.nthreads()
             threads = sum(nthreads.values())
-            ticks = load_scenario(sd.path).n_ticks
-            bs = batch or batch_size(len(sd.cases), threads, ticks)
+            bs = batch or batch_size(len(sd.cases), threads, base.n_ticks)
             groups = [sd.cases[i:i + bs] for i in range(0, len(sd.cases), bs)]
             if traces_to is not None and case_out is not None:
                 traces_to.mkdir(parents=True, exist_ok=True)
