@@ -10,10 +10,12 @@ bus and drive; each trace's metadata names the place, its exporter and its holde
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import json
 import multiprocessing as mp
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -125,12 +127,17 @@ class PlaceLease:
         self.close()
 
 
-def _runner(place: Place, holder: str, jobs: Any, results: Any, reply: Any, out: str) -> None:
+def _runner(place: Place, holder: str, jobs: Any, results: Any, reply: Any, out: str,
+            parent: int) -> None:
     from hil.run import RunOutcome, run_scenario
 
-    while True:
+    # a SIGKILLed run's keeper releases the place at once: its runners must not go on
+    # using the rig. SIGTERM stops the current run between two ticks (run_scenario).
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    while os.getppid() == parent:
         item = jobs.get()
-        if item is None:
+        if item is None or os.getppid() != parent:
             return
         scn: Scenario = dataclasses.replace(item, node_id=place.node_id)
         if scn.power_cycle:  # the keeper's pipe is the parent's: it asks for us
@@ -164,7 +171,7 @@ def run_on_places(lease: PlaceLease, scenarios: list[Scenario], out: Path,
     for _ in lease.places:
         jobs.put(None)
     procs = [ctx.Process(target=_runner, args=(p, lease.holder, jobs, results,
-                                               replies[p.name], str(out)),
+                                               replies[p.name], str(out), os.getpid()),
                          name=f"place-{p.name}") for p in lease.places]
     for p in procs:
         p.start()

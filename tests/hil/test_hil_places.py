@@ -134,6 +134,17 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
         procs.append(subprocess.Popen(argv, cwd=d, stdout=f, stderr=subprocess.STDOUT))
 
     start([str(BIN / "labgrid-coordinator"), "-l", address], "coordinator")
+    # an exporter that finds no coordinator ends: they start once it listens
+    host, port = address.split(":")
+    deadline = time.monotonic() + 180
+    while True:
+        assert procs[0].poll() is None, (d / "coordinator.log").read_text()
+        try:
+            socket.create_connection((host, int(port)), timeout=1).close()
+            break
+        except OSError:
+            assert time.monotonic() < deadline, "the coordinator never listened"
+            time.sleep(0.5)
     relay = Relay(firmware_exe, d / "rig-p-firmware.log")
     (d / "exp-rig-p.yaml").write_text(
         f"{POWERED[0]}:\n  ForcehilCANPort:\n    channel: {POWERED[1]}\n    node_id: 1\n"
@@ -162,8 +173,9 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
         want = {f"exp-{r}/{r}/ForcehilCANPort" for r in [*RIGS, POWERED[0]]}
         want.add("exp-rig-p/rig-p/NetworkPowerPort")
         while not want <= admin.resources():
-            assert time.monotonic() < deadline, (admin.resources(), [
-                (d / f"{n}.log").read_text() for n in ("coordinator", "exp-rig-a")])
+            dead = [p.args for p in procs if p.poll() is not None]
+            assert not dead and time.monotonic() < deadline, (admin.resources(), dead, [
+                (d / f"{n}.log").read_text()[-1000:] for n in ("exp-rig-a", "exp-rig-b")])
             time.sleep(1)
         for rig in RIGS:
             admin.do("add_place", rig)
@@ -181,6 +193,21 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
             p.wait(30)
         for f in logs:
             f.close()
+
+
+def _alive_in_group(pgid: int) -> list[str]:
+    """Processes of a process group that are not zombies (an orphan's zombie may wait for
+    the VM's init to reap it)."""
+    out = []
+    for st in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            comm, rest = st.read_text().rsplit(")", 1)
+        except OSError:
+            continue
+        f = rest.split()
+        if int(f[2]) == pgid and f[0] != "Z":
+            out.append(comm.split("(", 1)[1])
+    return out
 
 
 def _hil(args: list[str], d: Path, name: str, **kw: Any) -> subprocess.Popen[bytes]:
@@ -288,6 +315,10 @@ def test_killed_run_releases_its_places(lab: tuple[str, Lab, Path, Relay]) -> No
         deadline = time.monotonic() + 60
         while admin.holder("rig-b") is not None:
             assert time.monotonic() < deadline, "the killed run's place was never released"
+            time.sleep(0.5)
+        # and nothing of the run goes on using the rig (its runner, the drive it spawned)
+        while left := _alive_in_group(p.pid):
+            assert time.monotonic() < deadline, f"still running after the kill: {left}"
             time.sleep(0.5)
     finally:
         try:  # the run's own children (firmware, recorder, runner): its process group
