@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         print(matrix_table(summary).replace(" buses ", " workers "))
         if cluster is not None:
             print(f"dask {cluster}: {summary['batches']} batches of {summary['batch_cases']}"
-                  f" cases; {summary['workers_lost']} worker(s) lost, "
+                  f" cases (connected in {summary['cluster_start_s']:.1f} s); "
+                  f"{summary['workers_lost']} worker(s) lost, "
                   f"{summary['retried_cases']} case(s) retried elsewhere")
         print(f"\nsummary: {args.out / 'sweep.json'}")
         return exit_code(summary)

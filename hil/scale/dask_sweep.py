@@ -158,12 +158,14 @@ def make_executor(address: str, *, batch: int | None = None, traces_to: Path | N
 
         base = load_scenario(sd.path)
         source = base.source
+        t0 = time.monotonic()
         with connect(address) as client:
             try:
                 client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
             except TimeoutError:
                 raise ClusterError(f"--cluster {address}: the scheduler has no worker "
                                    f"(none joined within {CONNECT_TIMEOUT_S:g} s)") from None
+            started_s = time.monotonic() - t0  # a LocalCluster's start is most of it
             nthreads = client.nthreads()
             threads = sum(nthreads.values())
             bs = batch or batch_size(len(sd.cases), threads, base.n_ticks)
@@ -228,7 +230,8 @@ def make_executor(address: str, *, batch: int | None = None, traces_to: Path | N
         if stats is not None:
             stats.update({"batch_busy_s": busy, "worker_pids": sorted(pids)})
         return {"executor": "dask", "cluster": address, "workers": len(nthreads),
-                "worker_threads": threads, "batch_cases": bs, "batches": len(groups),
+                "worker_threads": threads, "cluster_start_s": started_s,
+                "batch_cases": bs, "batches": len(groups),
                 "workers_lost": lost, "retried_batches": len(retried),
                 "retried_cases": sum(len(groups[g]) for g in retried),
                 "failed_batches": gave_up,
