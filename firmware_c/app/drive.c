@@ -314,6 +314,15 @@ static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t no
     }
     uint32_t gap = 0;
     bool resync = false;
+    if (d->have_tick && d->state != FRAMES_STATE_ENABLED &&
+        elapsed_ns(now_ns, d->last_sensor_ns) >= d->watchdog_timeout_ns) {
+        /* A stream that starts after the last one fell silent for a watchdog period, while
+         * no current flows: a new session (the next run of a harness), not late frames of
+         * the old one. Enabled, silence is a fault instead (the watchdog). */
+        d->have_tick = false;
+        d->hist_len = 0u;
+        d->hist_next = 0u;
+    }
     if (d->have_tick) {
         const uint32_t diff = (s.tick - d->last_tick) & FRAMES_TICK_MASK;
         if (diff == 0u || diff >= FRAMES_TICK_HALF) {

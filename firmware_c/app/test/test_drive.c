@@ -671,6 +671,38 @@ static void test_e2e_command(void)
     CHECK_EQ_INT(drv.state, FRAMES_STATE_IDLE);
 }
 
+/* The next run of a harness restarts its ticks at 0: after a silence of a watchdog period
+ * with no current flowing, that is a new stream, answered and enabled as the first was.
+ * Within the period, the same frames are late ones of the old stream. */
+static void test_new_stream_after_silence(void)
+{
+    setup(5 * MS);
+    (void)drive_start(&drv, clk.now_ns);
+    drain();
+    for (uint32_t k = 0; k < 50; k++) {
+        CHECK_EQ_INT(sensor(k, 1000 + k, clk.now_ns), FH_OK);
+    }
+    drain();
+    const uint32_t late0 = drv.counters.late;
+    CHECK_EQ_INT(sensor(0, 1000, clk.now_ns + 1 * MS), FH_OK);   /* too soon: late */
+    CHECK_EQ_INT(drv.counters.late, late0 + 1);
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    const uint64_t later = clk.now_ns + 6 * MS;   /* past the watchdog period */
+    CHECK_EQ_INT(sensor(0, 5000, later), FH_OK);
+    expect_act(0, FRAMES_STATE_IDLE);
+    CHECK_EQ_INT(drv.counters.late, late0 + 1);
+    drain();
+    CHECK_EQ_INT(command(FRAMES_MODE_FORCE, false, 0.1f, later), FH_OK);
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    drain();
+    for (uint32_t k = 1; k < 5; k++) {   /* the tick of the old stream's history: no conflict */
+        CHECK_EQ_INT(sensor(k, 5000, later), FH_OK);
+        expect_act(k, FRAMES_STATE_ENABLED);
+        drain();
+    }
+    CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+}
+
 int main(void)
 {
     test_boot_idle_status();
@@ -686,5 +718,6 @@ int main(void)
     test_force_limit();
     test_e2e_sensor();
     test_e2e_command();
+    test_new_stream_after_silence();
     return fh_test_done("test_drive");
 }
