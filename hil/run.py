@@ -100,9 +100,13 @@ def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
                          alive: Callable[[], str | None]) -> dict[str, float]:
     """A drive the harness did not start: disabled and its fault cleared, it must then
     beat STATUS IDLE at the node id."""
-    bus.send_command(0, 0.0, clear_fault=True)
+    bus.send_command(0, 0.0, clear_fault=True)  # out of FAULT, if it was
     try:
-        return bus.wait_status(IDLE, timeout_s, alive=alive)
+        idle = bus.wait_status(IDLE, timeout_s, alive=alive)
+        # disabled and cleared while IDLE: a new session, whose SENSOR ticks start at 0
+        # whatever the last run's reached (drive.c forget_stream)
+        bus.send_command(0, 0.0, clear_fault=True)
+        return idle
     except RigError as e:
         if "no STATUS frame" not in str(e):
             raise

@@ -164,6 +164,15 @@ int drive_start(struct drive *d, uint64_t now_ns)
     return err;
 }
 
+/* No current flows: the SENSOR stream that comes next is a new one (its ticks, and the
+ * history against which a second stream is recognised, start anew). */
+static void forget_stream(struct drive *d)
+{
+    d->have_tick = false;
+    d->hist_len = 0u;
+    d->hist_next = 0u;
+}
+
 static void on_command(struct drive *d, const struct fh_can_frame *f, uint64_t now_ns)
 {
     struct frames_command c;
@@ -180,6 +189,9 @@ static void on_command(struct drive *d, const struct fh_can_frame *f, uint64_t n
     }
     d->have_seq = true;
     d->last_seq = c.seq;
+    if (c.mode == FRAMES_MODE_DISABLE && c.clear_fault && d->state == FRAMES_STATE_IDLE) {
+        forget_stream(d);   /* a host starting a session: its SENSOR ticks start anew */
+    }
     if (d->state == FRAMES_STATE_FAULT) {
         /* Clearing only returns to IDLE: enabling needs a FORCE command of its own. */
         if (c.clear_fault) {
@@ -319,9 +331,7 @@ static void on_sensor(struct drive *d, const struct fh_can_frame *f, uint64_t no
         /* A stream that starts after the last one fell silent for a watchdog period, while
          * no current flows: a new session (the next run of a harness), not late frames of
          * the old one. Enabled, silence is a fault instead (the watchdog). */
-        d->have_tick = false;
-        d->hist_len = 0u;
-        d->hist_next = 0u;
+        forget_stream(d);
     }
     if (d->have_tick) {
         const uint32_t diff = (s.tick - d->last_tick) & FRAMES_TICK_MASK;

@@ -1,5 +1,5 @@
 """`hil run --drive external`: a drive the harness did not start (the Linux firmware, started
-here on its own at another node id) runs Table 1 through the rig and is left disabled; no
+here on its own at another node id) runs Table 1 through the rig, twice, and is left disabled; no
 drive at the node id is a rig error that says so."""
 
 from __future__ import annotations
@@ -41,12 +41,15 @@ def test_table1_on_a_drive_the_harness_did_not_start(tmp_path, firmware_exe):
                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     try:
         time.sleep(1.0)
-        out = _run(tmp_path / "run", NODE)
-        assert out.returncode == 0, out.stdout + out.stderr
-        summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-        assert summary["verdict"] == "PASS"
-        assert summary["metrics"]["drive_last_state"] == "IDLE"  # left disabled
-        assert fw.poll() is None  # and still running: the harness does not own it
+        # twice: the second run's ticks start at 0 again, a new session for the drive
+        for name in ("run", "again"):
+            out = _run(tmp_path / name, NODE)
+            assert out.returncode == 0, out.stdout + out.stderr
+            summary = json.loads((tmp_path / name / "summary.json").read_text())
+            assert summary["verdict"] == "PASS"
+            assert summary["metrics"]["drive_last_state"] == "IDLE"  # left disabled
+            assert summary["metrics"]["drive_counters"]["late"] == 0
+            assert fw.poll() is None  # and still running: the harness does not own it
     finally:
         fw.terminate()
         fw.wait(timeout=10)

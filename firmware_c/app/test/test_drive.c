@@ -701,6 +701,14 @@ static void test_new_stream_after_silence(void)
         drain();
     }
     CHECK_EQ_INT(drv.state, FRAMES_STATE_ENABLED);
+    /* at once, when the host says so: disable with clear_fault while no current flows */
+    CHECK_EQ_INT(command(FRAMES_MODE_DISABLE, false, 0.0f, later), FH_OK);
+    drain();
+    CHECK_EQ_INT(sensor(0, 9000, later), FH_OK);   /* an old tick, no new session: late */
+    CHECK_EQ_INT(can_fake_pending(&fake), 0);
+    CHECK_EQ_INT(command(FRAMES_MODE_DISABLE, true, 0.0f, later), FH_OK);
+    CHECK_EQ_INT(sensor(0, 9000, later), FH_OK);
+    expect_act(0, FRAMES_STATE_IDLE);
 }
 
 int main(void)
