@@ -111,8 +111,14 @@ def master(work: Path) -> bytes:
 
 
 @pytest.fixture(scope="module")
-def drive(work: Path):
-    drv = Drive(build_version("1.0.0"), NODE, work)
+def fw() -> dict[str, Path]:
+    """The stripped executables (built on the host by `make test-hil`: this only checks)."""
+    return {v: build_version(v) for v in ("1.0.0", "2.0.0", "3.0.0")}
+
+
+@pytest.fixture(scope="module")
+def drive(work: Path, fw: dict[str, Path]):
+    drv = Drive(fw["1.0.0"], NODE, work)
     drv.start()
     drv.wait_up(OPTS)
     yield drv
@@ -150,8 +156,8 @@ def _seed(opts: BusOptions) -> bytes:
         return bytes(c.request_seed(1).service_data.seed)
 
 
-def test_provision_gives_each_drive_its_own_secret(drive: Drive, work: Path,
-                                                   master: bytes) -> None:
+def test_provision_gives_each_drive_its_own_secret(drive: Drive, work: Path, master: bytes,
+                                                   fw: dict[str, Path]) -> None:
     t0 = time.monotonic()
     args = ["provision", "--security-master", str(work / "master"), "-i", "socketcan", "-c",
             CHANNEL, "--timeout-s", str(TIMEOUT_S)]
@@ -165,13 +171,11 @@ def test_provision_gives_each_drive_its_own_secret(drive: Drive, work: Path,
     assert _hil([*args, "--node-id", str(NODE)], work / "prov2.txt") == 21
     assert "already provisioned" in (work / "prov2.txt").read_text()
     # a second drive gets another device id and secret; neither opens the other
-    other = Drive(build_version("1.0.0"), NODE_B, work)
+    other = Drive(fw["1.0.0"], NODE_B, work)
     other.start()
     try:
         other.wait_up(OPTS_B)
-        assert _hil([*args, "--node-id", str(NODE_B)], work / "provB.txt") == 0
-        dev_b = bytes.fromhex((work / "provB.txt").read_text().split("device id ")[1]
-                              .split(";")[0])
+        dev_b = security.provision(OPTS_B, master, request_timeout_s=TIMEOUT_S).device_id
         assert dev_b != dev
         assert security.derive_secret(master, dev_b) != security.derive_secret(master, dev)
         assert _try_key(OPTS_B, security.derive_secret(master, dev)) == 0x35
@@ -230,10 +234,11 @@ def _requests(frames: list[bytes]) -> list[bytes]:
     return out
 
 
-def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master: bytes) -> None:
+def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master: bytes,
+                                                       fw: dict[str, Path]) -> None:
     t0 = time.monotonic()
     rec = Recorder(protocols.frame_id("UDS_REQUEST", NODE))
-    v2 = img_mod.build(build_version("2.0.0").read_bytes(), "2.0.0", key, rollback_counter=1)
+    v2 = img_mod.build(fw["2.0.0"].read_bytes(), "2.0.0", key, rollback_counter=1)
     rep = flash_image(OPTS, v2, master=master, request_timeout_s=TIMEOUT_S,
                       boot_timeout_s=BOOT_TIMEOUT_S)
     reqs = _requests(rec.stop())
@@ -288,9 +293,9 @@ def _device_id() -> bytes:
     return d
 
 
-def test_downgrade_is_refused(drive: Drive, key, master: bytes) -> None:
+def test_downgrade_is_refused(drive: Drive, key, master: bytes, fw: dict[str, Path]) -> None:
     t0 = time.monotonic()
-    v1 = img_mod.build(build_version("1.0.0").read_bytes(), "1.0.0", key, rollback_counter=0)
+    v1 = img_mod.build(fw["1.0.0"].read_bytes(), "1.0.0", key, rollback_counter=0)
     for local in (True, False):
         before = drive.flash_hash()
         with pytest.raises(fe.RollbackRefusedError) as ei:
@@ -314,13 +319,13 @@ def _erase_routine(header: bytes, master: bytes) -> bytes:
             return bytes([0x7F, 0x31, e.response.code])
 
 
-def test_image_signed_by_a_revoked_key_is_refused(drive: Drive, key, master: bytes,
-                                                  work: Path) -> None:
+def test_image_signed_by_a_revoked_key_is_refused(drive: Drive, master: bytes, work: Path,
+                                                  fw: dict[str, Path]) -> None:
     t0 = time.monotonic()
     root = signers.KeyFileSigner(KEYS / "TEST_ONLY_ed25519.key")
     second = signers.KeyFileSigner(KEYS / "TEST_ONLY_second_ed25519.key")
     untrusted = signers.KeyFileSigner(KEYS / "TEST_ONLY_other_ed25519.key")
-    v3 = img_mod.build(build_version("3.0.0").read_bytes(), "3.0.0", second, rollback_counter=1)
+    v3 = img_mod.build(fw["3.0.0"].read_bytes(), "3.0.0", second, rollback_counter=1)
     header = v3.to_bytes()[:img_mod.header_size()]
     # before: the drive trusts the second key (its erase routine takes the header)
     assert _erase_routine(header, master) == b"\x71"
