@@ -245,7 +245,7 @@ def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master
     assert rep.new.version == "2.0.0"
     t_flash = time.monotonic() - t0
     sids = [r[0] for r in reqs]
-    assert 0x27 in sids and 0x34 in sids and sids.count(0x36) == rep.blocks
+    assert 0x27 in sids and 0x34 in sids and sids.count(0x36) >= rep.blocks   # + retries
     # the replay: every request as recorded, through the kernel's ISO-TP; the TransferData
     # blocks after the first two are answered alike and left out (VM time)
     before = drive.flash_hash()
