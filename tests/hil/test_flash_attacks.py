@@ -48,8 +48,8 @@ KEYS = ROOT / "tests" / "data" / "keys"
 CHANNEL = "vcan2"
 NODE, NODE_B = 4, 5
 OPTS, OPTS_B = BusOptions.socketcan(CHANNEL, NODE), BusOptions.socketcan(CHANNEL, NODE_B)
-TIMEOUT_S = 10.0
-BOOT_TIMEOUT_S = 60.0
+TIMEOUT_S = 15.0      # per request: TCG on a shared machine
+BOOT_TIMEOUT_S = 120.0
 BOARD = img_mod.DEFAULT_BOARD_ID
 SOL_CAN_ISOTP, CAN_ISOTP_OPTS, CAN_ISOTP_TX_PADDING = 106, 1, 0x004
 

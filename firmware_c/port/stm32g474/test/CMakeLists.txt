@@ -57,6 +57,9 @@ target_link_libraries(mcu_test_crypto PUBLIC mcu_fw mcu_sodium)
 fh_mcu_test(test_crypto_mcu ${CMAKE_CURRENT_SOURCE_DIR}/test_crypto_mcu.c mcu_test_crypto mcu_fake)
 # test_boot: header checks, verdicts and the reset-injection sweep, with crypto_mcu.c
 fh_mcu_test(test_boot ${FW}/boot/test/test_boot.c mcu_fake mcu_test_crypto)
+target_compile_definitions(test_boot PRIVATE   # read through semihosting, as test_frames
+  SECURITY_VECTORS_PATH="${REPO}/protocols/vectors/security.txt"
+  TEST_KEYS_DIR="${REPO}/tests/data/keys")
 
 # float32 step responses of the core, target against host (bit for bit)
 fh_mcu_exe(step_response ${CMAKE_CURRENT_SOURCE_DIR}/step_response.c mcu_fw)
