@@ -27,7 +27,7 @@ from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import drive_states, frame_id
 from protocols.codec import MessageCodec
-from protocols.e2e import crc_state, crc_word
+from protocols.e2e import crc_state, word_crc
 
 CAN_FRAME = struct.Struct("=IB3x8s")
 CAN_FRAME_Q = struct.Struct("=IB3xQ")  # the same, payload as one little-endian integer
@@ -220,7 +220,8 @@ def run_lockstep(
     assert sensor.e2e is not None and act.e2e is not None
     s_crc_byte, a_crc_byte = sensor.e2e.crc_byte, act.e2e.crc_byte
     s_crc_shift, a_crc_shift = 8 * s_crc_byte, 8 * a_crc_byte
-    s_crc0, a_crc0 = crc_state(sensor_id), crc_state(act_id)
+    s_crc = word_crc(crc_state(sensor_id), s_crc_byte)
+    a_crc = word_crc(crc_state(act_id), a_crc_byte)
     bad_crc = 0
     perf = time.perf_counter_ns
     now_wall = time.monotonic_ns
@@ -262,7 +263,7 @@ def run_lockstep(
         if dlc != 8:
             return False
         w = int.from_bytes(d[:8], "little")
-        if crc_word(a_crc0, w, a_crc_byte) == (w >> a_crc_shift) & 0xFF:
+        if a_crc(w) == (w >> a_crc_shift) & 0xFF:
             return True
         bad_crc += 1
         assert fx is not None
@@ -453,7 +454,7 @@ def run_lockstep(
                     force_cmd = timeline.force_cmd_n
                 enc = round(state.pos_m / enc_r) * enc_r  # Plant.encoder_pos_m, inlined
                 word = (k & tick_mask) | ((round(enc / pos_scale) & pos_mask) << pos_shift)
-                word |= crc_word(s_crc0, word, s_crc_byte) << s_crc_shift
+                word |= s_crc(word) << s_crc_shift
                 t0 = perf()
                 if fx is not None and fx.busy:
                     held = faulty_tick(k, word.to_bytes(8, "little"), cmds)
@@ -474,7 +475,7 @@ def run_lockstep(
                                 + _crc_note(bad_crc), tick=k) from None
                         frames_rx += 1
                         if cid == act_id and dlc == 8:
-                            if crc_word(a_crc0, w, a_crc_byte) != (w >> a_crc_shift) & 0xFF:
+                            if a_crc(w) != (w >> a_crc_shift) & 0xFF:
                                 bad_crc += 1
                                 stale += 1
                                 continue

@@ -34,7 +34,7 @@ from plant_emulator.lockstep import CAN_FRAME, Bus, Frame, LockstepResult, TickR
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols.codec import MessageCodec
-from protocols.e2e import crc_state, crc_word
+from protocols.e2e import crc_state, word_crc
 
 
 @dataclass
@@ -262,7 +262,8 @@ def run_wallclock(
     i_sign = 1 << (i_len - 1)
     assert sensor.e2e is not None and act.e2e is not None  # E2E: protocols/e2e.toml
     s_crc_byte, a_crc_byte = sensor.e2e.crc_byte, act.e2e.crc_byte
-    s_crc0, a_crc0 = crc_state(sensor_id), crc_state(act_id)
+    s_crc = word_crc(crc_state(sensor_id), s_crc_byte)
+    a_crc = word_crc(crc_state(act_id), a_crc_byte)
     now = time.monotonic_ns
     wall_clock = time.time_ns
     period = round(period_s * 1e9)
@@ -298,7 +299,7 @@ def run_wallclock(
             enc = plant.encoder_pos_m()
             raw_pos = round(enc / pos_scale)
             word = (k & tick_mask) | ((raw_pos & pos_mask) << pos_shift)
-            word |= crc_word(s_crc0, word, s_crc_byte) << (8 * s_crc_byte)
+            word |= s_crc(word) << (8 * s_crc_byte)
             data = word.to_bytes(8, "little")
             frame = pack(sensor_id, 8, data)
             t = now()
@@ -328,7 +329,7 @@ def run_wallclock(
                 frames_rx += 1
                 if cid == act_id and dlc == 8:
                     w = int.from_bytes(d, "little")
-                    crc_ok = crc_word(a_crc0, w, a_crc_byte) == (w >> (8 * a_crc_byte)) & 0xFF
+                    crc_ok = a_crc(w) == (w >> (8 * a_crc_byte)) & 0xFF
                     if crc_ok and (w & a_tick_mask) == want:
                         raw = (w >> i_shift) & i_mask
                         if raw & i_sign:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from protocols import HERE, load_db
@@ -116,10 +117,27 @@ def protection(message: str) -> Protection | None:
 
 def crc_word(state: int, word: int, crc_byte: int) -> int:
     """The CRC of a frame given as one little-endian integer (its CRC byte skipped),
-    from ``state = crc_state(can_id)``: the tick loop's per-frame cost."""
+    from ``state = crc_state(can_id)``."""
+    return word_crc(state, crc_byte)(word)
+
+
+def word_crc(state: int, crc_byte: int) -> Callable[[int], int]:
+    """``crc_word`` for one identifier and CRC byte, as a closure: the tick loop's
+    per-frame cost (iterating bytes is about 3 times faster than shifting the integer)."""
     t = crc_table()
-    r = state
-    for i in range(8):
-        if i != crc_byte:
-            r = t[r ^ ((word >> (8 * i)) & 0xFF)]
-    return r ^ int(load_e2e()["crc"]["xorout"])
+    x = int(load_e2e()["crc"]["xorout"])
+    if crc_byte == 7:
+        def crc7(word: int) -> int:
+            r = state
+            for b in word.to_bytes(8, "little")[:7]:
+                r = t[r ^ b]
+            return r ^ x
+        return crc7
+
+    def crc(word: int) -> int:
+        d = word.to_bytes(8, "little")
+        r = state
+        for b in d[:crc_byte] + d[crc_byte + 1:]:
+            r = t[r ^ b]
+        return r ^ x
+    return crc

@@ -126,3 +126,11 @@ def test_fast_path_crc_word_equals_the_codec():
         d = c.encode({"tick": k & 0xFFFF, "i_ref_a": k * 1e-5 - 0.3, "state": 2})
         w = int.from_bytes(d, "little")
         assert e2e.crc_word(state, w, c.e2e.crc_byte) == d[7]
+
+
+@pytest.mark.parametrize("crc_byte", [0, 3, 7])
+def test_crc_word_skips_the_crc_byte_wherever_it_is(crc_byte):
+    w = 0x0123456789ABCDEF
+    d = w.to_bytes(8, "little")
+    body = bytes([0x21, 0x00]) + d[:crc_byte] + d[crc_byte + 1:]
+    assert e2e.crc_word(e2e.crc_state(0x21), w, crc_byte) == _bitwise_crc8(body)
