@@ -57,14 +57,14 @@ add_library(fh_proto STATIC
   proto/gen/forcehil_can.c proto/gen/params_table.c proto/gen/e2e_table.c proto/e2e.c
   proto/frames.c proto/params.c proto/core_params.c
   proto/isotp.c proto/uds_server.c)
-target_include_directories(fh_proto PUBLIC proto proto/gen port)
+target_include_directories(fh_proto PUBLIC proto proto/gen common)
 target_link_libraries(fh_proto PUBLIC fh_core)
 # The generated codec is not ours to fix; keep -Werror but silence its known noise.
 set_source_files_properties(proto/gen/forcehil_can.c PROPERTIES COMPILE_OPTIONS "-Wno-unused-function")
 
 # boot: image header, slots, verification, boot decision, UDS programming (no OS)
 add_library(fh_boot STATIC boot/boot.c boot/boot_uds.c)
-target_include_directories(fh_boot PUBLIC boot port)
+target_include_directories(fh_boot PUBLIC boot common)
 target_link_libraries(fh_boot PUBLIC fh_proto)
 
 # libsodium (Ed25519, SHA-256) for the Linux port's boot stage
@@ -92,9 +92,9 @@ target_compile_definitions(fh_port_linux_boot PRIVATE FORCEHIL_BOARD_ID=${FORCEH
   "FORCEHIL_PUBKEYS=${FH_PUBKEYS}" FORCEHIL_N_PUBKEYS=${FH_N_PUBKEYS})
 target_link_libraries(fh_port_linux_boot PUBLIC fh_boot ${SODIUM_LIB})
 
-# app: drive state machine (talks to hardware only through port/hal.h)
+# app: drive state machine (talks to hardware only through common/hal.h)
 add_library(fh_app STATIC app/drive.c)
-target_include_directories(fh_app PUBLIC app port)
+target_include_directories(fh_app PUBLIC app common)
 target_link_libraries(fh_app PUBLIC fh_proto fh_core)
 
 # software-in-the-loop: the core (+ the SIL plant/drive mirror) as a shared library for
@@ -110,12 +110,12 @@ endif()
 
 # ports
 add_library(fh_port_fake STATIC port/fake/can_fake.c port/fake/flash_fake.c)
-target_include_directories(fh_port_fake PUBLIC port port/fake)
+target_include_directories(fh_port_fake PUBLIC common port port/fake)
 target_link_libraries(fh_port_fake PUBLIC fh_core)
 
 add_executable(forcehil-fw port/linux/main.c port/linux/can_socketcan.c port/linux/clock_linux.c
   port/drive_uds_hooks.c)
-target_include_directories(forcehil-fw PRIVATE port/linux)
+target_include_directories(forcehil-fw PRIVATE port port/linux)
 target_compile_definitions(forcehil-fw PRIVATE
   FW_VERSION_MAJOR=${FW_VERSION_MAJOR} FW_VERSION_MINOR=${FW_VERSION_MINOR}
   FW_VERSION_PATCH=${FW_VERSION_PATCH} ${FH_BUILD_DEFS})

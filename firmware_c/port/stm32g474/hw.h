@@ -1,5 +1,5 @@
 /*
- * forcehil port/stm32g474: the part's drivers behind port/hal.h. One instance each
+ * forcehil port/stm32g474: the part's drivers behind common/hal.h. One instance each
  * (the part has one CAN used here, one flash), state in the structs the caller owns.
  */
 #ifndef FH_STM32G474_HW_H
