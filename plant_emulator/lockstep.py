@@ -25,9 +25,9 @@ from plant_emulator.faults import FaultInjector, FaultStats
 from plant_emulator.lockstep_c import HANDBACK, IO_ERROR, TIMEOUT, CBlock, load_library
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
+from plant_emulator.wire import WireLayout
 from protocols import drive_states, frame_id
 from protocols.codec import MessageCodec
-from protocols.e2e import crc_state, word_crc
 
 CAN_FRAME = struct.Struct("=IB3x8s")
 CAN_FRAME_Q = struct.Struct("=IB3xQ")  # the same, payload as one little-endian integer
@@ -206,22 +206,17 @@ def run_lockstep(
     pack, unpack = CAN_FRAME.pack, CAN_FRAME.unpack
     qpack, qunpack = CAN_FRAME_Q.pack, CAN_FRAME_Q.unpack
     sensor_id, act_id = bus.ids["SENSOR"], bus.ids["ACTUATION"]
-    sensor = MessageCodec("SENSOR")
-    act = MessageCodec("ACTUATION")
-    s_tick, s_pos = sensor.signal("tick"), sensor.signal("pos_m")
-    a_tick, a_i = act.signal("tick"), act.signal("i_ref_a")
-    tick_mask, pos_mask, pos_shift, pos_scale = s_tick.mask, s_pos.mask, s_pos.start, s_pos.scale
-    a_tick_mask, i_shift, i_mask, i_len, i_scale = (
-        a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
-    i_sign = 1 << (i_len - 1)
-    state_shift = act.signal("state").start
+    wl = WireLayout.of(sensor_id, act_id)  # hot-path locals from here on
+    tick_mask, pos_mask, pos_shift, pos_scale = wl.tick_mask, wl.pos_mask, wl.pos_shift, \
+        wl.pos_scale
+    a_tick_mask, i_shift, i_mask, i_len, i_scale, i_sign = (
+        wl.a_tick_mask, wl.i_shift, wl.i_mask, wl.i_len, wl.i_scale, wl.i_sign)
+    state_shift = wl.state_shift
     # E2E (protocols/e2e.toml): SENSOR gets its CRC, an ACTUATION whose CRC fails is not
     # applied (the identifier's share of each CRC is computed once)
-    assert sensor.e2e is not None and act.e2e is not None
-    s_crc_byte, a_crc_byte = sensor.e2e.crc_byte, act.e2e.crc_byte
+    s_crc_byte, a_crc_byte = wl.s_crc_byte, wl.a_crc_byte
     s_crc_shift, a_crc_shift = 8 * s_crc_byte, 8 * a_crc_byte
-    s_crc = word_crc(crc_state(sensor_id), s_crc_byte)
-    a_crc = word_crc(crc_state(act_id), a_crc_byte)
+    s_crc, a_crc = wl.s_crc, wl.a_crc
     bad_crc = 0
     perf = time.perf_counter_ns
     now_wall = time.monotonic_ns
@@ -250,7 +245,7 @@ def run_lockstep(
     drain_s = ack_timeout_s / 100  # the drive's reaction to a frame it does not answer
 
     fault_state = drive_states()["FAULT"]
-    state_mask = act.signal("state").mask
+    state_mask = wl.state_mask
 
     def is_stop(d: bytes, dlc: int) -> bool:
         """The drive's zero-current frame on entering FAULT: the amplifier applies it

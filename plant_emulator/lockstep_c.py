@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from plant_emulator.physics import Plant
-from protocols.codec import MessageCodec
+from plant_emulator.wire import WireLayout
 
 if TYPE_CHECKING:
     from plant_emulator.lockstep import TickRecord
@@ -111,16 +111,13 @@ class CBlock:
     def __init__(self, lib: ctypes.CDLL, fd: int, sensor_id: int, act_id: int,
                  cap: int = 512) -> None:
         self._run = lib.lb_run
-        sensor, act = MessageCodec("SENSOR"), MessageCodec("ACTUATION")
-        s_tick, s_pos = sensor.signal("tick"), sensor.signal("pos_m")
-        a_tick, a_i = act.signal("tick"), act.signal("i_ref_a")
-        assert sensor.e2e is not None and act.e2e is not None
-        self.wire = _Wire(fd=fd, sensor_id=sensor_id, act_id=act_id, tick_mask=s_tick.mask,
-                          pos_shift=s_pos.start, act_tick_mask=a_tick.mask, i_shift=a_i.start,
-                          i_len=a_i.length, state_shift=act.signal("state").start,
-                          sensor_crc_byte=sensor.e2e.crc_byte, act_crc_byte=act.e2e.crc_byte,
-                          pos_mask=s_pos.mask, i_mask=a_i.mask, pos_scale=s_pos.scale,
-                          i_scale=a_i.scale)
+        wl = WireLayout.of(sensor_id, act_id)
+        self.wire = _Wire(fd=fd, sensor_id=sensor_id, act_id=act_id, tick_mask=wl.tick_mask,
+                          pos_shift=wl.pos_shift, act_tick_mask=wl.a_tick_mask,
+                          i_shift=wl.i_shift, i_len=wl.i_len, state_shift=wl.state_shift,
+                          sensor_crc_byte=wl.s_crc_byte, act_crc_byte=wl.a_crc_byte,
+                          pos_mask=wl.pos_mask, i_mask=wl.i_mask, pos_scale=wl.pos_scale,
+                          i_scale=wl.i_scale)
         self.cap = cap
         self._bufs = {n: (_d * cap)() for n in ("pos_m", "enc_pos_m", "vel_m_per_s",
                                                 "current_a", "i_ref_a", "force_true_n")}

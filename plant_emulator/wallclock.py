@@ -30,11 +30,16 @@ from pathlib import Path
 import numpy as np
 
 from plant_emulator.errors import RigError
-from plant_emulator.lockstep import CAN_FRAME, Bus, Frame, LockstepResult, TickRecord
+from plant_emulator.lockstep import (
+    CAN_FRAME,
+    Bus,
+    Frame,
+    LockstepResult,
+    TickRecord,
+)
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
-from protocols.codec import MessageCodec
-from protocols.e2e import crc_state, word_crc
+from plant_emulator.wire import WireLayout
 
 
 @dataclass
@@ -252,18 +257,13 @@ def run_wallclock(
     send, recv = sock.send, sock.recv
     pack, unpack = CAN_FRAME.pack, CAN_FRAME.unpack
     sensor_id, act_id = bus.ids["SENSOR"], bus.ids["ACTUATION"]
-    sensor = MessageCodec("SENSOR")
-    act = MessageCodec("ACTUATION")
-    s_tick, s_pos = sensor.signal("tick"), sensor.signal("pos_m")
-    a_tick, a_i = act.signal("tick"), act.signal("i_ref_a")
-    tick_mask, pos_mask, pos_shift, pos_scale = s_tick.mask, s_pos.mask, s_pos.start, s_pos.scale
-    a_tick_mask, i_shift, i_mask, i_len, i_scale = (
-        a_tick.mask, a_i.start, a_i.mask, a_i.length, a_i.scale)
-    i_sign = 1 << (i_len - 1)
-    assert sensor.e2e is not None and act.e2e is not None  # E2E: protocols/e2e.toml
-    s_crc_byte, a_crc_byte = sensor.e2e.crc_byte, act.e2e.crc_byte
-    s_crc = word_crc(crc_state(sensor_id), s_crc_byte)
-    a_crc = word_crc(crc_state(act_id), a_crc_byte)
+    wl = WireLayout.of(sensor_id, act_id)  # hot-path locals from here on
+    tick_mask, pos_mask, pos_shift, pos_scale = wl.tick_mask, wl.pos_mask, wl.pos_shift, \
+        wl.pos_scale
+    a_tick_mask, i_shift, i_mask, i_len, i_scale, i_sign = (
+        wl.a_tick_mask, wl.i_shift, wl.i_mask, wl.i_len, wl.i_scale, wl.i_sign)
+    s_crc_byte, a_crc_byte = wl.s_crc_byte, wl.a_crc_byte  # E2E: protocols/e2e.toml
+    s_crc, a_crc = wl.s_crc, wl.a_crc
     now = time.monotonic_ns
     wall_clock = time.time_ns
     period = round(period_s * 1e9)
