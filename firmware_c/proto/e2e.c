@@ -18,12 +18,15 @@ uint8_t e2e_crc8(const uint8_t *data, size_t len)
 
 uint8_t e2e_frame_crc(uint32_t id, const uint8_t data[8], unsigned crc_byte)
 {
-    uint8_t reg = step(E2E_CRC8_INIT, (uint8_t)(id & 0xffu));
-    reg = step(reg, (uint8_t)((id >> 8) & 0xffu));
-    for (unsigned i = 0; i < 8u; i++) {
-        if (i != crc_byte) {
-            reg = step(reg, data[i]);
-        }
+    /* unsigned arithmetic and two plain loops: no byte truncation or skip test per step */
+    const unsigned char *t = e2e_crc8_table;
+    unsigned reg = t[(E2E_CRC8_INIT ^ id) & 0xffu];
+    reg = t[reg ^ ((id >> 8) & 0xffu)];
+    for (unsigned i = 0; i < crc_byte && i < 8u; i++) {
+        reg = t[reg ^ data[i]];
+    }
+    for (unsigned i = crc_byte + 1u; i < 8u; i++) {
+        reg = t[reg ^ data[i]];
     }
     return (uint8_t)(reg ^ E2E_CRC8_XOROUT);
 }
