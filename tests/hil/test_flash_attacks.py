@@ -25,7 +25,6 @@ import socket
 import struct
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -186,33 +185,21 @@ def test_provision_gives_each_drive_its_own_secret(drive: Drive, work: Path, mas
 
 
 class Recorder:
-    """Every frame the tester sends to the drive's request id (a raw CAN socket)."""
+    """Every frame the tester sends to the drive's request id, recorded by a process of
+    its own (data/record_requests.py)."""
 
-    def __init__(self, req_id: int) -> None:
-        self.frames: list[bytes] = []
-        self.sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
-        self.sock.setsockopt(socket.SOL_CAN_RAW, socket.CAN_RAW_FILTER,
-                             struct.pack("=II", req_id, 0x7FF))
-        self.sock.bind((CHANNEL,))
-        self.sock.settimeout(0.2)
-        self._stop = threading.Event()
-        self._t = threading.Thread(target=self._run, daemon=True)
-        self._t.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                raw = self.sock.recv(16)
-            except TimeoutError:
-                continue
-            _, dlc = struct.unpack_from("=IB", raw)
-            self.frames.append(raw[8:8 + dlc])
+    def __init__(self, req_id: int, out: Path) -> None:
+        self.out = out
+        self.proc = subprocess.Popen(
+            [sys.executable, str(Path(__file__).parent / "data" / "record_requests.py"),
+             CHANNEL, hex(req_id), str(out)], stdout=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        assert self.proc.stdout is not None
+        assert self.proc.stdout.readline().strip() == b"ready"   # bound before the flash
 
     def stop(self) -> list[bytes]:
-        self._stop.set()
-        self._t.join(5)
-        self.sock.close()
-        return self.frames
+        self.proc.terminate()
+        self.proc.wait(30)
+        return [bytes.fromhex(ln) for ln in self.out.read_text().split()]
 
 
 def _requests(frames: list[bytes]) -> list[bytes]:
@@ -235,9 +222,10 @@ def _requests(frames: list[bytes]) -> list[bytes]:
 
 
 def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master: bytes,
-                                                       fw: dict[str, Path]) -> None:
+                                                       fw: dict[str, Path],
+                                                       work: Path) -> None:
     t0 = time.monotonic()
-    rec = Recorder(protocols.frame_id("UDS_REQUEST", NODE))
+    rec = Recorder(protocols.frame_id("UDS_REQUEST", NODE), work / "session.hex")
     v2 = img_mod.build(fw["2.0.0"].read_bytes(), "2.0.0", key, rollback_counter=1)
     rep = flash_image(OPTS, v2, master=master, request_timeout_s=TIMEOUT_S,
                       boot_timeout_s=BOOT_TIMEOUT_S)
