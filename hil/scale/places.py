@@ -28,7 +28,7 @@ from hil.errors import HilError
 from hil.scenario import Scenario
 
 DEFAULT_COORDINATOR = "127.0.0.1:20408"  # labgrid's own default (LG_COORDINATOR unset)
-KEEPER_START_S = 120.0  # the keeper imports grpc and labgrid: seconds under TCG
+KEEPER_START_S = 600.0  # the keeper imports grpc and labgrid: a minute or more under TCG
 
 
 class PlaceError(HilError):

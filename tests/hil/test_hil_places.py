@@ -131,12 +131,13 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
     def start(argv: list[str], name: str) -> None:
         f = (d / f"{name}.log").open("w")
         logs.append(f)
-        procs.append(subprocess.Popen(argv, cwd=d, stdout=f, stderr=subprocess.STDOUT))
+        procs.append(subprocess.Popen(argv, cwd=d, stdout=f, stderr=subprocess.STDOUT,
+                                      env=dict(os.environ, PYTHONUNBUFFERED="1")))
 
     start([str(BIN / "labgrid-coordinator"), "-l", address], "coordinator")
     # an exporter that finds no coordinator ends: they start once it listens
     host, port = address.split(":")
-    deadline = time.monotonic() + 180
+    deadline = time.monotonic() + 600
     while True:
         assert procs[0].poll() is None, (d / "coordinator.log").read_text()
         try:
@@ -146,22 +147,21 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
             assert time.monotonic() < deadline, "the coordinator never listened"
             time.sleep(0.5)
     relay = Relay(firmware_exe, d / "rig-p-firmware.log")
-    (d / "exp-rig-p.yaml").write_text(
-        f"{POWERED[0]}:\n  ForcehilCANPort:\n    channel: {POWERED[1]}\n    node_id: 1\n"
-        "    drive: external\n  NetworkPowerPort:\n    model: simplerest\n"
-        f"    host: 'http://127.0.0.1:{relay.port}/relay/{{index}}/{{value}}'\n"
-        "    index: 0\n")
-    start([str(BIN / "labgrid-exporter"), "-c", address, "-n", "exp-rig-p",
-           str(d / "exp-rig-p.yaml")], "exp-rig-p")
     for rig, channel in RIGS.items():
         exp = f"exp-{rig}"
-        (d / f"{exp}.yaml").write_text(
-            f"{rig}:\n  ForcehilCANPort:\n    channel: {channel}\n    node_id: 1\n"
-            "    drive: spawn\n")
+        text = (f"{rig}:\n  ForcehilCANPort:\n    channel: {channel}\n    node_id: 1\n"
+                "    drive: spawn\n")
+        if rig == "rig-a":  # a second rig on the same exporter's host, with a power switch
+            text += (f"{POWERED[0]}:\n  ForcehilCANPort:\n    channel: {POWERED[1]}\n"
+                     "    node_id: 1\n    drive: external\n  NetworkPowerPort:\n"
+                     "    model: simplerest\n"
+                     f"    host: 'http://127.0.0.1:{relay.port}/relay/{{index}}/{{value}}'\n"
+                     "    index: 0\n")
+        (d / f"{exp}.yaml").write_text(text)
         start([str(BIN / "labgrid-exporter"), "-c", address, "-n", exp,
                str(d / f"{exp}.yaml")], exp)
     try:
-        deadline = time.monotonic() + 180
+        deadline = time.monotonic() + 600
         admin = None
         while admin is None:
             try:
@@ -170,8 +170,8 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(1)
-        want = {f"exp-{r}/{r}/ForcehilCANPort" for r in [*RIGS, POWERED[0]]}
-        want.add("exp-rig-p/rig-p/NetworkPowerPort")
+        want = {f"exp-{r}/{r}/ForcehilCANPort" for r in RIGS}
+        want |= {"exp-rig-a/rig-p/ForcehilCANPort", "exp-rig-a/rig-p/NetworkPowerPort"}
         while not want <= admin.resources():
             dead = [p.args for p in procs if p.poll() is not None]
             assert not dead and time.monotonic() < deadline, (admin.resources(), dead, [
@@ -182,7 +182,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> Iterato
             admin.do("add_match", rig, patterns=[f"exp-{rig}/{rig}/ForcehilCANPort"])
             admin.do("set_tags", rig, tags=["tag=forcehil", f"bus={RIGS[rig]}"])
         admin.do("add_place", "rig-p")
-        admin.do("add_match", "rig-p", patterns=["exp-rig-p/rig-p/*"])
+        admin.do("add_match", "rig-p", patterns=["exp-rig-a/rig-p/*"])
         admin.do("set_tags", "rig-p", tags=["tag=powered"])  # not in --places tag=forcehil
         yield address, admin, d, relay
     finally:
