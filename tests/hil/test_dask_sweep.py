@@ -73,7 +73,9 @@ def test_killed_worker_loses_no_case(local_reference: dict[str, Any], tmp_path: 
         ex = make_executor(cluster.scheduler_address, batch=10)
         s = run_sweep_sil(sd, tmp_path, progress=progress, executor=ex)
     assert killed.is_set()
-    assert s["workers_lost"] == 1, s
+    # at least the one killed (on a loaded machine the scheduler may also drop a worker
+    # that missed its heartbeats: lost as well, and its cases retried too)
+    assert s["workers_lost"] >= 1, s
     assert s["retried_batches"] >= 1 and s["retried_cases"] >= 10, s
     assert not [r for r in s["matrix"] if r["verdict"] == "MISSING"]
     ref = dict(local_reference)
