@@ -296,7 +296,7 @@ def test_unknown_place_is_named(lab: tuple[str, Lab, Path, Relay]) -> None:
               "--place", "rig-z", "--coordinator", address], d, "unknown")
     assert p.wait(600) == 2
     err = (d / "unknown.stderr").read_text()
-    assert "--place rig-z: unknown place (known: rig-a, rig-b)" in err, err
+    assert "--place rig-z: unknown place (known: rig-a, rig-b, rig-p)" in err, err
 
 
 def test_killed_run_releases_its_places(lab: tuple[str, Lab, Path, Relay]) -> None:
