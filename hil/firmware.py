@@ -8,16 +8,16 @@ import signal
 import subprocess
 from pathlib import Path
 
+from hil import paths
 from hil.errors import EnvironmentProblemError
 
-ROOT = Path(__file__).resolve().parent.parent
-FIRMWARE_SRC = ROOT / "firmware_c"
-BUILD_DIR = ROOT / "build" / "fw"
+FIRMWARE_SRC = paths.firmware_src()
+BUILD_DIR = paths.fw_build_dir()
 FIRMWARE_NAME = "forcehil-fw"
 
 
 def firmware_path(build: bool = True) -> Path:
-    """The firmware executable: $FORCEHIL_FIRMWARE, or the project's build (built if needed)."""
+    """The firmware executable: $FORCEHIL_FIRMWARE, or forcehil's build (built if needed)."""
     env = os.environ.get("FORCEHIL_FIRMWARE")
     if env:
         p = Path(env)
@@ -42,7 +42,8 @@ def cmake_build(build_dir: Path, target: str, options: dict[str, str] | None = N
     if not (build_dir / "CMakeCache.txt").exists():
         cfg = ["cmake", "-S", str(FIRMWARE_SRC), "-B", str(build_dir),
                "-DCMAKE_BUILD_TYPE=Release",
-               *[f"-D{k}={v}" for k, v in (options or {}).items()]]
+               *[f"-D{k}={v}" for k, v in
+                 {**paths.cmake_source_options(), **(options or {})}.items()]]
         r = subprocess.run(cfg, capture_output=True, text=True)
         if r.returncode != 0:
             raise EnvironmentProblemError(f"cmake configure of the {what} failed:\n"

@@ -16,12 +16,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from hil import paths
 from hil.scenario import Scenario
 
 PREDICTION_FILE = "prediction.json"
 PREDICTED_KINDS = ("envelope",)
 # predictions by scenario digest, shared by runs (and visible inside the test VM)
-CACHE_DIR = Path(__file__).resolve().parent.parent / "build" / "predictions"
+CACHE_DIR = paths.build_root() / "predictions"
 
 
 def needs_prediction(scn: Scenario) -> bool:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import protocols
+from hil import paths
 from hil.errors import ScenarioError
 from hil.signals import SIGNALS
 from hil.specs import SPEC_COMMON, SPEC_KINDS, SpecDef
@@ -183,7 +184,7 @@ def _unknown(path: Path, prefix: str, d: dict[str, Any], allowed: set[str]) -> N
 
 def load_scenario(path: Path | str, overrides: dict[str, Any] | None = None) -> Scenario:
     """Load and check a scenario file; ``overrides`` maps dotted keys to new values."""
-    path = Path(path)
+    path = paths.resolve_scenario(path)  # a shipped scenario by its name, too
     try:
         source = path.read_bytes()
     except OSError as e:

@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hil import paths
 from hil.errors import ScenarioError
 from hil.outcome import RunOutcome
 from hil.scenario import Scenario, load_scenario
 from hil.search import SearchDef, SearchResult, parse_search
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIO_DIR = ROOT / "scenarios"
+SCENARIO_DIR = paths.scenarios_dir()
 CHECK_KINDS = ("decreasing", "increasing")
 
 

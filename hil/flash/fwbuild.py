@@ -12,11 +12,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from hil.firmware import FIRMWARE_NAME, ROOT, cmake_build
+from hil import paths
+from hil.firmware import FIRMWARE_NAME, cmake_build
 
 
 def build_dir(version: str) -> Path:
-    return ROOT / "build" / f"fw-v{version}"
+    return paths.build_root() / f"fw-v{version}"
 
 
 def build_version(version: str) -> Path:

@@ -23,6 +23,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from hil import paths
 from hil.vcan.errors import VcanEnvironmentError
 from hil.vcan.native import (
     can_sockets_available,
@@ -107,7 +108,7 @@ def vm_dirs(cwd: Path, writable: Sequence[Path] = ()) -> tuple[list[Path], list[
     the interpreter's prefixes, the virtualenv, PYTHONPATH entries and the project root,
     where they lie below /tmp (which the guest replaces by a tmpfs).
     """
-    build = project_root() / "build"
+    build = paths.build_root()
     try:
         build.mkdir(exist_ok=True)
         wdirs = [cwd, *writable, build]
