@@ -1,22 +1,25 @@
-"""pytest plugin: HIL tests written in Python against a real rig.
+"""pytest plugin: tests of the drive written in Python, in SIL or over a real bus.
 
 Registered through the ``pytest11`` entry point, so any project with forcehil installed
-gets it::
+gets it (docs/pytest-plugin.md is its manual)::
 
     def test_force_step(hil_rig):
-        hil_rig.scenario("scenarios/paper/table1/ktn1.0_mn1.0.toml")
+        hil_rig.scenario("paper/table1/ktn1.0_mn1.0.toml")  # shipped, or beside this file
         r = hil_rig.run(0.3, force_cmd_n=0.1,
                         events=[{"at_s": 0.15, "kind": "mass", "mass_kg": 1.2}])
         assert r.verdict != "ERROR"
-        f = r.signals.get("force_true_n")
         assert r.measure({"name": "ss", "kind": "steady_state", "signal": "force_true_n",
                           "window_s": [0.25, 0.3], "expected": "ideal",
                           "tolerance_pct": 5}).outcome == "PASS"
 
-Every run starts the firmware process and the plant over SocketCAN through
-hil.run.run_scenario, exactly as `hil run` does. Tests using the rig fixtures get the
-``hil`` marker automatically (they need vcan: `python -m hil.vcan exec -- pytest -m hil`).
-Options: ``--hil-channel`` (default vcan0), ``--hil-out DIR`` (keep the run folders).
+The rig (``--hil-mode`` or the ini key ``hil_mode``):
+
+- ``sil``: the drive's C core in process (hil.sil.run_sil), no bus needed;
+- ``hil``: the firmware process and the plant over SocketCAN (hil.run.run_scenario, as
+  `hil run` does) on ``--hil-channel`` / ``hil_channel`` (default vcan0); where that
+  channel is not a CAN interface here, the rig's tests are skipped with the reason;
+- ``auto`` (default): ``hil`` where the channel is a CAN interface, else ``sil``.
+Tests that run over a bus get the ``hil`` marker. ``--hil-out DIR`` keeps the run folders.
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ if TYPE_CHECKING:  # the harness is imported on use: pytest loads this plugin ev
     from hil.specs import EvalContext, Measurement, SpecDef
 
 RIG_FIXTURES = ("hil_rig", "hil_rig_session")
-DEFAULT_SCENARIO = Path("scenarios/paper/table1/ktn1.0_mn1.0.toml")  # under the repo root
+DEFAULT_SCENARIO = Path("paper/table1/ktn1.0_mn1.0.toml")  # a shipped one (hil.paths)
+RIG_MODES = ("auto", "sil", "hil")
 TABLE_ORDER = ("scenario", "plant", "firmware")
 ARRAY_ORDER = ("events", "specs")
 
@@ -225,22 +229,34 @@ def _slug(text: str) -> str:
 
 
 class HilRig:
-    """Runs scenarios over a real rig; ``scenario()`` picks the one ``run()`` starts from."""
+    """Runs scenarios on one rig (``mode`` "sil" or "hil"); ``scenario()`` picks the one
+    ``run()`` starts from."""
 
-    def __init__(self, channel: str, out_dir: Path, root: Path | None = None) -> None:
+    def __init__(self, channel: str, out_dir: Path, root: Path | None = None,
+                 mode: str = "hil") -> None:
+        if mode not in ("sil", "hil"):
+            raise ValueError(f"rig mode must be sil or hil, got {mode!r}")
         self.channel = channel
         self.out_dir = out_dir
-        self.root = root if root is not None else Path(__file__).resolve().parent.parent
+        self.root = root  # relative scenario paths are tried here first (the test's folder)
+        self.mode = mode
         self._table: dict[str, Any] | None = None
         self._runs = 0
 
+    def resolve(self, src: Path | str) -> Path:
+        """A scenario path: absolute, else beside the test (``root``), else from the working
+        folder, else a shipped scenario (``paper/...``; see hil.paths.resolve_scenario)."""
+        from hil.paths import resolve_scenario
+
+        p = Path(src)
+        if not p.is_absolute() and self.root is not None and (self.root / p).exists():
+            return self.root / p
+        return resolve_scenario(p)
+
     def scenario(self, src: Path | str | dict[str, Any], **sets: Any) -> Scenario:
-        """Start from a scenario file (relative paths from the repository root too) or a
-        table; ``sets``: dotted keys with '__' for '.', e.g. plant__mass_kg=0.9."""
-        if not isinstance(src, dict):
-            p = Path(src)
-            src = p if p.exists() or p.is_absolute() else self.root / p
-        table = scenario_table(src)
+        """Start from a scenario file (see ``resolve``) or a table; ``sets``: dotted keys
+        with '__' for '.', e.g. plant__mass_kg=0.9."""
+        table = scenario_table(src if isinstance(src, dict) else self.resolve(src))
         self._table = build_table(table, sets={k.replace("__", "."): v
                                                for k, v in sets.items()})
         return build_scenario(self._table, self.out_dir / "scenario.toml")
@@ -249,7 +265,11 @@ class HilRig:
             events: list[dict[str, Any]] | None = None,
             specs: list[dict[str, Any]] | None = None, name: str | None = None,
             ack_timeout_s: float | None = None) -> HilResult:
+        """One run from the scenario picked last (the default one if none): its duration,
+        a force step at 0, added events, specs that replace the scenario's. The run folder
+        holds trace.mcap, summary.json and the scenario.toml that `hil run` reruns."""
         from hil.run import run_scenario
+        from hil.sil import run_sil
 
         if self._table is None:
             self.scenario(DEFAULT_SCENARIO)
@@ -264,17 +284,71 @@ class HilRig:
         path = out / "scenario.toml"
         path.write_text(to_toml(raw))  # to rerun it with `hil run`
         scn = build_scenario(raw, path)
-        outcome = run_scenario(scn, out, channel=self.channel, ack_timeout_s=ack_timeout_s)
+        if self.mode == "sil":
+            outcome = run_sil(scn, out).outcome
+        else:
+            outcome = run_scenario(scn, out, channel=self.channel,
+                                   ack_timeout_s=ack_timeout_s)
         return HilResult(scn, raw, out, outcome)
 
 
 # --- pytest hooks and fixtures -------------------------------------------------------------
 
 def pytest_addoption(parser: pytest.Parser) -> None:
-    g = parser.getgroup("hil", "forcehil HIL rig")
-    g.addoption("--hil-channel", default="vcan0", help="SocketCAN channel (default vcan0)")
+    g = parser.getgroup("hil", "forcehil rig")
+    g.addoption("--hil-mode", default=None, choices=RIG_MODES,
+                help="sil (no bus), hil (over --hil-channel; skipped where it is not a CAN "
+                "interface) or auto: hil where the channel is a CAN interface, else sil "
+                "(default: the ini key hil_mode, else auto)")
+    g.addoption("--hil-channel", default=None,
+                help="SocketCAN channel of the hil rig (default: the ini key hil_channel, "
+                "else vcan0)")
     g.addoption("--hil-out", default=None, type=Path,
                 help="keep the run folders (trace.mcap, summary.json) under this folder")
+    parser.addini("hil_mode", "forcehil rig: auto, sil or hil (as --hil-mode)", default="auto")
+    parser.addini("hil_channel", "SocketCAN channel of the hil rig (as --hil-channel)",
+                  default="vcan0")
+
+
+@dataclass(frozen=True)
+class RigChoice:
+    """The rig a session's tests get: the mode asked for, the one run, and why."""
+
+    asked: str
+    mode: str  # "sil", "hil", or "none" (hil asked for, no bus here: the tests skip)
+    channel: str
+    why: str
+
+
+def choose_rig(asked: str, channel: str) -> RigChoice:
+    """``asked`` (auto, sil, hil) on this machine: is ``channel`` a CAN interface here?"""
+    if asked not in RIG_MODES:
+        raise pytest.UsageError(f"hil_mode = {asked!r}: must be one of {', '.join(RIG_MODES)}")
+    if asked == "sil":
+        return RigChoice(asked, "sil", channel, "asked for sil")
+    from hil.vcan.native import can_sockets_available, interface_is_can
+
+    if not can_sockets_available():
+        why = f"no SocketCAN channel {channel!r} here: this kernel has no PF_CAN sockets"
+    elif not interface_is_can(channel):
+        why = f"no SocketCAN channel {channel!r} here: not a CAN interface"
+    else:
+        return RigChoice(asked, "hil", channel, f"{channel} is a CAN interface")
+    if asked == "hil":
+        return RigChoice(asked, "none", channel, f"--hil-mode hil: {why} (bring it up, e.g. "
+                         "`ip link add dev vcan0 type vcan`, run through `python -m hil.vcan "
+                         "exec -- pytest`, or use --hil-mode sil)")
+    return RigChoice(asked, "sil", channel, f"auto: {why}, so sil")
+
+
+def _rig_choice(config: pytest.Config) -> RigChoice:
+    choice = getattr(config, "_forcehil_rig", None)
+    if choice is None:
+        asked = config.getoption("--hil-mode") or str(config.getini("hil_mode")).strip()
+        channel = config.getoption("--hil-channel") or str(config.getini("hil_channel")).strip()
+        choice = choose_rig(asked or "auto", channel or "vcan0")
+        config._forcehil_rig = choice  # type: ignore[attr-defined]
+    return choice
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -282,17 +356,36 @@ def pytest_configure(config: pytest.Config) -> None:
                             "`python -m hil.vcan exec`")
 
 
+def pytest_report_header(config: pytest.Config) -> str:
+    c = _rig_choice(config)
+    return f"forcehil rig: {c.mode} ({c.why})"
+
+
 @pytest.hookimpl(tryfirst=True)  # before conftest hooks that act on the hil marker
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    for item in items:
-        names = getattr(item, "fixturenames", ())
-        if any(f in names for f in RIG_FIXTURES) and item.get_closest_marker("hil") is None:
+    uses_rig = [i for i in items if any(f in getattr(i, "fixturenames", ()) for f in RIG_FIXTURES)]
+    if not uses_rig or _rig_choice(config).mode == "sil":
+        return
+    for item in uses_rig:  # over a bus: the hil marker selects or deselects them (-m hil)
+        if item.get_closest_marker("hil") is None:
             item.add_marker(pytest.mark.hil)
 
 
 @pytest.fixture(scope="session")
+def hil_mode(pytestconfig: pytest.Config) -> str:
+    """The rig the session runs: "sil" or "hil" (from --hil-mode / the ini key hil_mode;
+    auto picks hil where the channel is a CAN interface). Where hil was asked for and the
+    bus is not here, the tests that use it are skipped with the reason."""
+    c = _rig_choice(pytestconfig)
+    if c.mode == "none":
+        pytest.skip(c.why)
+    return c.mode
+
+
+@pytest.fixture(scope="session")
 def hil_channel(pytestconfig: pytest.Config) -> str:
-    return str(pytestconfig.getoption("--hil-channel"))
+    """The SocketCAN channel of the hil rig (--hil-channel / hil_channel, default vcan0)."""
+    return _rig_choice(pytestconfig).channel
 
 
 def _out(config: pytest.Config, fallback: Path, sub: str) -> Path:
@@ -302,21 +395,41 @@ def _out(config: pytest.Config, fallback: Path, sub: str) -> Path:
 
 @pytest.fixture(scope="session")
 def hil_firmware() -> Path:
-    """The firmware executable, built once if needed."""
+    """The firmware executable (hil rig), built once into forcehil's build folder if
+    needed; $FORCEHIL_FIRMWARE names another."""
     from hil.firmware import firmware_path
 
     return firmware_path(build=True)
 
 
+def _prepare(mode: str) -> None:
+    """Build what the rig runs once, before its first test's clock starts."""
+    if mode == "sil":
+        from hil.sil import library_path
+
+        library_path()
+    else:
+        from hil.firmware import firmware_path
+
+        firmware_path(build=True)
+
+
 @pytest.fixture
-def hil_rig(request: pytest.FixtureRequest, tmp_path: Path, hil_channel: str,
-            hil_firmware: Path) -> Iterator[HilRig]:
-    """A rig for one test; its runs go to the test's tmp_path (or --hil-out)."""
-    yield HilRig(hil_channel, _out(request.config, tmp_path, request.node.name))
+def hil_rig(request: pytest.FixtureRequest, tmp_path: Path, hil_mode: str,
+            hil_channel: str) -> Iterator[HilRig]:
+    """A rig for one test, in the session's mode (``hil_mode``). Relative scenario paths
+    are found beside the test file first, then among the shipped scenarios. Its runs go
+    to the test's tmp_path (or under --hil-out)."""
+    _prepare(hil_mode)
+    yield HilRig(hil_channel, _out(request.config, tmp_path, request.node.name),
+                 root=request.path.parent, mode=hil_mode)
 
 
 @pytest.fixture(scope="session")
 def hil_rig_session(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
-                    hil_channel: str, hil_firmware: Path) -> Iterator[HilRig]:
-    """One rig shared by the session's tests (runs numbered in order)."""
-    yield HilRig(hil_channel, _out(request.config, tmp_path_factory.mktemp("hil"), "session"))
+                    hil_mode: str, hil_channel: str) -> Iterator[HilRig]:
+    """One rig shared by the session's tests (runs numbered in order); relative scenario
+    paths are found from the working folder, then among the shipped scenarios."""
+    _prepare(hil_mode)
+    yield HilRig(hil_channel, _out(request.config, tmp_path_factory.mktemp("hil"), "session"),
+                 mode=hil_mode)

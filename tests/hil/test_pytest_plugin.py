@@ -1,5 +1,6 @@
 """The pytest plugin's parts that need no CAN: scenarios from Python values, measure()
-on synthetic signals, the automatic hil marker."""
+on synthetic signals, the rig's choice (sil, hil, a skip that says why), the hil marker,
+scenario paths beside the test file, a SIL run through the fixture."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hil import paths
 from hil.errors import ScenarioError
 from hil.pytest_plugin import (
     DEFAULT_SCENARIO,
@@ -16,18 +18,18 @@ from hil.pytest_plugin import (
     HilRig,
     build_scenario,
     build_table,
+    choose_rig,
     scenario_table,
     to_toml,
 )
 from hil.signals import RunSignals
 
-ROOT = Path(__file__).resolve().parents[2]
 pytest_plugins = ["pytester"]
 
 
 @pytest.fixture
 def table() -> dict:
-    return scenario_table(ROOT / DEFAULT_SCENARIO)
+    return scenario_table(paths.scenarios_dir() / DEFAULT_SCENARIO)
 
 
 def test_table_of_a_child_file_has_its_base_merged(table: dict) -> None:
@@ -93,19 +95,83 @@ def test_measure_on_synthetic_signals(table: dict, tmp_path: Path) -> None:
         r.measure({"name": "x", "kind": "stable", "signal": "nope"})
 
 
-def test_rig_paths_relative_to_the_repository(tmp_path: Path) -> None:
-    rig = HilRig("vcan0", tmp_path)
-    scn = rig.scenario(DEFAULT_SCENARIO, firmware__mass_rfob_kg=1.2)
+def test_rig_paths_beside_the_test_then_shipped(tmp_path: Path) -> None:
+    rig = HilRig("vcan0", tmp_path, root=tmp_path)
+    scn = rig.scenario(DEFAULT_SCENARIO, firmware__mass_rfob_kg=1.2)  # a shipped one
     assert scn.firmware["mass_rfob_kg"] == 1.2
+    shipped = (paths.scenarios_dir() / DEFAULT_SCENARIO).resolve()
+    assert rig.resolve("scenarios" / DEFAULT_SCENARIO).resolve() == shipped
+    mine = tmp_path / DEFAULT_SCENARIO.name  # the test's own file wins over a shipped one
+    mine.write_text("")
+    assert rig.resolve(DEFAULT_SCENARIO.name) == mine
+    with pytest.raises(ScenarioError, match=r"nope\.toml: cannot read"):
+        rig.scenario("nope.toml")
 
 
-def test_rig_fixture_tests_get_the_hil_marker(pytester: pytest.Pytester) -> None:
-    pytester.makepyfile("""
-        def test_uses_rig(hil_rig):
-            pass
+@pytest.mark.parametrize(("asked", "bus", "mode"), [
+    ("auto", True, "hil"), ("auto", False, "sil"), ("sil", True, "sil"),
+    ("hil", True, "hil"), ("hil", False, "none")])
+def test_rig_choice(monkeypatch: pytest.MonkeyPatch, asked: str, bus: bool, mode: str) -> None:
+    import hil.vcan.native as native  # a mock bus: this unit test decides what the host has
 
-        def test_plain():
-            pass
-    """)
-    r = pytester.runpytest_subprocess("--collect-only", "-q", "-m", "hil")
+    monkeypatch.setattr(native, "can_sockets_available", lambda: True)
+    monkeypatch.setattr(native, "interface_is_can", lambda name: bus and name == "vcan3")
+    c = choose_rig(asked, "vcan3")
+    assert c.mode == mode
+    if mode == "none":  # the skip's reason names the channel and the ways out
+        assert "'vcan3'" in c.why and "--hil-mode sil" in c.why
+
+
+def test_rig_choice_rejects_a_bad_ini_mode() -> None:
+    with pytest.raises(pytest.UsageError, match="hil_mode = 'fast'"):
+        choose_rig("fast", "vcan0")
+
+
+def test_rig_mode_checked() -> None:
+    with pytest.raises(ValueError, match="sil or hil"):
+        HilRig("vcan0", Path("."), mode="auto")
+
+
+RIG_TEST = """
+    def test_uses_rig(hil_rig):
+        pass
+
+    def test_plain():
+        pass
+"""
+
+
+def test_rig_tests_get_the_hil_marker_over_a_bus(pytester: pytest.Pytester) -> None:
+    pytester.makepyfile(RIG_TEST)
+    r = pytester.runpytest_subprocess("--collect-only", "-q", "-m", "hil", "--hil-mode", "hil")
     r.stdout.fnmatch_lines(["*test_uses_rig*", "*1/2 tests collected (1 deselected)*"])
+    r = pytester.runpytest_subprocess("--collect-only", "-q", "-m", "hil", "--hil-mode", "sil")
+    r.stdout.fnmatch_lines(["*no tests collected (2 deselected)*"])
+
+
+def test_hil_asked_without_the_bus_skips_with_the_reason(pytester: pytest.Pytester) -> None:
+    pytester.makepyfile(RIG_TEST)
+    pytester.makeini("[pytest]\nhil_mode = hil\nhil_channel = nosuch9\n")
+    r = pytester.runpytest_subprocess("-rs")
+    r.stdout.fnmatch_lines(["forcehil rig: none (--hil-mode hil: *nosuch9*",
+                            "SKIPPED*--hil-mode hil: *nosuch9*--hil-mode sil*"])
+    r.assert_outcomes(passed=1, skipped=1)
+
+
+def test_a_sil_run_through_the_fixture_with_a_scenario_beside_the_test(
+        pytester: pytest.Pytester) -> None:
+    table = build_table(scenario_table(paths.scenarios_dir() / DEFAULT_SCENARIO), name="mine")
+    pytester.path.joinpath("mine.toml").write_text(to_toml(table))  # no base: stands alone
+    pytester.makepyfile(test_sil="""
+        def test_step(hil_rig, hil_mode):
+            assert hil_mode == "sil"
+            scn = hil_rig.scenario("mine.toml")
+            assert scn.name == "mine"
+            r = hil_rig.run(0.05, force_cmd_n=0.1)
+            assert r.error is None, r.error
+            assert r.trace_path.is_file()
+            f = r.signals.get("force_true_n")
+            assert len(f.t_s) == 500 and f.values[-1] > 0.01  # it pushed
+    """)
+    r = pytester.runpytest_subprocess("--hil-mode", "sil", "-p", "no:cacheprovider")
+    r.assert_outcomes(passed=1)
