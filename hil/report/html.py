@@ -1,4 +1,12 @@
-"""report.html: one self-contained page per suite; figures are PNG files beside it."""
+"""report.html: one self-contained page per suite; figures are PNG files beside it.
+
+PNGs rather than Plotly or Vega-Lite: the page opens offline, from a CI artifact or an
+e-mail, with no script to load (a trace's 10 kHz signals as JSON would make a page of
+megabytes per run), and a figure looks the same everywhere. A reader who wants to zoom
+clicks a figure for the full-size PNG, or opens the run's trace.mcap in Foxglove
+(foxglove/forcehil-layout.json). tests/hil/test_report_browser.py opens the page in
+Chromium.
+"""
 
 from __future__ import annotations
 
@@ -31,6 +39,7 @@ td.num { text-align: right; font-family: monospace; }
 .PASS, .HOLDS { color: #1a7f37; font-weight: bold; }
 .FAIL, .UNSET, .ERROR, .DOES-NOT-HOLD { color: #cf222e; font-weight: bold; }
 .MEASURED { color: #57606a; }
+img { max-width: 100%; }
 figure { margin: 1em 0 2em; } figcaption { font-size: 85%; color: #555; }
 """
 
@@ -54,9 +63,11 @@ def _outcome(o: Any) -> str:
     return f'<span class="{_e(o.replace(" ", "-"))}">{_e(o)}</span>'
 
 
-def _table(head: list[str], rows: list[list[str]], num_cols: set[int] | None = None) -> str:
+def _table(head: list[str], rows: list[list[str]], num_cols: set[int] | None = None,
+           table_id: str = "") -> str:
     num_cols = num_cols or set()
-    out = ["<table>", "<tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
+    out = [f'<table id="{_e(table_id)}">' if table_id else "<table>",
+           "<tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
     for r in rows:
         out.append("<tr>" + "".join(
             f'<td class="num">{c}</td>' if i in num_cols else f"<td>{c}</td>"
@@ -164,7 +175,7 @@ def table2_rows(suite: SuiteData) -> list[list[str]]:
 
 def _figure_html(fig: Figure, base: Path) -> str:
     rel = fig.path.relative_to(base).as_posix()
-    return (f'<figure><img src="{_e(rel)}" alt="{_e(fig.title)}">'
+    return (f'<figure><a href="{_e(rel)}"><img src="{_e(rel)}" alt="{_e(fig.title)}"></a>'
             f"<figcaption>{_e(fig.title)}. {_e(fig.caption)}</figcaption></figure>")
 
 
@@ -176,7 +187,7 @@ def render(suite: SuiteData, figures: list[Figure]) -> str:
         parts.append(f"<p>{_e(suite.description)}</p>")
     parts += ["<h2>Verdicts</h2>", _table(
         ["scenario", "spec", "measured", "predicted", "limit", "verdict"],
-        verdict_rows(suite), {2, 3})]
+        verdict_rows(suite), {2, 3}, "verdicts")]
     if suite.checks:
         parts += ["<h2>Suite checks and claims</h2>", _table(
             ["name", "type", "what", "values", "outcome", "why"], check_rows(suite))]
