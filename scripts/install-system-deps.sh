@@ -8,11 +8,12 @@
 #   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 #                        the Cortex-M4F port (make mcu) and its tests under QEMU (make test-mcu)
 #   softhsm2             a PKCS#11 token for the test of `hil image sign --pkcs11-module`
+#   chromium             the headless browser that opens report.html (tests/hil/test_report_browser.py)
 # The VM's kernel package is fetched into a cache by `python -m hil.vcan prepare`.
 set -euo pipefail
 need=()
 for pkg in cmake gcc make qemu-system-x86 busybox-static iproute2 procps libsodium-dev clang libclang-rt-14-dev cppcheck \
-    gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm softhsm2; do
+    gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm softhsm2 chromium; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 [ ${#need[@]} -eq 0 ] && exit 0

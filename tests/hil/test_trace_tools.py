@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
+from hil.trace import format as fmt
 from hil.trace.diff import DEFAULT_TOLERANCES, diff
 from hil.trace.export import write_csv
 from hil.trace.model import open_trace
@@ -94,9 +95,17 @@ def test_the_foxglove_layout_names_real_topics_and_fields(runs: tuple[Path, Path
         assert any(p.endswith("." + want) for p in paths), want
     for p in paths:
         topic, _, field = p.rpartition(".")
+        if topic == fmt.TRUTH_TOPIC and field in fmt.TRUTH_OPTIONAL:
+            continue  # the synthetic runs here have no drive state; the real loops do
         assert field in trace.records_head(topic), p
-    assert cfg["RosOut!log"]["topicToRender"] == "/hil/log"
-    assert cfg["RawMessages!events"]["topicPath"] == "/scenario/events"
+    assert cfg["RosOut!log"]["topicToRender"] == fmt.LOG_TOPIC
+    assert cfg["RawMessages!events"]["topicPath"] == fmt.EVENTS_TOPIC
+    # the verdicts, the frames and the drive state have panels of their own
+    assert cfg["Table!verdicts"]["topicPath"] == fmt.VERDICTS_TOPIC
+    assert cfg["RawMessages!frames"]["topicPath"] == fmt.frames_topic("vcan0")
+    assert [p["value"] for p in cfg["StateTransitions!drive"]["paths"]] == [
+        f"{fmt.TRUTH_TOPIC}.drive_state"]
+    assert "drive_state" in fmt.TRUTH_OPTIONAL
 
     def panels(node: object) -> list[str]:
         if isinstance(node, str):
