@@ -11,7 +11,7 @@ MCU_PORT := firmware_c/port/stm32g474
 FUZZ_SECONDS ?= 600
 
 .PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
-	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu mcu-tick design-figures test-wheel
+	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu mcu-tick design-figures test-wheel docs
 
 setup: system-deps venv firmware
 
@@ -34,7 +34,7 @@ firmware: system-deps
 paper: setup
 	$(PY) -m hil.cli suite paper --out runs/paper
 
-test: setup lint static test-c test-mcu fuzz-smoke test-py test-wheel test-hil
+test: setup lint docs static test-c test-mcu fuzz-smoke test-py test-wheel test-hil
 
 lint:
 	$(PY) -m ruff check .
@@ -94,6 +94,10 @@ fuzz: fuzz-build
 
 test-py: venv
 	$(PY) -m pytest -q -rs -m "not hil" tests
+
+# The manual (mkdocs.yml): a broken link or anchor fails the build
+docs: venv
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build  # not -q: it hides the warnings strict fails on
 
 # The built wheel in a fresh venv, outside the repository: a SIL run of a shipped
 # scenario, its trace verified, the example project's tests (examples/pytest-project)

@@ -1,0 +1,64 @@
+"""mkdocs hook: the reference pages made from the registries at build time, so that they
+are never a copy: spec kinds (hil.specs.SPEC_KINDS), signals (hil.signals.SIGNALS), drive
+parameters (protocols/params.toml through protocols.load_params). Named in mkdocs.yml."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mkdocs.structure.files import File, Files
+
+
+def _row(cells: list[str]) -> str:
+    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+
+def _keys(keys: frozenset[str]) -> str:
+    return ", ".join(f"`{k}`" for k in sorted(keys)) or "-"
+
+
+def specs_page() -> str:
+    from hil.signals import SIGNALS
+    from hil.specs import SPEC_COMMON, SPEC_KINDS
+
+    out = ["# Spec kinds and signals", "",
+           "Generated from `hil.specs.SPEC_KINDS` and `hil.signals.SIGNALS` when the site is "
+           "built. A `[[specs]]` table in a scenario file names a `kind` below and its keys; "
+           f"every kind also takes {_keys(SPEC_COMMON)}. A spec without a limit is "
+           "`MEASURED`: reported, never a verdict.", "",
+           "## Spec kinds", "",
+           _row(["kind", "required keys", "optional keys", "default signal"]),
+           _row(["---"] * 4)]
+    for name, k in SPEC_KINDS.items():
+        out.append(_row([f"`{name}`", _keys(k.required), _keys(k.optional),
+                         f"`{k.default_signal}`"]))
+    out += ["", "## Signals", "", "What a spec's `signal` (and `truth`, `input`) may name.", "",
+            _row(["signal", "from", "unit", "what"]), _row(["---"] * 4)]
+    for name, (src, unit, doc) in SIGNALS.items():
+        out.append(_row([f"`{name}`", src, unit or "-", doc]))
+    return "\n".join(out) + "\n"
+
+
+def params_page() -> str:
+    from protocols import load_params
+
+    out = ["# Drive parameters", "",
+           "Generated from `protocols/params.toml` when the site is built: the names a "
+           "scenario's `[firmware]` table takes, the UDS data identifiers `hil param` reads "
+           "and writes, their units and ranges. A value outside its range is refused by the "
+           "scenario loader and, with a UDS negative response, by the drive.", "",
+           _row(["parameter", "DID", "kind", "unit", "min", "max", "default", "what"]),
+           _row(["---"] * 8)]
+    for p in load_params().values():
+        out.append(_row([f"`{p.name}`", f"0x{p.did:04X}", p.kind, p.unit or "-",
+                         f"{p.min:g}", f"{p.max:g}", f"{p.default:g}", p.doc]))
+    return "\n".join(out) + "\n"
+
+
+PAGES = {"reference/specs.md": specs_page, "reference/params.md": params_page}
+
+
+def on_files(files: Files, config: Any) -> Files:
+    for uri, make in PAGES.items():
+        files.append(File.generated(config, uri, content=make()))
+    return files
