@@ -55,8 +55,11 @@ def cmake_build(build_dir: Path, target: str, options: dict[str, str] | None = N
 
 
 def build_firmware(build_dir: Path = BUILD_DIR, sanitize: bool = False) -> None:
-    """Configure (once) and build the firmware with CMake; quiet when up to date."""
-    cmake_build(build_dir, FIRMWARE_NAME, {"FORCEHIL_SANITIZE": "ON" if sanitize else "OFF"})
+    """Configure (once) and build the firmware and the bus listener a HIL run records
+    with (can_spool: an installed forcehil has no `make firmware`); quiet when up to date."""
+    opts = {"FORCEHIL_SANITIZE": "ON" if sanitize else "OFF"}
+    cmake_build(build_dir, FIRMWARE_NAME, opts)
+    cmake_build(build_dir, "can_spool", opts, what="bus listener")
 
 
 class FirmwareProcess:

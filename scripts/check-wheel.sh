@@ -18,7 +18,8 @@ whl=$(ls "$work"/dist/forcehil-*.whl)
 step "built $(basename "$whl"), $(( $(stat -c %s "$whl") / 1024 )) KiB"
 
 "$py" -m venv "$work/venv"
-"$work/venv/bin/pip" install -q -c "$repo/constraints.txt" "$whl" pytest
+# --no-compile: byte-compiling scipy and matplotlib is most of an install's time here
+"$work/venv/bin/pip" install -q --no-compile -c "$repo/constraints.txt" "$whl" pytest
 step "installed into a fresh venv"
 
 # outside the repository, with a cache of its own (the user's would be ~/.cache/forcehil)
@@ -35,6 +36,16 @@ step "hil run --mode sil: $(grep -c PASS "$work/run.log") specs PASS"
 "$work/venv/bin/hil" trace verify "$work/run/trace.mcap" > "$work/verify.log" 2>&1 \
   || { cat "$work/verify.log"; exit 1; }
 step "hil trace verify: $(tail -1 "$work/verify.log")"
+
+# HIL needs vcan, which this machine may not have: build what a HIL run starts, from the
+# shipped sources, and see it is there
+"$work/venv/bin/python" - <<'PY'
+from hil.firmware import firmware_path
+from hil.recorder.spool import spool_tool
+fw = firmware_path()
+assert fw.is_file() and spool_tool().is_file(), (fw, spool_tool())
+PY
+step "the firmware and the bus listener built from the shipped sources"
 
 cp -r "$repo/examples/pytest-project" "$work/example"
 (cd "$work/example" && "$work/venv/bin/python" -m pytest -q -p no:cacheprovider -rs) \
