@@ -31,3 +31,4 @@ nav:
   - Reference:
       - Spec kinds and signals: reference/specs.md
       - Drive parameters: reference/params.md
+      - Trace topics and schemas: reference/trace.md

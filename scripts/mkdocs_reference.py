@@ -55,7 +55,45 @@ def params_page() -> str:
     return "\n".join(out) + "\n"
 
 
-PAGES = {"reference/specs.md": specs_page, "reference/params.md": params_page}
+def _schema_rows(topic: str, schema: dict[str, Any]) -> list[str]:
+    props = schema.get("properties", {})
+    fields = ", ".join(f"`{k}`" for k in props) or "-"
+    return [_row([f"`{topic}`", f"`{schema.get('title', '')}`", fields])]
+
+
+def trace_page() -> str:
+    from hil.trace import format as f
+    from protocols import drive_states
+    from protocols.codec import MessageCodec
+
+    bus = "BUS"
+    out = ["# Trace topics and schemas", "",
+           "Generated from `hil.trace.format`, the one home of the trace format, when the site "
+           f"is built. `{bus}` is the run's bus (`vcan0`, `sil`, ...). Every message is JSON "
+           "with a JSON Schema.", "",
+           _row(["topic", "schema", "fields"]), _row(["---"] * 3)]
+    out += _schema_rows(f.frames_topic(bus), f.FRAME_SCHEMA)
+    for m in f.DECODED_MESSAGES:
+        out += _schema_rows(f.decoded_topic(bus, m), f.decoded_schema(
+            m, [s.name for s in MessageCodec(m).signals]))
+    out += _schema_rows(f.TRUTH_TOPIC, f.truth_schema(drive_states()))
+    out += _schema_rows(f.TELEMETRY_TOPIC, f.telemetry_schema())
+    out += _schema_rows(f.EVENTS_TOPIC, f.EVENT_SCHEMA)
+    out += _schema_rows(f.VERDICTS_TOPIC, f.VERDICT_SCHEMA)
+    out += _schema_rows(f.LOG_TOPIC, f.LOG_SCHEMA)
+    out += ["", f"`drive_state` in `{f.TRUTH_TOPIC}` is optional (not every loop has it).", "",
+            "## Metadata records and attachments", "",
+            _row(["name", "what"]), _row(["---"] * 2),
+            _row([f"`{f.META_NAME}`", "the run's metadata"]),
+            _row([f"`{f.BUS_META_NAME}`", "the bus listener's figures, when it recorded the bus"]),
+            _row([f"`{f.LOOP_META_NAME}`", "the tick loop's own counters"]),
+            _row([f"`{f.RECOVERY_META_NAME}`", "what a recovered trace came from and lost"]),
+            _row([f"`{f.DBC_ATTACHMENT}` (attachment)", "the CAN database the run used"])]
+    return "\n".join(out) + "\n"
+
+
+PAGES = {"reference/specs.md": specs_page, "reference/params.md": params_page,
+         "reference/trace.md": trace_page}
 
 
 def on_files(files: Files, config: Any) -> Files:
