@@ -18,7 +18,7 @@ whl=$(ls "$work"/dist/forcehil-*.whl)
 step "built $(basename "$whl"), $(( $(stat -c %s "$whl") / 1024 )) KiB"
 
 "$py" -m venv "$work/venv"
-# --no-compile: byte-compiling scipy and matplotlib is most of an install's time here
+# --no-compile: byte-compiling scipy and matplotlib costs a third of the install here
 "$work/venv/bin/pip" install -q --no-compile -c "$repo/constraints.txt" "$whl" pytest
 step "installed into a fresh venv"
 
