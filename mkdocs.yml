@@ -25,7 +25,18 @@ validation:
     not_found: warn
 nav:
   - Home: index.md
+  - Running scenarios and suites: running.md
   - The pytest plugin: pytest-plugin.md
+  - Traces: trace.md
+  - The tick and the bus: drive-and-bus.md
+  - Real drives: hardware.md
+  - Flashing and keys: flashing.md
+  - SIL, wall-clock mode and benchmarks: benchmarks.md
+  - Faults and fuzzing: faults.md
+  - E2E-protected control frames: e2e.md
+  - Security and keys: security.md
+  - Beyond one machine: scale-out.md
+  - The vcan VM: vm.md
   - Designing the parameters: design.md
   - Architecture: architecture.md
   - Reference:
