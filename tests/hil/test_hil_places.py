@@ -281,7 +281,7 @@ def test_place_held_by_someone_else_is_refused_then_waited_for(
         p = _hil(["suite", str(suite), "--out", str(d / "waited"), "--runs-only",
                   "--place", "rig-a", "--coordinator", address, "--wait", "300"], d, "waited")
         threading.Timer(20.0, alice, ("release",)).start()
-        assert p.wait(600) == 0, (d / "waited.stderr").read_text()
+        assert p.wait(1200) == 0, (d / "waited.stderr").read_text()
         md = json.loads((d / "waited" / "tiny" / "step" / "summary.json").read_text())
         assert md["metadata"]["labgrid_place"] == "rig-a"
     finally:
@@ -305,7 +305,7 @@ def test_killed_run_releases_its_places(lab: tuple[str, Lab, Path, Relay]) -> No
               "--place", "rig-b", "--coordinator", address], d, "killed",
              start_new_session=True)
     try:
-        deadline = time.monotonic() + 300
+        deadline = time.monotonic() + 900  # the keeper imports labgrid: minutes under TCG
         while admin.holder("rig-b") is None:
             assert p.poll() is None, (d / "killed.stderr").read_text()
             assert time.monotonic() < deadline
