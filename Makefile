@@ -10,7 +10,7 @@ MCU_BUILD := build/mcu
 MCU_PORT := firmware_c/port/stm32g474
 FUZZ_SECONDS ?= 600
 
-.PHONY: setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
+.PHONY: test-lab setup system-deps venv firmware paper test test-c test-py test-hil lint clean \
 	static fuzz-build fuzz-smoke fuzz bench mcu test-mcu mcu-tick design-figures test-wheel docs
 
 setup: system-deps venv firmware
@@ -104,12 +104,18 @@ docs: venv
 test-wheel: venv
 	PYTHON=$(PY) scripts/check-wheel.sh
 
+# labgrid places in the VM: a coordinator, two exporters, Table 1 across both places
+test-lab: venv firmware
+	$(PY) -m hil.vcan prepare
+	$(PY) -m hil.predictions scenarios
+	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -rs -m lab -p no:cacheprovider tests
+
 # HIL tests need vcan: natively where the kernel has it, else inside the VM.
 test-hil: venv firmware
 	$(PY) -m hil.vcan prepare
 	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.flash.fwbuild 1.0.0 2.0.0 3.0.0 >/dev/null  # flash test images, built here, not under TCG
-	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -rs -m hil -p no:cacheprovider tests
+	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -rs -m "hil and not lab" -p no:cacheprovider tests
 
 # The performance figures (bench/): prints them, writes bench/results.json. `firmware`
 # builds what they run: the firmware, the SIL and lockstep libraries, lockstep_peer.

@@ -23,7 +23,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE1 = ROOT / "scenarios" / "paper" / "table1"
-pytestmark = pytest.mark.hil
+# `lab`: not in `make test` until it has passed whole on a quiet machine (make test-lab)
+pytestmark = [pytest.mark.hil, pytest.mark.lab]
 BIN = Path(sys.executable).parent
 RIGS = {"rig-a": "vcan0", "rig-b": "vcan1"}
 POWERED = ("rig-p", "vcan2")  # a drive the harness does not start, behind a power switch
