@@ -263,13 +263,7 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
             check_header(image, old)
         use_drive_secret(c, secret, master)
         ts = time.monotonic()
-        for step, sess in (("DiagnosticSessionControl extended", 3),
-                           ("DiagnosticSessionControl programming", 2)):
-            try:
-                c.change_session(sess)
-            except Exception as e:
-                _fail(step, e)
-        unlock(c)
+        _programming_session(c)
         steps["session_security_s"] = time.monotonic() - ts
         ts = time.monotonic()
         try:
@@ -357,19 +351,24 @@ def text_progress(stream=sys.stderr) -> Progress:
     return show
 
 
+def _programming_session(c: udsoncan.client.Client) -> None:
+    """Extended, then programming session, then SecurityAccess: what a download needs."""
+    for step, sess in (("DiagnosticSessionControl extended", 3),
+                       ("DiagnosticSessionControl programming", 2)):
+        try:
+            c.change_session(sess)
+        except Exception as e:
+            _fail(step, e)
+    unlock(c)
+
+
 def push_key_update(opts: BusOptions, update: bytes, *, secret: bytes | None = None,
                     master: bytes | None = None, request_timeout_s: float = 5.0) -> KeyState:
     """Send a signed key update (programming session, SecurityAccess); returns the key
     list the drive then holds. Raises KeyUpdateRefusedError with the drive's verdict."""
     with uds_client(opts, secret, request_timeout_s) as c:
         use_drive_secret(c, secret, master)
-        for step, sess in (("DiagnosticSessionControl extended", 3),
-                           ("DiagnosticSessionControl programming", 2)):
-            try:
-                c.change_session(sess)
-            except Exception as e:
-                _fail(step, e)
-        unlock(c)
+        _programming_session(c)
         try:
             status = _routine_status(c.start_routine(RID["update_keys"], update))
         except Exception as e:
