@@ -51,6 +51,7 @@ TIMEOUT_S = 15.0      # per request: TCG on a shared machine
 BOOT_TIMEOUT_S = 120.0
 BOARD = img_mod.DEFAULT_BOARD_ID
 SOL_CAN_ISOTP, CAN_ISOTP_OPTS, CAN_ISOTP_TX_PADDING = 106, 1, 0x004
+SLOT_BYTES = 512 * 1024  # BOARD_SLOT_SIZE of the Linux port
 
 
 class Drive:
@@ -92,7 +93,10 @@ class Drive:
                 time.sleep(0.3)
 
     def flash_hash(self) -> str:
-        return hashlib.sha256(self.flash.read_bytes()).hexdigest()
+        """Of the two image slots, the end of the flash file (port/linux/boot_stage.h). The
+        metadata sectors before them change on purpose when an attack is refused: the
+        SecurityAccess attempt counter survives resets there."""
+        return hashlib.sha256(self.flash.read_bytes()[-2 * SLOT_BYTES:]).hexdigest()
 
 
 @pytest.fixture(scope="module")
@@ -268,7 +272,7 @@ def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master
     for r, a in answers:
         if r[0] in (0x31, 0x34, 0x36, 0x37):
             assert a[0] == 0x7F and a[2] in (0x33, 0x24), (r[:4].hex(), a.hex())
-    assert drive.flash_hash() == before, "the replay wrote nothing"
+    assert drive.flash_hash() == before, "the replay wrote no image"
     assert drive.wait_up(OPTS) == "2.0.0"
     assert _try_key(OPTS, security.derive_secret(master, _device_id())) == 0   # attempts reset
     print(f"replay row: flash {t_flash:.1f} s, replay {time.monotonic() - t0 - t_flash:.1f} s")

@@ -25,6 +25,7 @@ from hil.flash.client import flash_image
 from hil.flash.fwbuild import build_version
 from hil.flash.params import apply_params, read_params, write_params
 from hil.flash.uds import BusOptions, uds_client
+from protocols.codec import MessageCodec
 
 pytestmark = pytest.mark.hil
 
@@ -188,9 +189,9 @@ def test_params_over_uds(drive: Drive) -> None:
         assert ei.value.response.code == 0x31
         # ENABLED: a FORCE command, then a write is refused
         with can.Bus(interface="socketcan", channel=CHANNEL) as bus:
-            db = protocols.load_db()
-            data = db.encode_message("COMMAND", {"mode": 1, "clear_fault": 0, "seq": 1,
-                                                 "force_cmd_n": 0.0})
+            # through the project's codec: COMMAND carries its E2E CRC (protocols/e2e.toml)
+            cmd = MessageCodec("COMMAND", NODE)
+            data = cmd.encode({"mode": 1, "clear_fault": 0, "seq": 1, "force_cmd_n": 0.0})
             bus.send(can.Message(arbitration_id=protocols.frame_id("COMMAND", NODE), data=data,
                                  is_extended_id=False))
             time.sleep(0.5)
@@ -198,8 +199,7 @@ def test_params_over_uds(drive: Drive) -> None:
             with pytest.raises(uexc.NegativeResponseException) as ei:
                 c.write_data_by_identifier(0x2104, 0.9)
             assert ei.value.response.code == 0x22
-            data = db.encode_message("COMMAND", {"mode": 0, "clear_fault": 0, "seq": 2,
-                                                 "force_cmd_n": 0.0})
+            data = cmd.encode({"mode": 0, "clear_fault": 0, "seq": 2, "force_cmd_n": 0.0})
             bus.send(can.Message(arbitration_id=protocols.frame_id("COMMAND", NODE), data=data,
                                  is_extended_id=False))
 
