@@ -258,6 +258,8 @@ def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master
             if r[0] == 0x11:
                 break       # the recorded ECUReset: the drive would only restart
             s.send(r)
+            if len(r) > 1 and r[0] == 0x3E and r[1] & 0x80:
+                continue    # a TesterPresent the client sent with no answer asked for
             while True:
                 a = s.recv(4095)
                 if not (a[0] == 0x7F and a[2] == 0x78):
