@@ -248,7 +248,8 @@ def test_replay_of_a_recorded_flash_session_is_refused(drive: Drive, key, master
                      struct.pack("=IIBBBB", CAN_ISOTP_TX_PADDING, 0, 0, 0xCC, 0, 0))
         s.bind((CHANNEL, protocols.frame_id("UDS_RESPONSE", NODE),
                 protocols.frame_id("UDS_REQUEST", NODE)))
-        s.settimeout(TIMEOUT_S)
+        # a session change may restart the drive into its boot stage: as long as a boot
+        s.settimeout(BOOT_TIMEOUT_S)
         blocks = 0
         for r in reqs:
             if r[0] == 0x36:
