@@ -422,10 +422,10 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
     c = res.cols
     pos_raw_m = np.rint(c[ENC] / 1e-11) * 1e-11
     s_codec, a_codec = MessageCodec("SENSOR", node), MessageCodec("ACTUATION", node)
-    sensor = _pack(s_codec, {"tick": ticks & s_codec.signal("tick").mask, "pos_m": pos_raw_m})
+    sensor = _pack(s_codec, {"tick": ticks & TICK_MASK, "pos_m": pos_raw_m})
     state = c[STATE].astype(np.int64)  # as each ACTUATION carried it
     act = _pack(a_codec, {
-        "tick": ticks & a_codec.signal("tick").mask, "i_ref_a": c[IREF],
+        "tick": ticks & TICK_MASK, "i_ref_a": c[IREF],
         "saturated": (np.abs(c[IREF]) >= float(scn.firmware["i_max_a"]) - 1e-7)
         & (state == ENABLED), "state": state})
     tt = telemetry_ticks(scn, n)

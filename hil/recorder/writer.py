@@ -204,8 +204,6 @@ class RunRecorder:
         if len(r):
             self.last_s = ticks[-1] * period
             self._frontier = max(self._frontier, tick_ns(ticks[-1]))
-        if n:
-            self._frontier = max(self._frontier, tick_ns(frames[-1].tick))
         self._seq[ch_f], self._seq[ch_t] = seq_f, seq_t
         self.counts[self._topics["frames"]] += n
         self.counts[self._topics["truth"]] += len(r)
