@@ -115,6 +115,24 @@ def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
                        "id?)") from None
 
 
+class _Phases:
+    """Where a run's wall time went (summary.json metrics.timings_s; a suite sums them):
+    each mark is the time since the previous one."""
+
+    def __init__(self, t0: float) -> None:
+        self._last = t0
+        self.spent: dict[str, float] = {}
+
+    def mark(self, name: str) -> None:
+        now = time.monotonic()
+        self.spent[name] = self.spent.get(name, 0.0) + now - self._last
+        self._last = now
+
+    def done(self) -> dict[str, float]:
+        self.mark("other_s")
+        return {k: round(v, 4) for k, v in self.spent.items()}
+
+
 class TickLoop(Protocol):
     """How a HIL run's ticks are paced: called as run_lockstep is; its own figures go into
     summary.json's metrics."""
@@ -171,6 +189,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     result = None
     last_status: dict[str, float] | None = None
     t_wall0 = time.monotonic()
+    clock = _Phases(t_wall0)
     loop = loop or LockstepLoop()
     metadata = run_metadata(scn, mode=loop.mode, firmware=str(exe) if exe else "external",
                             channel=channel, in_vm=in_vm, drive=drive, **extra_metadata)
@@ -202,13 +221,16 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                         else _meet_external_drive(bus, channel, scn.node_id, wait_s, why_not))
                 metadata["firmware_version"] = (
                     f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
+                clock.mark("start_s")  # the drive up and IDLE
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
                                   attachments={scn.path.name: scn.source}, listen=channel)
                 timeline = scn.timeline()
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
+                clock.mark("recorder_start_s")
                 params_written = _set_params(channel, scn, 10.0 if in_vm else 2.0)
+                clock.mark("params_s")
                 rec.log(0.0, "info", f"firmware parameters set over UDS: "
                         f"{len(params_written)} written ({', '.join(params_written) or 'none'}),"
                         f" all {len(scn.firmware)} read back equal")
@@ -231,6 +253,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                                                 frames,
                                       ack_timeout_s=ack_timeout_s, on_block=flush,
                                       alive=None if fw is None else fw.why_dead, stop=stop)
+                clock.mark("loop_s")
                 if result.error is None:
                     for w in scn.notes + plant_warnings(plant):
                         rec.log(scn.duration_s, "warning", w)
@@ -286,6 +309,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec.events(timeline.fired, scn.period_s)
             if error is None:
                 partial = rec.snapshot()
+                clock.mark("recorder_catch_up_s")  # the writer has all ticks written
                 ctx = EvalContext(prediction=predictions.prepare(scn, out_dir),
                                   counters=partial.counters, status=partial.status,
                                   stale_actuations=0 if result is None
@@ -293,6 +317,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 measurements = evaluate_all(scn, run_signals(scn.period_s, record,
                                                              partial.telemetry), ctx)
                 rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
+                clock.mark("specs_s")
             else:
                 rec.log(len(record) * scn.period_s, "error", str(error))
         except RigError as e:
@@ -302,6 +327,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec.log(len(record) * scn.period_s, "error", str(error))
         try:
             rec_result = rec.finish()  # written anew from the journal if the recorder died
+            clock.mark("trace_finish_s")
         except RigError as e:
             error = error or RunError("recorder", str(e))
             measurements = []
@@ -324,6 +350,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         "bus_faults": None if result is None or result.faults is None
         else result.faults.to_dict(),
         **loop.metrics(),
+        "timings_s": clock.done(),
     }
     return RunRecord(
         scn, out_dir, loop.mode, metadata, error, measurements, metrics, plant,

@@ -30,6 +30,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs)")
     p.add_argument("--no-report", action="store_true", help="skip the JUnit and HTML reports")
     add_bus_args(p)
+    p.add_argument("--parallel", type=int, default=0, metavar="N",
+                   help="scenarios at a time, each on its own vcan (vcan0..): default one "
+                   "per CPU; 1 runs them one after another on --channel")
     g = p.add_argument_group("labgrid places (instead of --channel; docs/scale-out.md)")
     g.add_argument("--place", action="append", metavar="NAME",
                    help="run on this labgrid place (repeat for more: runs in parallel)")
@@ -48,6 +51,9 @@ def run(args: argparse.Namespace) -> int:
     from hil.search import predicted_boundary
     from hil.suite import find_suites, load_suite
 
+    since = time.time()
+    host: dict[str, float] = {}
+    t = time.monotonic()
     suites = [load_suite(p) for p in find_suites(args.suite)]  # all checked before any run
     check_disk([s for suite in suites for s in suite.scenarios]
                + [sd.probe_scenario(sd.lo) for suite in suites for sd in suite.searches
@@ -60,11 +66,21 @@ def run(args: argparse.Namespace) -> int:
                 f = args.out / suite.name / sd.name / "predicted.json"
                 f.parent.mkdir(parents=True, exist_ok=True)
                 f.write_text(json.dumps(predicted_boundary(sd)))
+    host["predictions"] = time.monotonic() - t
+    t = time.monotonic()
     code = run_where_vcan(args, [args.out])
     if code is None:  # vcan is here
         code = _run_suites(args, suites)
+        host["runs"] = time.monotonic() - t
+    else:
+        host["VM (boot and runs)"] = time.monotonic() - t
     if not (args.no_report or args.runs_only or os.environ.get("FORCEHIL_IN_VM") == "1"):
+        t = time.monotonic()
         _reports(args, suites)
+        host["reports"] = time.monotonic() - t
+    if not args.runs_only:
+        from hil.report.phases import phase_table
+        print("\n" + phase_table(host, args.out, since))
     return code
 
 
@@ -109,7 +125,26 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
                 bar.close()
                 print("interrupted", file=sys.stderr)
                 return 130
-        for scn in suite.scenarios if lease is None else []:
+        buses = _parallel_buses(args, len(suite.scenarios)) if lease is None else []
+        if len(buses) > 1:
+            from hil.parallel import run_parallel
+
+            def finished(name: str, channel: str, o: RunOutcome, b: Progress = bar) -> None:
+                nonlocal done
+                done += 1
+                m = o.summary["metrics"]
+                b.update(done, f"{name} on {channel}: {o.verdict} ({m['ticks']} ticks)")
+
+            def ticking(name: str, k: int, n: int, b: Progress = bar) -> None:
+                b.detail(f"{name}: tick {k}/{n} ({k / n * 100:.0f} %)")
+
+            outcomes = run_parallel(suite.scenarios, out, [
+                dataclasses.replace(target, channel=c) for c in buses], finished, ticking)
+            if any(o.summary.get("interrupted") for o in outcomes.values()):
+                bar.close()
+                print("interrupted", file=sys.stderr)
+                return 130
+        for scn in suite.scenarios if lease is None and len(buses) <= 1 else []:
             bar.update(done, f"{scn.name}: starting the rig")
             o = run_in(scn, out / scn.name, dataclasses.replace(
                 target, progress=_run_progress(bar, scn.name)))
@@ -158,6 +193,21 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
         print(f"\ntraces: {out}/<scenario>/trace.mcap\nsummary: {out / 'suite.json'}\n")
         worst = max(worst, code)
     return worst
+
+
+def _parallel_buses(args: argparse.Namespace, n_scenarios: int) -> list[str]:
+    """The buses a suite's scenarios share: vcan0, vcan1, ... (those the harness made) up
+    to --parallel (default: one per CPU), when the drives are the harness's own; else the
+    one channel given."""
+    want = args.parallel or os.cpu_count() or 1
+    if (args.drive != "spawn" or args.channel != "vcan0" or want <= 1 or n_scenarios <= 1):
+        return [args.channel]
+    buses = []
+    for i in range(min(want, n_scenarios)):
+        if not Path(f"/sys/class/net/vcan{i}").exists():
+            break
+        buses.append(f"vcan{i}")
+    return buses or [args.channel]
 
 
 def _run_progress(bar: Any, name: str) -> Callable[[int, int], None]:

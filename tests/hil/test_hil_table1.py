@@ -89,3 +89,30 @@ def test_scenario_parameters_went_to_the_drive_over_uds(table1):
     assert "kt_rfob_n_per_a" in summary["parameters"]["firmware_written_over_uds"]
     logs = [m["message"] for m in messages(run / "trace.mcap", "/hil/log")]
     assert any("parameters set over UDS" in x and "read back equal" in x for x in logs)
+
+
+def test_runs_side_by_side_measure_what_a_run_alone_does(table1, tmp_path):
+    """The suite ran its scenarios two at a time (one per VM CPU, each on its own vcan);
+    lockstep keeps virtual time, so a run alone gives the same measurements to the bit."""
+    code, out, stdout = table1
+    assert code == 0, stdout
+    channels = {json.loads((out / n / "summary.json").read_text())["metadata"]["channel"]
+                for n in ("table1_ktn0.8_mn0.8", "table1_ktn1.0_mn1.0", "table1_ktn1.2_mn1.2")}
+    assert len(channels) > 1, channels  # they did run side by side
+    name = "table1_ktn1.0_mn1.0"
+    r = subprocess.run([sys.executable, "-m", "hil.cli", "run",
+                        str(ROOT / "scenarios" / "paper" / "table1" / f"{name}.toml"),
+                        "--out", str(tmp_path / name)], capture_output=True, text=True,
+                       cwd=ROOT, timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    alone = json.loads((tmp_path / name / "summary.json").read_text())["measurements"]
+    in_suite = json.loads((out / name / "summary.json").read_text())["measurements"]
+    assert [(m["name"], m["value"]) for m in alone] == [(m["name"], m["value"])
+                                                        for m in in_suite]
+
+
+def test_suite_prints_where_its_time_went(table1):
+    _, _, stdout = table1
+    tail = stdout[stdout.index("\ntime: "):]
+    for phase in ("predictions", "runs: 9", "loop", "params", "recorder_catch_up", "specs"):
+        assert phase in tail, tail
