@@ -13,9 +13,13 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil.outcome import RunOutcome
 from hil.scenario import Scenario
+
+if TYPE_CHECKING:
+    from hil.live import LiveServer
 
 MODES = ("lockstep", "wallclock", "sil")
 
@@ -30,6 +34,8 @@ class RunTarget:
     node_id: int | None = None  # overrides the scenario's
     # called as ticks go by (ticks done, ticks planned), HIL only: a suite's live progress
     progress: Callable[[int, int], None] | None = field(default=None, compare=False)
+    # --live: the hil.live.LiveServer the run's topics go to as they are written
+    live: LiveServer | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -44,11 +50,12 @@ def run(scn: Scenario, out_dir: Path, target: RunTarget = HIL_DEFAULT) -> RunOut
         scn = dataclasses.replace(scn, node_id=target.node_id)
     if target.mode == "sil":
         from hil.sil import run_sil
-        return run_sil(scn, out_dir).outcome
+        return run_sil(scn, out_dir, live=target.live).outcome
     if target.mode == "wallclock":
         from hil.wallclock_run import run_scenario_wallclock
         return run_scenario_wallclock(scn, out_dir, channel=target.channel,
-                                      drive=target.drive, progress=target.progress)
+                                      drive=target.drive, progress=target.progress,
+                                      live=target.live)
     from hil.run import run_scenario
     return run_scenario(scn, out_dir, channel=target.channel, drive=target.drive,
-                        progress=target.progress)
+                        progress=target.progress, live=target.live)

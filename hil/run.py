@@ -9,7 +9,7 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from hil import predictions
 from hil.errors import RunError
@@ -34,6 +34,9 @@ from plant_emulator.lockstep import (
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import drive_states
+
+if TYPE_CHECKING:
+    from hil.live import LiveServer
 
 IDLE = drive_states()["IDLE"]
 
@@ -162,7 +165,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  ack_timeout_s: float | None = None, quiet: bool = False,
                  loop: TickLoop | None = None, drive: str = "spawn",
                  progress: Callable[[int, int], None] | None = None,
-                 metadata: dict[str, str] | None = None) -> RunOutcome:
+                 metadata: dict[str, str] | None = None,
+                 live: LiveServer | None = None) -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
     ``loop`` paces the ticks (default LockstepLoop; hil.wallclock_run's by the clock). ``drive``:
     "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
@@ -224,7 +228,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 clock.mark("start_s")  # the drive up and IDLE
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
-                                  attachments={scn.path.name: scn.source}, listen=channel)
+                                  attachments={scn.path.name: scn.source}, listen=channel,
+                                  tap=None if live is None else live.tap(scn.name))
                 timeline = scn.timeline()
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")

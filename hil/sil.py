@@ -16,7 +16,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from plant_emulator.timeline import Timeline
 from protocols import drive_states, frame_id, load_params, tick_mask
 from protocols.codec import MessageCodec
 from protocols.e2e import crc_state, crc_table, load_e2e
+
+if TYPE_CHECKING:
+    from hil.live import LiveServer
 
 LIB_NAME = "libforcehil_sil.so"
 SIL_TARGET = "forcehil_core_shared"
@@ -512,7 +515,8 @@ class SilOutcome:
 
 
 def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
-            prediction: dict[str, Any] | None = None) -> SilOutcome:
+            prediction: dict[str, Any] | None = None,
+            live: LiveServer | None = None) -> SilOutcome:
     """One SIL run: summary.json (and trace.mcap) like hil.run.run_scenario writes."""
     from hil import predictions
 
@@ -546,7 +550,8 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         frames = synth_frames(scn, res, wall0_ns)
         rec = RunRecorder(out_dir / "trace.mcap", bus="sil", node_id=scn.node_id,
                           period_s=scn.period_s, metadata=metadata,
-                          attachments={scn.path.name: scn.source})
+                          attachments={scn.path.name: scn.source},
+                          tap=None if live is None else live.tap(scn.name))
         rec.log(0.0, "info", f"sil run {scn.name}: {scn.n_ticks} ticks of "
                 f"{scn.period_s * 1e6:g} us, core {version}")
         tr = res.record()
@@ -564,6 +569,8 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         else:
             rec.log(res.n_ticks * scn.period_s, "error", str(error))
         counts = rec.finish().counts
+        if rec.tap is not None:
+            rec.tap.close()
         timings["trace_s"] = time.monotonic() - t2
     n_done = 0 if res is None else res.n_ticks
     metrics: dict[str, Any] = {

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.outcome import RunOutcome
 from hil.run import run_scenario
@@ -21,6 +21,9 @@ from plant_emulator.lockstep import Bus, Frame, TickRecord
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from plant_emulator.wallclock import WallclockResult, realtime_setup, run_wallclock
+
+if TYPE_CHECKING:
+    from hil.live import LiveServer
 
 
 class WallclockLoop:
@@ -56,10 +59,11 @@ def run_scenario_wallclock(scn: Scenario, out_dir: Path, *, channel: str = "vcan
                            fifo: bool = False, lock_memory: bool = False,
                            cpu: int | None = None, deadline_frac: float = 0.8,
                            drive: str = "spawn",
-                           progress: Callable[[int, int], None] | None = None) -> RunOutcome:
+                           progress: Callable[[int, int], None] | None = None,
+                           live: LiveServer | None = None) -> RunOutcome:
     loop = WallclockLoop(scn.period_s, fifo=fifo, lock_memory=lock_memory, cpu=cpu,
                          deadline_frac=deadline_frac)
     if loop.rt.refused:
         print(f"hil run: wallclock: {loop.rt.text()}", flush=True)
     return run_scenario(scn, out_dir, channel=channel, loop=loop, drive=drive,
-                        progress=progress)
+                        progress=progress, live=live)

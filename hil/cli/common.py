@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +40,32 @@ def add_bus_args(p: argparse.ArgumentParser, drive: bool = True) -> None:
     p.add_argument("--runs-only", action="store_true", help=argparse.SUPPRESS)
 
 
+def add_live_arg(p: argparse.ArgumentParser) -> None:
+    from hil.live import DEFAULT_HOST, DEFAULT_PORT
+
+    p.add_argument("--live", nargs="?", const=str(DEFAULT_PORT), default=None,
+                   metavar="[HOST:]PORT",
+                   help="serve the run's topics to Foxglove as they are written, on "
+                   f"ws://HOST:PORT (default {DEFAULT_HOST}:{DEFAULT_PORT}; docs/traces.md)")
+
+
+@contextlib.contextmanager
+def live_server(args: argparse.Namespace) -> Iterator[Any]:
+    """The --live server for the command's runs (None without --live); its totals at the end."""
+    if getattr(args, "live", None) is None:
+        yield None
+        return
+    from hil.live import LiveServer, parse_address
+
+    server = LiveServer(*parse_address(args.live))
+    print(f"live: open Foxglove on {server.url} (Open connection, Foxglove WebSocket)",
+          flush=True)
+    try:
+        yield server
+    finally:
+        print(server.close().line(), flush=True)
+
+
 def scenario_sets(args: argparse.Namespace) -> dict[str, Any]:
     """--set pairs, and --node-id as scenario.node_id (range-checked by the loader)."""
     sets = parse_sets(getattr(args, "set", []))
@@ -60,9 +88,13 @@ def run_where_vcan(args: argparse.Namespace, writable: list[Path]) -> int | None
         import atexit
         atexit.register(cm.__exit__, None, None, None)
         return None
+    from hil.errors import EnvironmentProblemError
     if mode == "none":
-        from hil.errors import EnvironmentProblemError
         raise EnvironmentProblemError(why)
+    if getattr(args, "live", None) is not None:
+        raise EnvironmentProblemError(
+            "--live: this kernel has no vcan, so the run would go to the test VM, which has "
+            "no network to serve a viewer from; use --mode sil, or a host with vcan")
     for w in writable:
         w.mkdir(parents=True, exist_ok=True)
     argv = [sys.executable, "-m", "hil.cli", *sys.argv[1:]]

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
-from hil.cli.common import add_bus_args, run_where_vcan, scenario_sets
+from hil.cli.common import add_bus_args, add_live_arg, live_server, run_where_vcan, scenario_sets
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -18,6 +19,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                    help="lockstep HIL over CAN (default), sil: the C core in process (no "
                    "CAN), wallclock: HIL paced by the clock")
     add_bus_args(p)
+    add_live_arg(p)
     p.set_defaults(func=run)
 
 
@@ -29,6 +31,9 @@ def run(args: argparse.Namespace) -> int:
     from hil.scenario import check_disk, load_scenario
 
     scn = load_scenario(args.scenario, scenario_sets(args))  # bad input: exit 2, nothing started
+    if args.live is not None:
+        from hil.live import parse_address
+        parse_address(args.live)
     check_disk([scn], args.out)
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
@@ -37,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
         code = run_where_vcan(args, [args.out])
         if code is not None:
             return code
-    outcome = run_scenario_in(scn, args.out, target)
+    with live_server(args) as live:
+        outcome = run_scenario_in(scn, args.out, dataclasses.replace(target, live=live))
     print(verdict_table([outcome]))
     for w in outcome.summary.get("warnings", []):
         print(f"warning: {w}")

@@ -17,9 +17,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil.cli.common import add_bus_args, run_where_vcan
+from hil.cli.common import add_bus_args, add_live_arg, live_server, run_where_vcan
 
 if TYPE_CHECKING:
+    from hil.live import LiveServer
     from hil.outcome import RunOutcome
     from hil.scale.places import PlaceLease
 
@@ -29,6 +30,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("suite", help="suite name (e.g. paper) or path")
     p.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs)")
     p.add_argument("--no-report", action="store_true", help="skip the JUnit and HTML reports")
+    add_live_arg(p)
     add_bus_args(p)
     p.add_argument("--parallel", type=int, default=0, metavar="N",
                    help="scenarios at a time, each on its own vcan (vcan0..): default one "
@@ -55,6 +57,9 @@ def run(args: argparse.Namespace) -> int:
     host: dict[str, float] = {}
     t = time.monotonic()
     suites = [load_suite(p) for p in find_suites(args.suite)]  # all checked before any run
+    if args.live is not None:
+        from hil.live import parse_address
+        parse_address(args.live)
     check_disk([s for suite in suites for s in suite.scenarios]
                + [sd.probe_scenario(sd.lo) for suite in suites for sd in suite.searches
                   for _ in range(sd.probes)], args.out)
@@ -87,12 +92,12 @@ def run(args: argparse.Namespace) -> int:
 def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[type-arg]
     from hil.scale.places import held
 
-    with held(args) as lease:
-        return _run_suites_on(args, suites, lease)
+    with held(args) as lease, live_server(args) as live:
+        return _run_suites_on(args, suites, lease, live)
 
 
 def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-arg]
-                   lease: PlaceLease | None) -> int:
+                   lease: PlaceLease | None, live: LiveServer | None = None) -> int:
     from hil.modes import RunTarget
     from hil.modes import run as run_in
     from hil.report import checks_table, verdict_table
@@ -101,7 +106,8 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
     from hil.suite import evaluate_checks, write_suite_summary
 
     # --node-id applies to every run of the suite, the search's probes too
-    target = RunTarget("lockstep", args.channel, args.drive, args.node_id)
+    # --live: the runs on this host, one server for all (runs on labgrid places are not served)
+    target = RunTarget("lockstep", args.channel, args.drive, args.node_id, live=live)
     if lease is not None:  # searches probe one after another: on the first place
         from hil.scale.places import run_on_places
         first = lease.places[0]

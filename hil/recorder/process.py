@@ -15,7 +15,7 @@ import time
 import weakref
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.journal import JournalWriter, journal_path, read_journal, spool_path
 from hil.recorder.listener import BusListener, BusTimeline
@@ -26,6 +26,9 @@ from plant_emulator.lockstep import (
     Frame,
     TickRecord,
 )
+
+if TYPE_CHECKING:
+    from hil.live import LiveTap
 
 # writer ignores SIGTERM and may be blocked sending a reply nobody reads, and
 # multiprocessing's exit handler would join it forever. A run always finishes its recorder;
@@ -55,9 +58,11 @@ class RecorderProcess:
     the listener's spool (rebuild()).
     """
 
-    def __init__(self, path: Path, *, listen: str | None = None, **kwargs: Any) -> None:
+    def __init__(self, path: Path, *, listen: str | None = None, tap: LiveTap | None = None,
+                 **kwargs: Any) -> None:
         """``listen``: a SocketCAN channel to record every frame of from its own socket
-        (the frames passed to feed() are then not used); returns once it listens."""
+        (the frames passed to feed() are then not used); returns once it listens. ``tap``:
+        --live's, in the recorder process, where the messages are (not in the journal)."""
         self.path = path
         self.listener: BusListener | None = None
         self._journal: JournalWriter | None = None
@@ -74,7 +79,7 @@ class RecorderProcess:
                 raise RigError("recorder", f"cannot write the run's journal: {e}") from e
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, spool, kwargs),
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, path, spool, kwargs, tap),
                                  daemon=False,
                                  name="forcehil-recorder")
         self._proc.start()
@@ -367,14 +372,14 @@ class _Recording:
 
 
 def _serve(conn: Connection, parent_end: Connection, path: Path, spool: Path | None,
-           kwargs: dict[str, Any]) -> None:
+           kwargs: dict[str, Any], tap: LiveTap | None = None) -> None:
     parent_end.close()  # else the pipe never reads EOF when the harness dies
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     rec: RunRecorder | None = None
     core: _Recording | None = None
     try:
-        rec = RunRecorder(path, **kwargs)
+        rec = RunRecorder(path, tap=tap, **kwargs)
         core = _Recording(rec, None if spool is None else SpoolReader(spool), kwargs["node_id"])
         if spool is not None:
             conn.send(("ok", None))
@@ -407,6 +412,8 @@ def _serve(conn: Connection, parent_end: Connection, path: Path, spool: Path | N
     finally:
         if core is not None and core.spool is not None:
             core.spool.close()
+        if tap is not None:
+            tap.close()
 
 
 def rebuild(trace: Path, out: Path | None = None, note: str | None = None,

@@ -58,8 +58,11 @@ WRITER_NICE = 10
 
 class RunRecorder:
     def __init__(self, path: Path, *, bus: str, node_id: int, period_s: float,
-                 metadata: dict[str, str], attachments: dict[str, bytes]) -> None:
+                 metadata: dict[str, str], attachments: dict[str, bytes],
+                 tap: Any = None) -> None:
         self.path = path
+        self.tap = tap  # hil.live.LiveTap: sees each channel and message as it is written
+        self._tapped: dict[int, tuple[list[int], list[bytes]]] = {}
         self.bus = bus
         self.period_ns = period_s * 1e9
         self.period_s = period_s
@@ -112,10 +115,12 @@ class RunRecorder:
 
     # -- writing ---------------------------------------------------------------------
     def _reg(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
-        sid = self._w.register_schema(name=name, encoding="jsonschema",
-                                      data=json.dumps(schema).encode())
+        data = json.dumps(schema).encode()
+        sid = self._w.register_schema(name=name, encoding="jsonschema", data=data)
         self._ch[key] = self._w.register_channel(topic=topic, message_encoding="json",
                                                  schema_id=sid)
+        if self.tap is not None:
+            self.tap.channel(self._ch[key], topic, "json", name, "jsonschema", data)
         self.counts[topic] = 0
         self._topics[key] = topic
 
@@ -128,9 +133,11 @@ class RunRecorder:
         ch = self._ch[key]
         seq = self._seq.get(ch, 0)
         self._seq[ch] = seq + 1
-        self._w.add_message(channel_id=ch, log_time=log_ns,
-                            data=json.dumps(msg, separators=(",", ":")).encode(),
+        data = json.dumps(msg, separators=(",", ":")).encode()
+        self._w.add_message(channel_id=ch, log_time=log_ns, data=data,
                             publish_time=log_ns if pub_ns is None else pub_ns, sequence=seq)
+        if self.tap is not None:
+            self.tap.messages(ch, (log_ns,), (data,))
         self.counts[self._topics[key]] += 1
 
     def _later(self, key: str, log_ns: int, msg: dict[str, Any]) -> None:
@@ -151,7 +158,7 @@ class RunRecorder:
         prefix a crash leaves behind, holds all topics up to its time."""
         # The per-tick messages are formatted from templates: json.dumps of nested dicts
         # costs three times as much, and the recorder is the slowest part of a VM run.
-        add = self._w.add_message
+        add = self._w.add_message if self.tap is None else self._tapped_add
         tick_ns = self.tick_ns
         ch_f, ch_t = self._ch["frames"], self._ch["truth"]
         seq_f, seq_t = self._seq.get(ch_f, 0), self._seq.get(ch_t, 0)
@@ -205,17 +212,33 @@ class RunRecorder:
             self.last_s = ticks[-1] * period
             self._frontier = max(self._frontier, tick_ns(ticks[-1]))
         self._seq[ch_f], self._seq[ch_t] = seq_f, seq_t
+        if self.tap is not None:
+            for ch in list(self._tapped):
+                self._tap_flush(ch)
         self.counts[self._topics["frames"]] += n
         self.counts[self._topics["truth"]] += len(r)
+
+    def _tapped_add(self, ch: int, t: int, data: bytes, pub: int, seq: int) -> None:
+        self._w.add_message(ch, t, data, pub, seq)
+        times, datas = self._tapped.setdefault(ch, ([], []))
+        times.append(t)
+        datas.append(data)
+        if len(times) >= 256:  # a SIL block is the whole run: the viewer gets it as it goes
+            self._tap_flush(ch)
+
+    def _tap_flush(self, ch: int) -> None:
+        times, datas = self._tapped.pop(ch)
+        self.tap.messages(ch, times, datas)
 
     def _flagged_frame(self, fr: Frame, t: int, seq: int) -> None:
         ident, ext, rtr, err = split_id(fr.can_id)
         doc = {"header": {"stamp": stamp(t), "frame_id": self.bus}, "id": ident,
                "is_rtr": rtr, "is_extended": ext, "is_error": err, "dlc": len(fr.data),
                "data": list(fr.data)}
-        self._w.add_message(channel_id=self._ch["frames"], log_time=t, sequence=seq,
-                            data=json.dumps(doc, separators=(",", ":")).encode(),
-                            publish_time=fr.wall_ns)
+        data = json.dumps(doc, separators=(",", ":")).encode()
+        # through the tap's batch of the block, so the viewer gets the frames in order
+        add = self._w.add_message if self.tap is None else self._tapped_add
+        add(self._ch["frames"], t, data, fr.wall_ns, seq)
         if err:  # what the controller said goes on the events topic, where a reader looks
             self.error_frames += 1
             self._put("events", t, {"t_s": t / 1e9, "kind": "can_error",
