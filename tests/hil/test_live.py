@@ -19,6 +19,7 @@ from hil.live import LiveServer, parse_address
 from hil.scenario import load_scenario
 from hil.sil import run_sil
 from hil.trace.format import TELEMETRY_TOPIC, TRUTH_TOPIC, frames_topic
+from protocols import frame_id
 from tests.hil.foxglove_client import Viewer
 
 REPO = Path(__file__).resolve().parents[2]
@@ -75,21 +76,22 @@ def test_sil_trace_same_with_a_viewer(tmp_path: Path) -> None:
     assert len(got) == len(in_trace) or stats.thinned > 0  # all, or the thinning counted
 
     assert watched.keys() == alone.keys() == first.keys()
+    ctrl_id = frame_id("TELEMETRY_CTRL", scn.node_id)
     for topic in alone:
         w, a, f = watched[topic], alone[topic], first[topic]
         # the same messages with the same log times on every channel
         assert [t for t, _p, _d in w] == [t for t, _p, _d in a] == [t for t, _p, _d in f]
-        # and the same payloads, but where two runs without a viewer differ already: the
-        # tick's measured execution time (telemetry's exec_time_us, and the frame with it)
-        for (_, _, dw), (_, _, da), (_, _, df) in zip(w, a, f, strict=True):
+        # and the same payloads, but for what two runs without a viewer differ in already:
+        # the tick's measured execution time (telemetry's exec_time_us, bytes 6-7 of its
+        # TELEMETRY_CTRL frame)
+        for (_, _, dw), (_, _, da) in zip(w, a, strict=True):
+            jw, ja = json.loads(dw), json.loads(da)
             if topic == TELEMETRY_TOPIC:
-                dw, da = (json.loads(d) for d in (dw, da))
-                dw.pop("exec_time_us")
-                da.pop("exec_time_us")
-            elif da != df:
-                assert topic == frames_topic("sil"), topic
-                continue
-            assert dw == da, topic
+                jw.pop("exec_time_us")
+                ja.pop("exec_time_us")
+            elif topic == frames_topic("sil") and ja["id"] == ctrl_id:
+                jw["data"][6:8] = ja["data"][6:8] = []
+            assert jw == ja, topic
     # publish times of frames are the wall clock of the run: two runs without a viewer
     # already differ there, so they are not compared
     frames = frames_topic("sil")
