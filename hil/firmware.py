@@ -14,6 +14,7 @@ from hil.errors import EnvironmentProblemError
 FIRMWARE_SRC = paths.firmware_src()
 BUILD_DIR = paths.fw_build_dir()
 FIRMWARE_NAME = "forcehil-fw"
+LOCKSTEP_TARGET = "forcehil_lockstep"
 
 
 def firmware_path(build: bool = True) -> Path:
@@ -60,6 +61,26 @@ def build_firmware(build_dir: Path = BUILD_DIR, sanitize: bool = False) -> None:
     opts = {"FORCEHIL_SANITIZE": "ON" if sanitize else "OFF"}
     cmake_build(build_dir, FIRMWARE_NAME, opts)
     cmake_build(build_dir, "can_spool", opts, what="bus listener")
+    cmake_build(build_dir, LOCKSTEP_TARGET, opts, what="lockstep library")
+
+
+def lockstep_library(build: bool = True) -> Path | None:
+    """The C tick block of plant_emulator.lockstep, built with the firmware, and handed to it
+    (an installed copy builds into the user cache, which plant_emulator does not know);
+    None where it is not built (the lockstep loop then ticks in Python)."""
+    from plant_emulator import lockstep_c
+
+    lib = BUILD_DIR / lockstep_c.LIB_NAME
+    if build and os.environ.get("FORCEHIL_IN_VM") != "1":
+        try:
+            cmake_build(BUILD_DIR, LOCKSTEP_TARGET, what="lockstep library")
+        except EnvironmentProblemError:
+            if not lib.exists():
+                return None
+    if not lib.exists():
+        return None
+    lockstep_c.use_library(lib)
+    return lib
 
 
 class FirmwareProcess:

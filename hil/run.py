@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from hil import predictions
 from hil.errors import RunError
-from hil.firmware import FirmwareProcess, firmware_path
+from hil.firmware import FirmwareProcess, firmware_path, lockstep_library
 from hil.flash.errors import FlashError
 from hil.flash.params import apply_params
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
@@ -180,6 +180,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     if ack_timeout_s is None:
         ack_timeout_s = 5.0 if in_vm else 1.0
     exe = firmware_path() if drive == "spawn" else None
+    lockstep_library()  # an installed copy builds it into its cache, as the firmware
     params_file = out_dir / "firmware_params.txt"
     _write_params(params_file, scn.firmware)
     record = TickRecord()

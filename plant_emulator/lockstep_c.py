@@ -64,10 +64,22 @@ class _Result(ctypes.Structure):
                 ("i_ref_a", _d), ("latency_ns", _i64), ("wall_ns", _i64)]
 
 
+_CHOSEN: Path | None = None
+
+
+def use_library(path: Path) -> None:
+    """Where the caller built the library (hil: the user cache of an installed copy); this
+    package knows only the source checkout's build/fw."""
+    global _CHOSEN
+    _CHOSEN = path
+
+
 def library_path() -> Path:
     env = os.environ.get(LIB_ENV)
     if env:
         return Path(env)
+    if _CHOSEN is not None:
+        return _CHOSEN
     return Path(__file__).resolve().parent.parent / "build" / "fw" / LIB_NAME
 
 

@@ -40,12 +40,16 @@ step "hil trace verify: $(tail -1 "$work/verify.log")"
 # HIL needs vcan, which this machine may not have: build what a HIL run starts, from the
 # shipped sources, and see it is there
 "$work/venv/bin/python" - <<'PY'
-from hil.firmware import firmware_path
+from hil.firmware import firmware_path, lockstep_library
 from hil.recorder.spool import spool_tool
+from plant_emulator.lockstep_c import library_path, load_library
 fw = firmware_path()
 assert fw.is_file() and spool_tool().is_file(), (fw, spool_tool())
+# the lockstep loop's C tick block: found in the cache, loaded, its ABI checked (no bus)
+lib = lockstep_library()
+assert lib is not None and library_path() == lib and load_library() is not None, lib
 PY
-step "the firmware and the bus listener built from the shipped sources"
+step "the firmware, the bus listener and the lockstep library built from the shipped sources"
 
 cp -r "$repo/examples/pytest-project" "$work/example"
 (cd "$work/example" && "$work/venv/bin/python" -m pytest -q -p no:cacheprovider -rs) \

@@ -3,6 +3,7 @@ with MockDrive: the same record bit for bit, the same counters, the same plant."
 
 import copy
 import socket
+from pathlib import Path
 
 import pytest
 
@@ -79,3 +80,17 @@ def test_c_block_reports_a_drive_that_stops_answering_with_its_tick():
     assert res.c_ticks >= 290  # the C block saw the silence, not the Python tick
     assert res.error.tick == 301 and "no ACTUATION for tick 301" in str(res.error)
     assert len(rec) == 301
+
+
+def test_library_where_the_caller_built_it(monkeypatch: pytest.MonkeyPatch,
+                                           tmp_path: Path) -> None:
+    """An installed copy builds the library into its cache (hil.firmware.lockstep_library)
+    and says where; $FORCEHIL_LOCKSTEP_LIB still wins."""
+    from plant_emulator import lockstep_c
+    monkeypatch.setattr(lockstep_c, "_CHOSEN", None)
+    monkeypatch.delenv(lockstep_c.LIB_ENV, raising=False)
+    default = lockstep_c.library_path()
+    lockstep_c.use_library(tmp_path / lockstep_c.LIB_NAME)
+    assert lockstep_c.library_path() == tmp_path / lockstep_c.LIB_NAME != default
+    monkeypatch.setenv(lockstep_c.LIB_ENV, str(tmp_path / "other.so"))
+    assert lockstep_c.library_path() == tmp_path / "other.so"
