@@ -8,66 +8,147 @@ import itertools
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from hil.recorder.errframes import FLAGS, describe_error, split_id
+import numpy as np
+from mcap.opcode import Opcode
+
+from hil.recorder.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, FLAGS, RTR_FLAG, describe_error
 from hil.trace.format import (
     BUS_META_NAME,
+    CHUNK_SIZE,
     DBC_ATTACHMENT,
     DECODED_MESSAGES,
+    DRIVE_STATE_UNKNOWN,
     EVENT_SCHEMA,
     EVENTS_TOPIC,
-    FRAME_SCHEMA,
     FRAME_SCHEMA_NAME,
+    JSON_ENCODING,
+    LIBRARY,
     LOG_LEVELS,
     LOG_SCHEMA,
     LOG_SCHEMA_NAME,
     LOG_TOPIC,
     LOOP_META_NAME,
     META_NAME,
+    ROS1_ENCODING,
+    ROS1_SCHEMA_ENCODING,
     TELEMETRY_FIELDS,
     TELEMETRY_SCHEMA_NAME,
     TELEMETRY_TOPIC,
+    TIME_ORIGIN_KEY,
     TRUTH_FIELDS,
     TRUTH_SCHEMA_NAME,
     TRUTH_TOPIC,
     VERDICT_SCHEMA,
     VERDICTS_TOPIC,
+    ZSTD_LEVEL,
     decoded_schema,
     decoded_schema_name,
     decoded_topic,
     frames_topic,
-    new_writer,
     stamp,
-    telemetry_schema,
-    truth_schema,
+)
+from hil.trace.mcapwrite import MSG_HEADER, MSG_HEADER_SIZE, McapBlockWriter, record_dtype
+from hil.trace.ros1 import (
+    FRAME_SCHEMA_TEXT,
+    TELEMETRY_DTYPE,
+    TELEMETRY_SCHEMA_TEXT,
+    TRUTH_DTYPE,
+    TRUTH_SCHEMA_TEXT,
+    frame_dtype,
 )
 from plant_emulator.lockstep import (
     DRIVE_MESSAGES,
     Frame,
     TickRecord,
 )
-from protocols import DBC_PATH, drive_states, frame_id
+from protocols import DBC_PATH, frame_id
 from protocols.codec import MessageCodec
 
 WRITER_NICE = 10
 
 
+@dataclass
+class FrameBlock:
+    """Frames of a block as columns (SIL builds them so; a list of Frame converts)."""
+
+    tick: np.ndarray  # int64, non-decreasing
+    wall_ns: np.ndarray  # int64
+    can_id: np.ndarray  # int64, with the SocketCAN flag bits
+    dlc: np.ndarray  # int64, data length (at most 8)
+    data: np.ndarray  # uint8 (n, 8), zero past dlc
+    direction: np.ndarray  # uint8, TX or RX
+
+    def __len__(self) -> int:
+        return len(self.tick)
+
+    @staticmethod
+    def of(frames: Sequence[Frame]) -> FrameBlock:
+        n = len(frames)
+        data = np.zeros((n, 8), dtype=np.uint8)
+        dlc = np.fromiter((len(f.data) for f in frames), dtype=np.int64, count=n)
+        if n and dlc.max() > 8:
+            i = int(np.argmax(dlc))
+            raise ValueError(f"frame 0x{frames[i].can_id:x} at tick {frames[i].tick}: "
+                             f"{dlc[i]} data bytes, a trace frame holds at most 8")
+        if n:
+            flat = b"".join(f.data.ljust(8, b"\0") for f in frames)
+            data[:] = np.frombuffer(flat, dtype=np.uint8).reshape(n, 8)
+        return FrameBlock(np.fromiter((f.tick for f in frames), np.int64, n),
+                          np.fromiter((f.wall_ns for f in frames), np.int64, n),
+                          np.fromiter((f.can_id for f in frames), np.int64, n), dlc, data,
+                          np.fromiter((f.direction for f in frames), np.uint8, n))
+
+
+class TelemetryRows(Mapping[int, dict[str, float]]):
+    """tick -> telemetry fields, as the recorder assembled them; built on first use (a SIL
+    run has a row per tick and nobody asks)."""
+
+    def __init__(self, rows: dict[int, dict[str, float]],
+                 blocks: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self._rows, self._blocks = rows, blocks
+        self._all: dict[int, dict[str, float]] | None = None
+
+    def _get(self) -> dict[int, dict[str, float]]:
+        if self._all is None:
+            out: dict[int, dict[str, float]] = {}
+            for ticks, vals in self._blocks:
+                for t, v in zip(ticks.tolist(), vals.tolist(), strict=True):
+                    out[t] = dict(zip(TELEMETRY_FIELDS, v, strict=True))
+            out.update(self._rows)
+            self._all = dict(sorted(out.items()))
+        return self._all
+
+    def __getitem__(self, k: int) -> dict[str, float]:
+        return self._get()[k]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+
 class RunRecorder:
+    """The trace of one run. ``tap`` (None, or an object with ``channel`` and ``messages``)
+    sees every channel as it is registered and every message as it leaves for the file."""
+
     def __init__(self, path: Path, *, bus: str, node_id: int, period_s: float,
                  metadata: dict[str, str], attachments: dict[str, bytes],
-                 tap: Any = None) -> None:
+                 origin_ns: int | None = None, tap: Any = None) -> None:
         self.path = path
-        self.tap = tap  # hil.live.LiveTap: sees each channel and message as it is written
-        self._tapped: dict[int, tuple[list[int], list[bytes]]] = {}
-        self.bus = bus
+        self.bus_name = bus
         self.period_ns = period_s * 1e9
         self.period_s = period_s
+        self.origin_ns = time.time_ns() if origin_ns is None else origin_ns
+        self.tap: Any = tap  # hil.live.LiveTap: told of each channel as it is registered
         self._f: IO[bytes] = path.open("wb")
-        self._w = new_writer(self._f)
+        self._w = McapBlockWriter(self._f, library=LIBRARY, chunk_size=CHUNK_SIZE,
+                                  zstd_level=ZSTD_LEVEL)
         self._seq: dict[int, int] = {}
         self._ch: dict[str, int] = {}
         self._topics: dict[str, str] = {}
@@ -77,67 +158,95 @@ class RunRecorder:
         self._frontier = 0  # the latest log time written
         self._pending: list[tuple[int, int, str, dict[str, Any]]] = []
         self._order = itertools.count()
+        self._frame_dtype = frame_dtype(bus)
 
-        self._reg("frames", frames_topic(bus), FRAME_SCHEMA_NAME, FRAME_SCHEMA)
+        self._reg("frames", frames_topic(bus), ROS1_ENCODING, FRAME_SCHEMA_NAME,
+                  ROS1_SCHEMA_ENCODING, FRAME_SCHEMA_TEXT.encode())
         self._codecs = {frame_id(m, node_id): MessageCodec(m, node_id)
                         for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}
         for m in DECODED_MESSAGES:
-            self._reg(m, decoded_topic(bus, m), decoded_schema_name(m),
-                      decoded_schema(m, [s.name for s in MessageCodec(m).signals]))
-        self._reg("truth", TRUTH_TOPIC, TRUTH_SCHEMA_NAME, truth_schema(drive_states()))
-        self._reg("telemetry", TELEMETRY_TOPIC, TELEMETRY_SCHEMA_NAME, telemetry_schema())
-        self._reg("events", EVENTS_TOPIC, EVENT_SCHEMA["title"], EVENT_SCHEMA)
-        self._reg("verdicts", VERDICTS_TOPIC, VERDICT_SCHEMA["title"], VERDICT_SCHEMA)
-        self._reg("log", LOG_TOPIC, LOG_SCHEMA_NAME, LOG_SCHEMA)
+            self._reg_json(m, decoded_topic(bus, m), decoded_schema_name(m),
+                           decoded_schema(m, [s.name for s in MessageCodec(m).signals]))
+        self._reg("truth", TRUTH_TOPIC, ROS1_ENCODING, TRUTH_SCHEMA_NAME, ROS1_SCHEMA_ENCODING,
+                  TRUTH_SCHEMA_TEXT.encode())
+        self._reg("telemetry", TELEMETRY_TOPIC, ROS1_ENCODING, TELEMETRY_SCHEMA_NAME,
+                  ROS1_SCHEMA_ENCODING, TELEMETRY_SCHEMA_TEXT.encode())
+        self._reg_json("events", EVENTS_TOPIC, EVENT_SCHEMA["title"], EVENT_SCHEMA)
+        self._reg_json("verdicts", VERDICTS_TOPIC, VERDICT_SCHEMA["title"], VERDICT_SCHEMA)
+        self._reg_json("log", LOG_TOPIC, LOG_SCHEMA_NAME, LOG_SCHEMA)
 
-        self._w.add_metadata(META_NAME, metadata)
+        self._w.add_metadata(META_NAME, {**metadata, TIME_ORIGIN_KEY: str(self.origin_ns)})
         now = time.time_ns()
         self._w.add_attachment(now, 0, DBC_ATTACHMENT, "text/plain", DBC_PATH.read_bytes())
         for name, data in attachments.items():
             self._w.add_attachment(now, 0, name, "application/toml", data)
 
-        self._frame_tmpl = (
-            '{"header":{"stamp":{"sec":%d,"nsec":%d},"frame_id":"' + bus + '"},"id":%d,'
-            '"is_rtr":false,"is_extended":false,"is_error":false,"dlc":%d,"data":[%s]}')
-        self._truth_tmpl = ('{"tick":%d,"t_s":%r,' + ",".join(f'"{f}":%r' for f in TRUTH_FIELDS)
-                            + ',"in_contact":%s}')
-        self._truth_state_tmpl = self._truth_tmpl[:-1] + ',"drive_state":%d}'
         self._decoded_ids = {i for i, c in self._codecs.items() if c.name not in
                              ("SENSOR", "ACTUATION")}
+        self._tel_ids = {i: c for i, c in self._codecs.items()
+                         if c.name in ("TELEMETRY_FORCE", "TELEMETRY_CTRL")}
         self.last_s = 0.0
         self.last_log_s = 0.0
         self.error_frames = 0
         self._tel: dict[int, dict[str, float]] = {}
+        self._tel_blocks: list[tuple[np.ndarray, np.ndarray]] = []
+        self._tel_done_until = -1  # every tick of _tel_blocks is at most this
         self.status: list[tuple[int, dict[str, float]]] = []
         self.counters: dict[str, float] = {}
         self.bus: dict[str, Any] | None = None  # the listener's figures, once it stopped
         self.loop: dict[str, int] | None = None
 
-    # -- writing ---------------------------------------------------------------------
-    def _reg(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
-        data = json.dumps(schema).encode()
-        sid = self._w.register_schema(name=name, encoding="jsonschema", data=data)
-        self._ch[key] = self._w.register_channel(topic=topic, message_encoding="json",
-                                                 schema_id=sid)
-        if self.tap is not None:
-            self.tap.channel(self._ch[key], topic, "json", name, "jsonschema", data)
+    # -- the two places where channels are made and messages leave ----------------------
+    def _reg(self, key: str, topic: str, encoding: str, schema_name: str,
+             schema_encoding: str, schema_data: bytes) -> None:
+        sid = self._w.register_schema(schema_name, schema_encoding, schema_data)
+        ch = self._w.register_channel(topic, encoding, sid)
+        self._ch[key] = ch
         self.counts[topic] = 0
         self._topics[key] = topic
+        if self.tap is not None:
+            self.tap.channel(ch, topic, encoding, schema_name, schema_encoding, schema_data)
 
+    def _emit(self, ch: int, log_ns: int, pub_ns: int, data: bytes) -> None:
+        seq = self._seq.get(ch, 0)
+        self._seq[ch] = seq + 1
+        self._w.add_message(ch, log_ns, data, pub_ns, seq)
+        if self.tap is not None:
+            self.tap.messages(ch, [log_ns], [data])
+
+    def _emit_block(self, buf: np.ndarray, chans: np.ndarray, times: np.ndarray,
+                    sizes: np.ndarray) -> None:
+        """Message records merged in log-time order (sequences already taken)."""
+        self._w.add_records(buf, chans, times, sizes)
+        if self.tap is not None:
+            ends = np.cumsum(sizes)
+            starts = ends - sizes
+            for ch in np.unique(chans).tolist():
+                sel = np.flatnonzero(chans == ch)
+                self.tap.messages(ch, times[sel].tolist(),
+                                  [buf[a + MSG_HEADER_SIZE:b].tobytes() for a, b in
+                                   zip(starts[sel].tolist(), ends[sel].tolist(), strict=True)])
+
+    def _reg_json(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
+        self._reg(key, topic, JSON_ENCODING, name, "jsonschema", json.dumps(schema).encode())
+
+    def set_tap(self, tap: Any) -> None:
+        """Attach ``tap`` and tell it the channels registered so far."""
+        self.tap = tap
+        for key, ch in self._ch.items():
+            s = self._w.schema_of(ch)
+            tap.channel(ch, self._topics[key], self._w.encoding_of(ch), s.name, s.encoding,
+                        s.data)
+
+    # -- writing ---------------------------------------------------------------------
     def _put(self, key: str, log_ns: int, msg: dict[str, Any], pub_ns: int | None = None) -> None:
         # log times never go down across the file (a streaming reader sees the run in
         # order): a message that comes late is logged when it is written; its own fields
         # (tick, t_s) keep the time it speaks of
         log_ns = max(log_ns, self._frontier)
         self._frontier = log_ns
-        ch = self._ch[key]
-        seq = self._seq.get(ch, 0)
-        self._seq[ch] = seq + 1
-        data = json.dumps(msg, separators=(",", ":")).encode()
-        self._w.add_message(channel_id=ch, log_time=log_ns, data=data,
-                            publish_time=log_ns if pub_ns is None else pub_ns, sequence=seq)
-        if self.tap is not None:
-            self.tap.messages(ch, (log_ns,), (data,))
+        self._emit(self._ch[key], log_ns, log_ns if pub_ns is None else pub_ns,
+                   json.dumps(msg, separators=(",", ":")).encode())
         self.counts[self._topics[key]] += 1
 
     def _later(self, key: str, log_ns: int, msg: dict[str, Any]) -> None:
@@ -151,128 +260,263 @@ class RunRecorder:
             self._put(key, log_ns, msg)
 
     def tick_ns(self, tick: int) -> int:
-        return round(tick * self.period_ns)
+        """The log time of a tick: the run's origin on the wall clock + virtual time."""
+        return self.origin_ns + round(tick * self.period_ns)
 
-    def write_block(self, frames: Sequence[Frame], r: TickRecord) -> None:
+    def _ticks_ns(self, ticks: np.ndarray) -> np.ndarray:
+        return self.origin_ns + np.rint(ticks * self.period_ns).astype(np.int64)
+
+    def write_block(self, frames: Sequence[Frame] | FrameBlock, r: TickRecord) -> None:
         """Frames and plant truth merged in tick order, so that every chunk, and so every
-        prefix a crash leaves behind, holds all topics up to its time."""
-        # The per-tick messages are formatted from templates: json.dumps of nested dicts
-        # costs three times as much, and the recorder is the slowest part of a VM run.
-        add = self._w.add_message if self.tap is None else self._tapped_add
-        tick_ns = self.tick_ns
-        ch_f, ch_t = self._ch["frames"], self._ch["truth"]
-        seq_f, seq_t = self._seq.get(ch_f, 0), self._seq.get(ch_t, 0)
-        by_id = self.frames_by_id
-        frame_tmpl, truth_tmpl = self._frame_tmpl, self._truth_tmpl
-        decoded = self._decoded_ids
-        period = self.period_s
-        pending = self._pending
-        cols = [getattr(r, f) for f in TRUTH_FIELDS]
-        ticks, contact = r.tick, r.in_contact
-        states = r.drive_state if len(r.drive_state) == len(r) else None
-        if states is not None:
-            truth_tmpl = self._truth_state_tmpl
-        n, i = len(frames), 0
-        for j in range(len(r) + 1):
-            k = ticks[j] if j < len(r) else None
-            while i < n and (k is None or frames[i].tick <= k):
-                fr = frames[i]
-                i += 1
-                t = tick_ns(fr.tick)
-                if pending and pending[0][0] <= t:
-                    self._emit_until(t)
-                if t < self._frontier:  # never back in time (frames come in tick order)
-                    t = self._frontier
-                self._frontier = t  # what _put writes from here on is not earlier
-                cid = fr.can_id
-                if cid & FLAGS:  # extended, remote or error: rare, spelled out
-                    self._flagged_frame(fr, t, seq_f)
-                else:
-                    add(ch_f, t, (frame_tmpl % (t // 1_000_000_000, t % 1_000_000_000, cid,
-                                                len(fr.data), ",".join(map(str, fr.data)))
-                                  ).encode(), fr.wall_ns, seq_f)
-                seq_f += 1
-                by_id[cid] = by_id.get(cid, 0) + 1
-                if cid in decoded:
-                    self._decoded(fr, t)
-            if k is None:
-                break
-            t = tick_ns(k)
-            if pending and pending[0][0] <= t:
-                self._emit_until(t)
-            if states is None:
-                msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
-                                    "true" if contact[j] else "false")
-            else:
-                msg = truth_tmpl % (k, k * period, *[c[j] for c in cols],
-                                    "true" if contact[j] else "false", states[j])
-            add(ch_t, t, msg.encode(), t, seq_t)
-            seq_t += 1
-        if len(r):
-            self.last_s = ticks[-1] * period
-            self._frontier = max(self._frontier, tick_ns(ticks[-1]))
-        self._seq[ch_f], self._seq[ch_t] = seq_f, seq_t
-        if self.tap is not None:
-            for ch in list(self._tapped):
-                self._tap_flush(ch)
-        self.counts[self._topics["frames"]] += n
-        self.counts[self._topics["truth"]] += len(r)
+        prefix a crash leaves behind, holds all topics up to its time.
 
-    def _tapped_add(self, ch: int, t: int, data: bytes, pub: int, seq: int) -> None:
-        self._w.add_message(ch, t, data, pub, seq)
-        times, datas = self._tapped.setdefault(ch, ([], []))
-        times.append(t)
-        datas.append(data)
-        if len(times) >= 256:  # a SIL block is the whole run: the viewer gets it as it goes
-            self._tap_flush(ch)
-
-    def _tap_flush(self, ch: int) -> None:
-        times, datas = self._tapped.pop(ch)
-        self.tap.messages(ch, times, datas)
-
-    def _flagged_frame(self, fr: Frame, t: int, seq: int) -> None:
-        ident, ext, rtr, err = split_id(fr.can_id)
-        doc = {"header": {"stamp": stamp(t), "frame_id": self.bus}, "id": ident,
-               "is_rtr": rtr, "is_extended": ext, "is_error": err, "dlc": len(fr.data),
-               "data": list(fr.data)}
-        data = json.dumps(doc, separators=(",", ":")).encode()
-        # through the tap's batch of the block, so the viewer gets the frames in order
-        add = self._w.add_message if self.tap is None else self._tapped_add
-        add(self._ch["frames"], t, data, fr.wall_ns, seq)
-        if err:  # what the controller said goes on the events topic, where a reader looks
-            self.error_frames += 1
-            self._put("events", t, {"t_s": t / 1e9, "kind": "can_error",
-                                    "label": describe_error(fr.can_id, fr.data)})
-
-    def _decoded(self, fr: Frame, t: int) -> None:
-        codec = self._codecs[fr.can_id]
-        if len(fr.data) != codec.length or codec.e2e_problem(fr.data) is not None:
-            return  # the drive takes no such frame: it stays in the raw frames only
-        vals = codec.decode(fr.data)
-        name = codec.name
-        if name in ("TELEMETRY_FORCE", "TELEMETRY_CTRL"):
-            # the frame carries the low 16 bits of its tick; it arrives at most a few
-            # ticks after it was computed
-            full = fr.tick - ((fr.tick - int(vals["tick_lo"])) & 0xFFFF)
-            row = self._tel.setdefault(full, {})
-            row.update({k: v for k, v in vals.items() if k != "tick_lo"})
-            if all(f in row for f in TELEMETRY_FIELDS):
-                self._put("telemetry", self.tick_ns(full), {
-                    "tick": full, "t_s": full * self.period_s,
-                    **{f: row[f] for f in TELEMETRY_FIELDS}})
+        The per-tick messages are serialized as numpy records and merged by a stable
+        sort on their place in the old one-by-one order: frame i at i, what decoding
+        frame i writes (telemetry, decoded messages, an error's event) at i + 1/2, the
+        truth of tick k after the frames of tick k, a pending event or log line before
+        the first message at or after its time."""
+        fb = frames if isinstance(frames, FrameBlock) else FrameBlock.of(frames)
+        nf = len(fb)
+        ticks = np.asarray(r.tick, dtype=np.int64)
+        nt = len(ticks)
+        if nf == 0 and nt == 0:
             return
-        self._put(name, t, {"tick": fr.tick, **vals}, fr.wall_ns)
-        if name == "STATUS":
-            self.status.append((fr.tick, vals))
-        elif name == "STATUS_COUNTERS":
+        f0 = self._frontier
+        t_f = np.maximum(self._ticks_ns(fb.tick), f0)
+        t_t = np.maximum(self._ticks_ns(ticks), f0)
+        pos_f = np.arange(nf, dtype=np.float64)
+        pos_t = np.searchsorted(fb.tick, ticks, side="right") - 0.25
+
+        # frames: counts, then decoding (telemetry vectorized, the rare rest one by one)
+        ids, n_id = np.unique(fb.can_id, return_counts=True)
+        by_id = self.frames_by_id
+        for cid, k in zip(ids.tolist(), n_id.tolist(), strict=True):
+            by_id[cid] = by_id.get(cid, 0) + k
+        singles: list[tuple[float, int, int, int, bytes]] = []  # pos, chan, log, pub, data
+        self._block_singles = singles
+        tel_pos, tel_ticks, tel_vals = self._telemetry(fb, t_f)
+        flagged = np.flatnonzero((fb.can_id & FLAGS) != 0)
+        rare = np.flatnonzero(np.isin(fb.can_id, [i for i in self._decoded_ids
+                                                  if i not in self._tel_ids]))
+        for i in sorted({*flagged.tolist(), *rare.tolist()}):
+            cid = int(fb.can_id[i])
+            t = int(t_f[i])
+            if cid & ERR_FLAG:
+                self.error_frames += 1
+                self._single("events", i + 0.5, t, t, {
+                    "t_s": (t - self.origin_ns) / 1e9, "kind": "can_error",
+                    "label": describe_error(cid, fb.data[i, :fb.dlc[i]].tobytes())})
+            elif cid in self._codecs:
+                self._decoded_rare(cid, int(fb.tick[i]), int(fb.wall_ns[i]), i + 0.5, t,
+                                   fb.data[i, :fb.dlc[i]].tobytes())
+
+        # pending events and log lines up to the block's last time
+        bulk_pos = np.concatenate([pos_f, pos_t])
+        bulk_t = np.concatenate([t_f, t_t])
+        o = np.argsort(bulk_pos, kind="stable")
+        bulk_pos, bulk_t = bulk_pos[o], bulk_t[o]
+        last = int(bulk_t[-1])
+        pending = self._pending
+        while pending and pending[0][0] <= last:
+            log_ns, _, key, msg = heapq.heappop(pending)
+            j = int(np.searchsorted(bulk_t, log_ns, side="left"))
+            self._single(key, bulk_pos[j] - 0.1, max(log_ns, f0), None, msg)
+
+        # the records
+        ch_f, ch_t, ch_tel = self._ch["frames"], self._ch["truth"], self._ch["telemetry"]
+        recs = [self._frame_records(fb, t_f, ch_f), self._truth_records(r, ticks, t_t, ch_t),
+                self._telemetry_records(tel_ticks, tel_vals, t_f, tel_pos, ch_tel)]
+        poss = [pos_f, pos_t, tel_pos + 0.5]
+        parts = []
+        for (rec, chan, times), pos in zip(recs, poss, strict=True):
+            parts.append((rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan,
+                          times, pos))
+        for pos, chan, log, pub, data in singles:
+            b = MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan, self._next_seq(chan),
+                                log, pub) + data
+            parts.append((np.frombuffer(b, np.uint8).reshape(1, len(b)),
+                          np.array([chan]), np.array([log], np.int64), np.array([pos])))
+        self._merge(parts)
+        self._block_singles = []
+        self._frontier = max(f0, int(bulk_t.max()))
+        if nt:
+            self.last_s = int(ticks[-1]) * self.period_s
+        self.counts[self._topics["frames"]] += nf
+        self.counts[self._topics["truth"]] += nt
+        self.counts[self._topics["telemetry"]] += len(tel_ticks)
+
+    def _next_seq(self, ch: int, n: int = 1) -> int:
+        seq = self._seq.get(ch, 0)
+        self._seq[ch] = seq + n
+        return seq
+
+    def _single(self, key: str, pos: float, log: int, pub: int | None,
+                msg: dict[str, Any]) -> None:
+        self._block_singles.append((pos, self._ch[key], log, log if pub is None else pub,
+                                    json.dumps(msg, separators=(",", ":")).encode()))
+        self.counts[self._topics[key]] += 1
+
+    def _merge(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+               ) -> None:
+        pos = np.concatenate([p[3] for p in parts])
+        size = np.concatenate([np.full(len(p[0]), p[0].shape[1], np.int64) for p in parts])
+        chans = np.concatenate([np.broadcast_to(p[1], len(p[0])) for p in parts])
+        times = np.concatenate([p[2] for p in parts])
+        order = np.argsort(pos, kind="stable")
+        size_s = size[order]
+        ends = np.cumsum(size_s)
+        dest = np.empty(len(order), np.int64)
+        dest[order] = ends - size_s  # where each message goes
+        out = np.empty(int(ends[-1]) if len(ends) else 0, np.uint8)
+        base = 0
+        step = 1 << 15
+        for rec, *_ in parts:
+            n, width = rec.shape
+            cols = np.arange(width)
+            for a in range(0, n, step):
+                d = dest[base + a:base + min(n, a + step)]
+                out[d[:, None] + cols] = rec[a:a + step]
+            base += n
+        self._emit_block(out, chans[order].astype(np.int64), times[order], size_s)
+
+    def _frame_records(self, fb: FrameBlock, t_f: np.ndarray, ch: int
+                       ) -> tuple[np.ndarray, int, np.ndarray]:
+        n = len(fb)
+        dt = self._frame_dtype
+        rec = np.zeros(n, dtype=record_dtype(dt))
+        h, p = rec["h"], rec["p"]
+        _header(h, ch, dt.itemsize, self._next_seq(ch, n), t_f, fb.wall_ns)
+        p["sec"], p["nsec"] = t_f // 1_000_000_000, t_f % 1_000_000_000
+        p["frame_id_len"], p["frame_id"] = dt["frame_id"].itemsize, self.bus_name.encode()
+        cid = fb.can_id
+        p["id"] = cid & EFF_MASK
+        p["is_extended"] = (cid & EFF_FLAG) != 0
+        p["is_rtr"] = (cid & RTR_FLAG) != 0
+        p["is_error"] = (cid & ERR_FLAG) != 0
+        p["dlc"], p["data"] = fb.dlc, fb.data
+        return rec, ch, t_f
+
+    def _truth_records(self, r: TickRecord, ticks: np.ndarray, t_t: np.ndarray, ch: int
+                       ) -> tuple[np.ndarray, int, np.ndarray]:
+        n = len(ticks)
+        rec = np.zeros(n, dtype=record_dtype(TRUTH_DTYPE))
+        h, p = rec["h"], rec["p"]
+        _header(h, ch, TRUTH_DTYPE.itemsize, self._next_seq(ch, n), t_t, t_t)
+        p["tick"], p["t_s"] = ticks, ticks * self.period_s
+        for f in TRUTH_FIELDS:
+            p[f] = np.asarray(getattr(r, f), dtype=np.float64)
+        p["in_contact"] = np.asarray(r.in_contact, dtype=bool)
+        states = r.drive_state if len(r.drive_state) == n else None
+        p["drive_state"] = DRIVE_STATE_UNKNOWN if states is None else np.asarray(states)
+        return rec, ch, t_t
+
+    def _telemetry_records(self, ticks: np.ndarray, vals: np.ndarray, t_f: np.ndarray,
+                           at: np.ndarray, ch: int) -> tuple[np.ndarray, int, np.ndarray]:
+        n = len(ticks)
+        rec = np.zeros(n, dtype=record_dtype(TELEMETRY_DTYPE))
+        times = t_f[at.astype(np.int64)] if n else np.zeros(0, np.int64)
+        h, p = rec["h"], rec["p"]
+        _header(h, ch, TELEMETRY_DTYPE.itemsize, self._next_seq(ch, n), times, times)
+        p["tick"], p["t_s"] = ticks, ticks * self.period_s
+        for k, f in enumerate(TELEMETRY_FIELDS):
+            p[f] = vals[:, k]
+        return rec, ch, times
+
+    def _telemetry(self, fb: FrameBlock, t_f: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The telemetry rows that frames of this block complete: (index of the frame that
+        completes each, its tick, its fields). A TELEMETRY_* frame carries the low 16 bits of
+        its tick and arrives at most a few ticks after it was computed."""
+        groups = []
+        for g, (cid, codec) in enumerate(self._tel_ids.items()):
+            sel = np.flatnonzero((fb.can_id == cid) & (fb.dlc == codec.length))
+            if codec.e2e is not None and len(sel):
+                ok = [codec.e2e_problem(fb.data[i, :codec.length].tobytes()) is None
+                      for i in sel.tolist()]
+                sel = sel[np.asarray(ok, dtype=bool)]
+            vals = _decode_columns(codec, fb.data[sel])
+            lo = vals.pop("tick_lo").astype(np.int64)
+            full = fb.tick[sel] - ((fb.tick[sel] - lo) & 0xFFFF)
+            groups.append((g, sel, full, vals))
+        idx = np.concatenate([s for _, s, _, _ in groups])
+        full = np.concatenate([f for _, _, f, _ in groups])
+        empty = (np.zeros(0), np.zeros(0, np.int64), np.zeros((0, len(TELEMETRY_FIELDS))))
+        if len(idx) == 0:
+            return empty
+        order = np.argsort(idx, kind="stable")
+        gid = np.concatenate([np.full(len(s), g) for g, s, _, _ in groups])[order]
+        idx, full = idx[order], full[order]
+        cols = {f: np.concatenate([v[f] if f in v else np.full(len(s), np.nan)
+                                   for _, s, _, v in groups])[order]
+                for f in TELEMETRY_FIELDS}
+        key = full * 2 + gid
+        simple = (len(np.unique(key)) == len(key) and len(self._tel_ids) == 2
+                  and int(full.min()) > self._tel_done_until
+                  and not any(t in self._tel for t in np.unique(full).tolist()))
+        if not simple:  # a repeated or late frame: the row logic one frame at a time
+            return self._telemetry_slow(idx, full, cols)
+        # each tick's row is complete at the later of its two frames
+        o = np.lexsort((idx, full))
+        fs, is_ = full[o], idx[o]
+        pair = np.flatnonzero(fs[1:] == fs[:-1])  # o[pair], o[pair + 1]: one tick's frames
+        a, b = o[pair], o[pair + 1]
+        vals = np.empty((len(pair), len(TELEMETRY_FIELDS)))
+        for k, f in enumerate(TELEMETRY_FIELDS):
+            c = cols[f]
+            vals[:, k] = np.where(np.isnan(c[a]), c[b], c[a])
+        done_at = is_[pair + 1]
+        emit = np.argsort(done_at, kind="stable")
+        done_ticks = fs[pair][emit]
+        # a tick with one frame only waits in _tel for the other
+        lone = np.ones(len(fs), bool)
+        lone[pair], lone[pair + 1] = False, False
+        for j in np.flatnonzero(lone).tolist():
+            i = o[j]
+            self._tel[int(fs[j])] = {f: float(cols[f][i]) for f in TELEMETRY_FIELDS
+                                     if not np.isnan(cols[f][i])}
+        if len(done_ticks):
+            self._tel_blocks.append((done_ticks, vals[emit]))
+            self._tel_done_until = max(self._tel_done_until, int(done_ticks.max()))
+        return done_at[emit].astype(np.float64), done_ticks, vals[emit]
+
+    def _telemetry_slow(self, idx: np.ndarray, full: np.ndarray, cols: dict[str, np.ndarray]
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rows = self._tel
+        for ticks, vals in self._tel_blocks:  # back to one dict: rows may change again
+            for t, v in zip(ticks.tolist(), vals.tolist(), strict=True):
+                rows.setdefault(t, dict(zip(TELEMETRY_FIELDS, v, strict=True)))
+        self._tel_blocks.clear()
+        at, ticks_out, vals_out = [], [], []
+        for j, (i, t) in enumerate(zip(idx.tolist(), full.tolist(), strict=True)):
+            row = rows.setdefault(t, {})
+            row.update({f: float(cols[f][j]) for f in TELEMETRY_FIELDS
+                        if not np.isnan(cols[f][j])})
+            if all(f in row for f in TELEMETRY_FIELDS):
+                at.append(i)
+                ticks_out.append(t)
+                vals_out.append([row[f] for f in TELEMETRY_FIELDS])
+        return (np.asarray(at, np.float64), np.asarray(ticks_out, np.int64),
+                np.asarray(vals_out, np.float64).reshape(-1, len(TELEMETRY_FIELDS)))
+
+    def _decoded_rare(self, cid: int, tick: int, wall_ns: int, pos: float, t: int,
+                      data: bytes) -> None:
+        codec = self._codecs[cid]
+        if len(data) != codec.length or codec.e2e_problem(data) is not None:
+            return  # the drive takes no such frame: it stays in the raw frames only
+        vals = codec.decode(data)
+        self._single(codec.name, pos, t, wall_ns, {"tick": tick, **vals})
+        if codec.name == "STATUS":
+            self.status.append((tick, vals))
+        elif codec.name == "STATUS_COUNTERS":
             self.counters = vals
 
     def event(self, t_s: float, kind: str, label: str) -> None:
-        self._later("events", round(t_s * 1e9), {"t_s": t_s, "kind": kind, "label": label})
+        self._later("events", self.origin_ns + round(t_s * 1e9),
+                    {"t_s": t_s, "kind": kind, "label": label})
 
     def log(self, t_s: float, level: str, message: str, name: str = "hil") -> None:
         self.last_log_s = max(self.last_log_s, t_s)
-        ns = round(t_s * 1e9)
+        ns = self.origin_ns + round(t_s * 1e9)
         self._later("log", ns, {"timestamp": stamp(ns), "level": LOG_LEVELS[level],
                               "message": message, "name": name, "file": "", "line": 0})
 
@@ -282,7 +526,7 @@ class RunRecorder:
 
     def verdicts(self, t_s: float, rows: list[dict[str, Any]]) -> None:
         for row in rows:
-            self._later("verdicts", round(t_s * 1e9), row)
+            self._later("verdicts", self.origin_ns + round(t_s * 1e9), row)
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
         self._w.add_metadata(name, values)
@@ -301,9 +545,28 @@ class RunRecorder:
         return self.result()
 
     def result(self) -> RecorderResult:
-        return RecorderResult(dict(self.counts), dict(self.frames_by_id), self._tel,
-                              self.status, self.counters, self.bus)
+        return RecorderResult(dict(self.counts), dict(self.frames_by_id),
+                              TelemetryRows(self._tel, self._tel_blocks), self.status,
+                              self.counters, self.bus)
 
+
+def _header(h: np.ndarray, ch: int, payload: int, seq0: int, log: np.ndarray,
+            pub: np.ndarray) -> None:
+    h["op"], h["len"], h["channel_id"] = Opcode.MESSAGE, 22 + payload, ch
+    h["sequence"] = seq0 + np.arange(len(h))
+    h["log_time"], h["publish_time"] = log, pub
+
+
+def _decode_columns(codec: MessageCodec, data: np.ndarray) -> dict[str, np.ndarray]:
+    """MessageCodec.decode of many frames (rows of 8 bytes, zero past the length)."""
+    word = np.ascontiguousarray(data).view("<u8").reshape(-1)
+    out: dict[str, np.ndarray] = {}
+    for s in codec.signals:
+        raw = ((word >> np.uint64(s.start)) & np.uint64(s.mask)).astype(np.int64)
+        if s.signed:
+            raw = np.where(raw >> (s.length - 1), raw - (1 << s.length), raw)
+        out[s.name] = raw.astype(np.float64) if s.is_int else raw * s.scale + s.offset
+    return out
 
 
 def rows_of(r: TickRecord, a: int, b: int) -> TickRecord:
@@ -314,7 +577,7 @@ def rows_of(r: TickRecord, a: int, b: int) -> TickRecord:
 class RecorderResult:
     counts: dict[str, int]
     frames_by_id: dict[int, int]
-    telemetry: dict[int, dict[str, float]]
+    telemetry: Mapping[int, dict[str, float]]
     status: list[tuple[int, dict[str, float]]]
     counters: dict[str, float]
     bus: dict[str, Any] | None = None  # BusTimeline.summary() when it listened on the bus

@@ -39,7 +39,25 @@ DBC_ATTACHMENT = "forcehil.dbc"
 
 # -- the MCAP writer -------------------------------------------------------------------
 CHUNK_SIZE = 1024 * 1024
+ZSTD_LEVEL = 1  # the per-tick records compress 5x at level 1; higher levels cost the run
 LIBRARY = "forcehil"
+# log_time of a run trace = the run's start on CLOCK_REALTIME (ns since the Unix epoch,
+# taken once, kept in META_NAME under this key) + the virtual time of the tick
+TIME_ORIGIN_KEY = "log_time_origin_ns"
+
+# -- message encodings -----------------------------------------------------------------
+# The per-tick topics (frames, truth, telemetry) are ROS 1 messages of a fixed layout
+# (Foxglove decodes them from the ros1msg schema; hil.trace.ros1 serializes whole blocks
+# with numpy); the rare ones stay JSON. Traces of before that are JSON throughout.
+JSON_ENCODING = "json"
+ROS1_ENCODING = "ros1"
+ROS1_SCHEMA_ENCODING = "ros1msg"
+# (field, ROS 1 type) of the fixed-layout messages; the frame is ROS's can_msgs/Frame
+FRAME_ROS1_FIELDS = (("header", "Header"), ("id", "uint32"), ("is_rtr", "bool"),
+                     ("is_extended", "bool"), ("is_error", "bool"), ("dlc", "uint8"),
+                     ("data", "uint8[8]"))
+HEADER_ROS1 = "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
+DRIVE_STATE_UNKNOWN = -1  # truth.drive_state of a loop that does not report the state
 
 # -- schemas ---------------------------------------------------------------------------
 FRAME_SCHEMA_NAME = "can_msgs/Frame"
@@ -75,6 +93,11 @@ TRUTH_FIELDS = ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a", "fo
 TRUTH_OPTIONAL = ("drive_state",)
 TELEMETRY_SCHEMA_NAME = "forcehil.DriveTelemetry"
 TELEMETRY_FIELDS = ("force_hat_n", "dist_hat_n", "acc_ref_m_per_s2", "exec_time_us")
+TRUTH_ROS1_FIELDS = (("tick", "int64"), ("t_s", "float64"),
+                     *((f, "float64") for f in TRUTH_FIELDS), ("in_contact", "bool"),
+                     ("drive_state", "int32"))
+TELEMETRY_ROS1_FIELDS = (("tick", "int64"), ("t_s", "float64"),
+                         *((f, "float64") for f in TELEMETRY_FIELDS))
 
 LOG_SCHEMA_NAME = "foxglove.Log"
 LOG_SCHEMA: dict[str, Any] = {

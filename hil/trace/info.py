@@ -17,7 +17,12 @@ def info_text(trace: Trace) -> str:
         lines.append(f"writer: {scan.header.library or '-'}  profile: "
                      f"{scan.header.profile or '-'}")
     rng = trace.time_range_ns()
+    o = trace.origin_ns
     if rng:
+        if o:
+            lines.append(f"run start: {o} ns since the Unix epoch (log time = start + "
+                         "virtual time; the times below are virtual)")
+        rng = (rng[0] - o, rng[1] - o)
         lines.append(f"log time: {rng[0] / 1e9:.6g} s .. {rng[1] / 1e9:.6g} s "
                      f"(duration {(rng[1] - rng[0]) / 1e9:.6g} s), "
                      f"{len(scan.messages)} messages")
@@ -26,7 +31,7 @@ def info_text(trace: Trace) -> str:
         msgs = trace.raw(ch.topic)
         s = scan.schemas.get(ch.schema_id)
         if msgs:
-            t0, t1 = msgs[0].log_time, max(m.log_time for m in msgs)
+            t0, t1 = msgs[0].log_time - o, max(m.log_time for m in msgs) - o
             span = (t1 - t0) / 1e9
             rate = f"{(len(msgs) - 1) / span:.6g}" if span > 0 and len(msgs) > 1 else "-"
             rows.append([ch.topic, s.name if s else "-", str(len(msgs)), f"{t0 / 1e9:.6g}",

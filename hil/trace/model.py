@@ -9,7 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from hil.trace.errors import TraceError
-from hil.trace.format import FRAME_SCHEMA_NAME, META_NAME, RECOVERY_META_NAME
+from hil.trace.format import (
+    FRAME_SCHEMA_NAME,
+    META_NAME,
+    RECOVERY_META_NAME,
+    ROS1_ENCODING,
+    TIME_ORIGIN_KEY,
+)
 from hil.trace.mcapfile import McapScan, Msg, scan_mcap
 from protocols import frame_id
 
@@ -37,10 +43,12 @@ class Record:
     publish_time_ns: int
     sequence: int
     data: dict[str, Any]
+    origin_ns: int = 0  # the run's start on the wall clock (0 in traces before it)
 
     @property
     def log_time_s(self) -> float:
-        return self.log_time_ns / 1e9
+        """Virtual time: seconds since the run's start."""
+        return (self.log_time_ns - self.origin_ns) / 1e9
 
 
 class Trace:
@@ -67,16 +75,30 @@ class Trace:
     def count(self, topic: str) -> int:
         return len(self.raw(topic))
 
-    def records(self, topic: str) -> list[Record]:
-        out = []
-        for m in self.raw(topic):
+    def decode(self, topic: str, msgs: list[Msg]) -> list[dict[str, Any]]:
+        """Messages of ``topic`` as dicts, by the channel's message encoding (TraceError if
+        one does not decode)."""
+        ch = self.scan.channel_by_topic().get(topic)
+        if ch is not None and ch.message_encoding == ROS1_ENCODING:
+            from hil.trace.ros1 import decode_many
             try:
-                d = json.loads(m.data)
+                return decode_many(self.schema_name(topic), [m.data for m in msgs])
+            except ValueError as e:
+                raise TraceError(self.path, f"{topic}: {e}") from e
+        out = []
+        for m in msgs:
+            try:
+                out.append(json.loads(m.data))
             except (json.JSONDecodeError, UnicodeDecodeError) as e:
                 raise TraceError(self.path, f"{topic}: message at log time {m.log_time} ns "
                                  f"is not JSON: {e}") from e
-            out.append(Record(m.log_time, m.publish_time, m.sequence, d))
         return out
+
+    def records(self, topic: str) -> list[Record]:
+        msgs = self.raw(topic)
+        origin = self.origin_ns
+        return [Record(m.log_time, m.publish_time, m.sequence, d, origin)
+                for m, d in zip(msgs, self.decode(topic, msgs), strict=True)]
 
     def records_head(self, topic: str) -> dict[str, Any]:
         """The first message of a topic, flattened to dotted fields ({} if none)."""
@@ -84,9 +106,19 @@ class Trace:
         if not msgs:
             return {}
         try:
-            return flatten(json.loads(msgs[0].data))
-        except (json.JSONDecodeError, UnicodeDecodeError):
+            return flatten(self.decode(topic, msgs[:1])[0])
+        except TraceError:
             return {}
+
+    @cached_property
+    def origin_ns(self) -> int:
+        """log_time of virtual time 0: the run's start on the wall clock (0 before it was)."""
+        v = self.run_meta.get(TIME_ORIGIN_KEY, "0")
+        try:
+            return int(v)
+        except ValueError as e:
+            raise TraceError(self.path, f"metadata {META_NAME}.{TIME_ORIGIN_KEY} is not a "
+                             f"number: {v!r}") from e
 
     @cached_property
     def metadata(self) -> dict[str, dict[str, str]]:

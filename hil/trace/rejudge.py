@@ -152,7 +152,7 @@ def trace_context(trace: Trace, scn: Scenario) -> EvalContext:
     for topic in trace.frame_topics:
         for r in trace.records(topic):
             d = r.data
-            tick = round(r.log_time_ns * 1e-9 / period)
+            tick = round(r.log_time_s / period)
             if d.get("id") == act_id and len(d.get("data", [])) == 8 and tick < scn.n_ticks:
                 data = bytes(d["data"])
                 if act.e2e_problem(data) is not None or \
