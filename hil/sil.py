@@ -24,11 +24,12 @@ from hil.errors import EnvironmentProblemError, RunError, ScenarioError
 from hil.firmware import BUILD_DIR, cmake_build
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
 from hil.recorder import RunRecorder
+from hil.recorder.writer import FrameBlock
 from hil.scenario import Scenario
 from hil.signals import run_signals
 from hil.specs import EvalContext, Measurement, evaluate_all
 from plant_emulator.errors import PlantError
-from plant_emulator.lockstep import RX, TX, Frame, TickRecord
+from plant_emulator.lockstep import RX, TX, TickRecord
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from protocols import drive_states, frame_id, load_params, tick_mask
@@ -391,8 +392,9 @@ def measure(scn: Scenario, res: SilResult, prediction: dict[str, Any] | None
 
 
 # -- frames as the bus would have carried them ---------------------------------------
-def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> list[bytes]:
-    """Vectorized MessageCodec.encode for 8-byte little-endian integer messages."""
+def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> np.ndarray:
+    """Vectorized MessageCodec.encode for 8-byte little-endian integer messages: the
+    frames' data as rows of 8 bytes."""
     n = len(next(iter(values.values())))
     word = np.zeros(n, dtype=np.uint64)
     for s in codec.signals:
@@ -409,13 +411,19 @@ def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> list[bytes]:
                 reg = table[reg ^ ((word >> np.uint64(8 * i)) & np.uint64(0xFF)).astype(np.uint8)]
         reg ^= np.uint8(load_e2e()["crc"]["xorout"])
         word |= reg.astype(np.uint64) << np.uint64(8 * codec.e2e.crc_byte)
-    b = word.astype("<u8").tobytes()
-    return [b[i:i + 8] for i in range(0, 8 * n, 8)]
+    return word.astype("<u8").view(np.uint8).reshape(n, 8)
 
 
-def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
+# a frame's place among those of its tick, in the order a lockstep run sees them
+P_CMD, P_SENSOR, P_ACT, P_FAULT, P_TF, P_TC, P_PERIODIC = range(7)
+
+
+def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> FrameBlock:
     """SENSOR, ACTUATION, TELEMETRY_*, STATUS(_COUNTERS) and COMMAND frames, per tick in
-    the order a lockstep run sees them; wall time is virtual time from the run's start."""
+    the order a lockstep run sees them; wall time is virtual time from the run's start.
+
+    The per-tick frames are columns; the rare ones (commands, STATUS) are made one by one
+    and merged in by (tick, place in the tick)."""
     node = scn.node_id
     n = res.n_ticks
     ids = {m: frame_id(m, node) for m in ("COMMAND", "SENSOR", "ACTUATION", "STATUS",
@@ -440,58 +448,67 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> list[Frame]:
     status_codec, counters_codec = MessageCodec("STATUS"), MessageCodec("STATUS_COUNTERS")
     version = _fw_version()
     heartbeat = [0]
+    rare: list[tuple[int, int, int, bytes, int]] = []  # tick, place, id, data, direction
 
-    def status(st: int, tick: int) -> list[tuple[int, bytes]]:
+    def status(st: int, tick: int, k: int, place: int) -> None:
         d = status_codec.encode({"state": st, "fault_code": 0x20 if st == FAULT else 0,
                                  "fw_major": version[0], "fw_minor": version[1],
                                  "fw_patch": version[2], "heartbeat": heartbeat[0] & 0xFF,
                                  "tick_lo": tick & 0xFFFF})
         heartbeat[0] += 1
-        return [(ids["STATUS"], d), (ids["STATUS_COUNTERS"],
-                                     counters_codec.encode({"late": 0, "missing": 0,
-                                                            "malformed": 0}))]
+        rare.append((k, place, ids["STATUS"], d, RX))
+        rare.append((k, place, ids["STATUS_COUNTERS"],
+                     counters_codec.encode({"late": 0, "missing": 0, "malformed": 0}), RX))
 
     sdec = max(1, int(scn.firmware.get("status_decimation", 100)))
     tdec = max(1, int(scn.firmware.get("telemetry_decimation", 1)))
     by_tick: dict[int, list[Command]] = {}
     for cmd in res.commands:
         by_tick.setdefault(cmd.tick, []).append(cmd)
-    period_ns = scn.period_s * 1e9
-    frames: list[Frame] = []
-    fa = frames.append
+    # after every tick the last state told is that tick's state, so only ticks with a
+    # command, a change of state or a periodic STATUS make rare frames
+    changed = np.flatnonzero(state != np.concatenate([[IDLE], state[:-1]])[:n])
+    busy = sorted({*by_tick, *changed.tolist(), *range(0, n, sdec)})
     last_state = IDLE
-    s_id, a_id, f_id, c_id = ids["SENSOR"], ids["ACTUATION"], ids["TELEMETRY_FORCE"], \
-        ids["TELEMETRY_CTRL"]
-    for k in range(n):
-        w = wall0_ns + round(k * period_ns)
+    for k in busy:
+        if k > 0:
+            last_state = int(state[k - 1])
         for cmd in by_tick.get(k, ()):
-            fa(Frame(k, w, ids["COMMAND"], cmd.data, TX))
+            rare.append((k, P_CMD, ids["COMMAND"], cmd.data, TX))
             if cmd.state_after != last_state:
-                for cid, d in status(cmd.state_after, k - 1):
-                    fa(Frame(k, w, cid, d, RX))
+                status(cmd.state_after, k - 1, k, P_CMD)
             last_state = cmd.state_after
-        fa(Frame(k, w, s_id, sensor[k], TX))
-        fa(Frame(k, w, a_id, act[k], RX))
         if state[k] != last_state:  # a fault inside the tick: the drive says so at once
-            last_state = int(state[k])
-            for cid, d in status(last_state, k):
-                fa(Frame(k, w, cid, d, RX))
-        if k % tdec == 0:
-            j = k // tdec
-            fa(Frame(k, w, f_id, tf[j], RX))
-            fa(Frame(k, w, c_id, tc[j], RX))
+            status(int(state[k]), k, k, P_FAULT)
         if k % sdec == 0:
-            for cid, d in status(int(state[k]), k):
-                fa(Frame(k, w, cid, d, RX))
+            status(int(state[k]), k, k, P_PERIODIC)
+    last_state = int(state[-1]) if n else IDLE
     # the end of a run: the host disables, the drive reports IDLE
-    w = wall0_ns + round(n * period_ns)
-    fa(Frame(n, w, ids["COMMAND"], MessageCodec("COMMAND", node).encode(
+    rare.append((n, P_CMD, ids["COMMAND"], MessageCodec("COMMAND", node).encode(
         {"mode": 0, "clear_fault": 0, "seq": (len(res.commands) + 1) & 0xFF,
          "force_cmd_n": 0.0}), TX))
     if last_state == ENABLED:
-        for cid, d in status(IDLE, n - 1):
-            fa(Frame(n, w, cid, d, RX))
-    return frames
+        status(IDLE, n - 1, n, P_CMD)
+    tel = ticks[ticks % tdec == 0]
+    parts = [(ticks, P_SENSOR, s_codec.can_id, sensor, TX), (ticks, P_ACT, a_codec.can_id, act, RX),
+             (tel, P_TF, ids["TELEMETRY_FORCE"], tf[:len(tel)], RX),
+             (tel, P_TC, ids["TELEMETRY_CTRL"], tc[:len(tel)], RX)]
+    k_all = np.concatenate([p[0] for p in parts] + [np.array([r[0] for r in rare])])
+    place = np.concatenate([np.full(len(p[0]), p[1]) for p in parts]
+                           + [np.array([r[1] for r in rare])])
+    cid = np.concatenate([np.full(len(p[0]), p[2]) for p in parts]
+                         + [np.array([r[2] for r in rare])])
+    data = np.concatenate([p[3] for p in parts] + [np.frombuffer(
+        b"".join(r[3].ljust(8, b"\0") for r in rare), np.uint8).reshape(-1, 8)])
+    dlc = np.concatenate([np.full(len(p[0]), 8) for p in parts]
+                         + [np.array([len(r[3]) for r in rare])])
+    direction = np.concatenate([np.full(len(p[0]), p[4]) for p in parts]
+                               + [np.array([r[4] for r in rare])]).astype(np.uint8)
+    order = np.lexsort((place, k_all))  # stable: the rare ones of one place keep their order
+    k_all = k_all[order]
+    wall = wall0_ns + np.rint(k_all * (scn.period_s * 1e9)).astype(np.int64)
+    return FrameBlock(k_all.astype(np.int64), wall, cid[order].astype(np.int64),
+                      dlc[order].astype(np.int64), data[order], direction[order])
 
 
 def _fw_version() -> tuple[int, int, int]:
@@ -543,13 +560,13 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)
         measurements = measure(scn, res, pred)
     timings["specs_s"] = time.monotonic() - t1
-    frames: list[Frame] = []
+    frames: FrameBlock | None = None
     counts: dict[str, int] | None = None
     if trace and res is not None:
         t2 = time.monotonic()
         frames = synth_frames(scn, res, wall0_ns)
         rec = RunRecorder(out_dir / "trace.mcap", bus="sil", node_id=scn.node_id,
-                          period_s=scn.period_s, metadata=metadata,
+                          period_s=scn.period_s, metadata=metadata, origin_ns=wall0_ns,
                           attachments={scn.path.name: scn.source},
                           tap=None if live is None else live.tap(scn.name))
         rec.log(0.0, "info", f"sil run {scn.name}: {scn.n_ticks} ticks of "
@@ -557,8 +574,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         tr = res.record()
         for tick, kind, label in res.fired:  # merged with the ticks by time
             rec.event(tick * scn.period_s, kind, label)
-        rec.write_block(frames, TickRecord(**{k: (v.tolist() if isinstance(v, np.ndarray)
-                                                  else v) for k, v in vars(tr).items()}))
+        rec.write_block(frames, tr)
         for w in scn.notes + plant_warnings(res.plant):
             rec.log(scn.duration_s, "warning", w)
         if res.ended:
@@ -580,8 +596,8 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
         else n_done / res.loop_wall_s,
         "realtime_factor": None if res is None or res.loop_wall_s <= 0
         else n_done * scn.period_s / res.loop_wall_s,
-        "frames_tx": sum(1 for f in frames if f.direction == TX),
-        "frames_rx": sum(1 for f in frames if f.direction == RX),
+        "frames_tx": 0 if frames is None else int(np.count_nonzero(frames.direction == TX)),
+        "frames_rx": 0 if frames is None else int(np.count_nonzero(frames.direction == RX)),
         "stale_actuations": 0,
         "drive_counters": {"late": 0, "missing": 0, "malformed": 0},
         "drive_last_state": "FAULT" if res is not None and res.last_state == FAULT

@@ -292,7 +292,8 @@ class RunRecorder:
         by_id = self.frames_by_id
         for cid, k in zip(ids.tolist(), n_id.tolist(), strict=True):
             by_id[cid] = by_id.get(cid, 0) + k
-        singles: list[tuple[float, int, int, int, bytes]] = []  # pos, chan, log, pub, data
+        # place, channel, log time, publish time, data, before the bulk at the same place
+        singles: list[tuple[float, int, int, int, bytes, bool]] = []
         self._block_singles = singles
         tel_pos, tel_ticks, tel_vals = self._telemetry(fb, t_f)
         flagged = np.flatnonzero((fb.can_id & FLAGS) != 0)
@@ -320,7 +321,7 @@ class RunRecorder:
         while pending and pending[0][0] <= last:
             log_ns, _, key, msg = heapq.heappop(pending)
             j = int(np.searchsorted(bulk_t, log_ns, side="left"))
-            self._single(key, bulk_pos[j] - 0.1, max(log_ns, f0), None, msg)
+            self._single(key, bulk_pos[j], max(log_ns, f0), None, msg, first=True)
 
         # the records
         ch_f, ch_t, ch_tel = self._ch["frames"], self._ch["truth"], self._ch["telemetry"]
@@ -330,12 +331,13 @@ class RunRecorder:
         parts = []
         for (rec, chan, times), pos in zip(recs, poss, strict=True):
             parts.append((rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan,
-                          times, pos))
-        for pos, chan, log, pub, data in singles:
+                          times, pos, 1))
+        for pos, chan, log, pub, data, first in singles:
             b = MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan, self._next_seq(chan),
                                 log, pub) + data
             parts.append((np.frombuffer(b, np.uint8).reshape(1, len(b)),
-                          np.array([chan]), np.array([log], np.int64), np.array([pos])))
+                          np.array([chan]), np.array([log], np.int64), np.array([pos]),
+                          0 if first else 1))
         self._merge(parts)
         self._block_singles = []
         self._frontier = max(f0, int(bulk_t.max()))
@@ -351,18 +353,21 @@ class RunRecorder:
         return seq
 
     def _single(self, key: str, pos: float, log: int, pub: int | None,
-                msg: dict[str, Any]) -> None:
+                msg: dict[str, Any], first: bool = False) -> None:
         self._block_singles.append((pos, self._ch[key], log, log if pub is None else pub,
-                                    json.dumps(msg, separators=(",", ":")).encode()))
+                                    json.dumps(msg, separators=(",", ":")).encode(), first))
         self.counts[self._topics[key]] += 1
 
-    def _merge(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    def _merge(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]]
                ) -> None:
+        """Records of several kinds into one buffer, ordered by (place, log time, a pending
+        event before the bulk): the truths after one frame share a place."""
         pos = np.concatenate([p[3] for p in parts])
+        rank = np.concatenate([np.full(len(p[0]), p[4], np.int8) for p in parts])
         size = np.concatenate([np.full(len(p[0]), p[0].shape[1], np.int64) for p in parts])
         chans = np.concatenate([np.broadcast_to(p[1], len(p[0])) for p in parts])
         times = np.concatenate([p[2] for p in parts])
-        order = np.argsort(pos, kind="stable")
+        order = np.lexsort((rank, times, pos))
         size_s = size[order]
         ends = np.cumsum(size_s)
         dest = np.empty(len(order), np.int64)

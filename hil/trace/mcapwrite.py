@@ -60,7 +60,7 @@ class McapBlockWriter:
         import zstandard
 
         self._f = f
-        self._chunk_size = chunk_size
+        self.chunk_size = chunk_size
         self._zstd = zstandard.ZstdCompressor(level=zstd_level)
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
@@ -125,7 +125,7 @@ class McapBlockWriter:
         self._counts[channel_id] += 1
         self._n_messages += 1
         self._times(log_time, log_time)
-        if self._size >= self._chunk_size:
+        if self._size >= self.chunk_size:
             self._flush_chunk()
 
     def add_records(self, buf: np.ndarray, channel_ids: np.ndarray, log_times: np.ndarray,
@@ -143,7 +143,7 @@ class McapBlockWriter:
         self._times(int(log_times.min()), int(log_times.max()))
         i = 0
         while i < n:
-            room = self._chunk_size - self._size
+            room = self.chunk_size - self._size
             # messages i..j-1 fill the chunk in progress (at least one message)
             j = int(np.searchsorted(ends, starts[i] + room, side="right"))
             j = max(j, i + 1)
@@ -154,7 +154,7 @@ class McapBlockWriter:
             self._idx_off.append(starts[i:j] - a + self._size)
             self._size += b - a
             i = j
-            if self._size >= self._chunk_size:
+            if self._size >= self.chunk_size:
                 self._flush_chunk()
 
     def _flush_chunk(self) -> None:

@@ -105,7 +105,7 @@ def make_run(folder: Path, *, duration_s: float = 0.2, period_s: float = 1e-3,
     rec = RunRecorder(folder / "trace.mcap", bus="vcan9", node_id=node, period_s=period_s,
                       metadata=meta, attachments={scn.path.name: scn.source})
     if chunk_size is not None:  # small chunks: many cut points in a small file
-        rec._w._Writer__chunk_size = chunk_size  # type: ignore[attr-defined]
+        rec._w.chunk_size = chunk_size
     for e in scn.events:
         rec.event(e.at_s, e.kind, e.label)
     rec.log(0.0, "info", "synthetic run")
