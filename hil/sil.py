@@ -591,10 +591,15 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
     n_done = 0 if res is None else res.n_ticks
     metrics: dict[str, Any] = {
         "ticks": n_done, "ticks_planned": scn.n_ticks, "wall_s": time.monotonic() - t_wall0,
+        "trace_messages": None if counts is None else sum(counts.values()),
         "loop_wall_s": None if res is None else res.loop_wall_s,
         "ticks_per_s": None if res is None or res.loop_wall_s <= 0
         else n_done / res.loop_wall_s,
-        "realtime_factor": None if res is None or res.loop_wall_s <= 0
+        # simulated / wall seconds of the whole run (set-up, loop, specs, trace); the C
+        # loop's own figure is loop_realtime_factor
+        "realtime_factor": None if res is None
+        else n_done * scn.period_s / (time.monotonic() - t_wall0),
+        "loop_realtime_factor": None if res is None or res.loop_wall_s <= 0
         else n_done * scn.period_s / res.loop_wall_s,
         "frames_tx": 0 if frames is None else int(np.count_nonzero(frames.direction == TX)),
         "frames_rx": 0 if frames is None else int(np.count_nonzero(frames.direction == RX)),

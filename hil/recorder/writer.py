@@ -15,6 +15,7 @@ from typing import IO, Any
 
 import numpy as np
 from mcap.opcode import Opcode
+from numpy.lib.stride_tricks import as_strided
 
 from hil.recorder.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, FLAGS, RTR_FLAG, describe_error
 from hil.trace.format import (
@@ -288,7 +289,7 @@ class RunRecorder:
         pos_t = np.searchsorted(fb.tick, ticks, side="right") - 0.25
 
         # frames: counts, then decoding (telemetry vectorized, the rare rest one by one)
-        ids, n_id = np.unique(fb.can_id, return_counts=True)
+        ids, n_id = _counts(fb.can_id)
         by_id = self.frames_by_id
         for cid, k in zip(ids.tolist(), n_id.tolist(), strict=True):
             by_id[cid] = by_id.get(cid, 0) + k
@@ -372,15 +373,15 @@ class RunRecorder:
         ends = np.cumsum(size_s)
         dest = np.empty(len(order), np.int64)
         dest[order] = ends - size_s  # where each message goes
-        out = np.empty(int(ends[-1]) if len(ends) else 0, np.uint8)
+        out = np.empty(int(ends[-1]), np.uint8)
         base = 0
-        step = 1 << 15
         for rec, *_ in parts:
-            n, width = rec.shape
-            cols = np.arange(width)
-            for a in range(0, n, step):
-                d = dest[base + a:base + min(n, a + step)]
-                out[d[:, None] + cols] = rec[a:a + step]
+            n, w = rec.shape
+            # out as overlapping w-byte records, one at every byte: a record lands at any
+            # offset by one fancy index per message (not one per byte)
+            at = as_strided(out, shape=(len(out) - w + 1, w), strides=(1, 1),
+                            writeable=True).view(f"V{w}")[:, 0]
+            at[dest[base:base + n]] = np.ascontiguousarray(rec).view(f"V{w}")[:, 0]
             base += n
         self._emit_block(out, chans[order].astype(np.int64), times[order], size_s)
 
@@ -454,10 +455,10 @@ class RunRecorder:
         cols = {f: np.concatenate([v[f] if f in v else np.full(len(s), np.nan)
                                    for _, s, _, v in groups])[order]
                 for f in TELEMETRY_FIELDS}
-        key = full * 2 + gid
-        simple = (len(np.unique(key)) == len(key) and len(self._tel_ids) == 2
+        key = np.sort(full * 2 + gid)
+        simple = (bool(np.all(key[1:] != key[:-1])) and len(self._tel_ids) == 2
                   and int(full.min()) > self._tel_done_until
-                  and not any(t in self._tel for t in np.unique(full).tolist()))
+                  and not (self._tel and any(t in self._tel for t in set(full.tolist()))))
         if not simple:  # a repeated or late frame: the row logic one frame at a time
             return self._telemetry_slow(idx, full, cols)
         # each tick's row is complete at the later of its two frames
@@ -553,6 +554,16 @@ class RunRecorder:
         return RecorderResult(dict(self.counts), dict(self.frames_by_id),
                               TelemetryRows(self._tel, self._tel_blocks), self.status,
                               self.counters, self.bus)
+
+
+def _counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of ``a`` and how often each occurs (sorting: numpy's hashing
+    unique is slower on a million ids)."""
+    if len(a) == 0:
+        return a, a
+    s = np.sort(a)
+    start = np.flatnonzero(np.concatenate([[True], s[1:] != s[:-1]]))
+    return s[start], np.diff(np.append(start, len(s)))
 
 
 def _header(h: np.ndarray, ch: int, payload: int, seq0: int, log: np.ndarray,

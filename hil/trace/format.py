@@ -86,12 +86,12 @@ LOGGER_FRAME_SCHEMA["properties"].update({
     "is_rx": {"type": "boolean"}, "is_fd": {"type": "boolean"},
     "bitrate_switch": {"type": "boolean"}, "error_state_indicator": {"type": "boolean"}})
 
-TRUTH_SCHEMA_NAME = "forcehil.PlantTruth"
+TRUTH_SCHEMA_NAME = "forcehil/PlantTruth"  # ROS 1 type names are package/Type
 TRUTH_FIELDS = ("pos_m", "enc_pos_m", "vel_m_per_s", "current_a", "i_ref_a", "force_true_n",
                 "force_cmd_n", "mass_kg")
 # the drive's state per tick (ACTUATION.state, held while none arrives); not every loop has it
 TRUTH_OPTIONAL = ("drive_state",)
-TELEMETRY_SCHEMA_NAME = "forcehil.DriveTelemetry"
+TELEMETRY_SCHEMA_NAME = "forcehil/DriveTelemetry"
 TELEMETRY_FIELDS = ("force_hat_n", "dist_hat_n", "acc_ref_m_per_s2", "exec_time_us")
 TRUTH_ROS1_FIELDS = (("tick", "int64"), ("t_s", "float64"),
                      *((f, "float64") for f in TRUTH_FIELDS), ("in_contact", "bool"),
@@ -128,20 +128,6 @@ def decoded_schema_name(message: str) -> str:
 def decoded_schema(message: str, signals: list[str]) -> dict[str, Any]:
     return object_schema(decoded_schema_name(message),
                          {"tick": "integer", **dict.fromkeys(signals, "number")})
-
-
-def truth_schema(state_names: dict[str, int]) -> dict[str, Any]:
-    s = object_schema(TRUTH_SCHEMA_NAME, {"tick": "integer", "t_s": "number",
-                                          **dict.fromkeys(TRUTH_FIELDS, "number"),
-                                          "in_contact": "boolean"})
-    s["properties"]["drive_state"] = {"type": "integer", "description": ", ".join(
-        f"{v} {k}" for k, v in sorted(state_names.items(), key=lambda kv: kv[1]))}
-    return s
-
-
-def telemetry_schema() -> dict[str, Any]:
-    return object_schema(TELEMETRY_SCHEMA_NAME, {"tick": "integer", "t_s": "number",
-                                                 **dict.fromkeys(TELEMETRY_FIELDS, "number")})
 
 
 EVENT_SCHEMA = object_schema("forcehil.Event", {"t_s": "number", "kind": "string",

@@ -137,8 +137,9 @@ class McapBlockWriter:
             return
         ends = np.cumsum(sizes, dtype=np.int64)
         starts = ends - sizes
-        for c, k in zip(*np.unique(channel_ids, return_counts=True), strict=True):
-            self._counts[int(c)] += int(k)
+        for c, k in enumerate(np.bincount(channel_ids).tolist()):
+            if k:
+                self._counts[c] += k
         self._n_messages += n
         self._times(int(log_times.min()), int(log_times.max()))
         i = 0

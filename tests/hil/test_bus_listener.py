@@ -3,15 +3,14 @@ in the tick that was running when the kernel received it."""
 
 from __future__ import annotations
 
-import json
 import socket
 import time
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
 
 from hil.recorder import RecorderProcess
+from hil.trace.model import open_trace
 from plant_emulator.errors import RigError
 from plant_emulator.lockstep import CAN_FRAME, TickRecord
 from protocols import frame_id
@@ -75,9 +74,9 @@ def test_every_frame_in_the_tick_it_arrived_in(tmp_path: Path) -> None:
     assert (res.bus["window_frames_plant"], res.bus["window_frames_drive"]) == (n, n_act)
     assert res.bus["frames_other"] == 1
     assert topic_counts(path)[f"/can/{CHANNEL}/frames"] == 1 + n + n_act
-    with path.open("rb") as f:
-        frames = [(m.log_time, json.loads(m.data)) for _s, _c, m in
-                  make_reader(f).iter_messages(topics=[f"/can/{CHANNEL}/frames"])]
+    trace = open_trace(path)  # log times count from the run's start on the wall clock
+    frames = [(r.log_time_ns - trace.origin_ns, r.data)
+              for r in trace.records(f"/can/{CHANNEL}/frames")]
     seen = 0
     for log_ns, fr in frames:
         if fr["id"] in (s_id, a_id):

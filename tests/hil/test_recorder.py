@@ -175,7 +175,8 @@ def test_bus_frames_go_in_the_tick_running_when_they_arrived(tmp_path: Path) -> 
     rr.finish()
     assert bt.counts["plant"] == 25 and bt.in_window["plant"] == 23  # 10, 50 ns: not after 50
     t = open_trace(path)
-    got = [(r.log_time_ns, r.publish_time_ns) for r in t.records("/can/vcan0/frames")]
+    got = [(r.log_time_ns - t.origin_ns, r.publish_time_ns)
+           for r in t.records("/can/vcan0/frames")]
     want = [(round(max(0, (ts - 100) // 100) * 1e-4 * 1e9), ts) for ts in recs["ts"].tolist()]
     assert got == want
     assert t.count("/plant/truth") == 10

@@ -32,7 +32,7 @@ def test_info_lists_channels_counts_metadata_verdicts(runs: tuple[Path, Path, Pa
                                                       ) -> None:
     assert main(["trace", "info", str(runs[0])]) == 0
     out = capsys.readouterr().out
-    for s in ("/plant/truth", "forcehil.PlantTruth", "200", "rate /s", "metadata forcehil:",
+    for s in ("/plant/truth", "forcehil/PlantTruth", "200", "rate /s", "metadata forcehil:",
               "period_s = 0.001", "step.toml (application/toml", "forcehil.dbc",
               "steady_state", "PASS", "duration 0.2 s", "from the plant/host side"):
         assert s in out, s
@@ -59,7 +59,7 @@ def test_export_flattens_nested_fields(runs: tuple[Path, Path, Path], tmp_path: 
     assert main(["trace", "export", str(runs[0]), "--topic", "/plant/truth", "--csv",
                  "--out", str(out)]) == 0
     truth = list(csv.DictReader(out.open()))
-    first = json.loads(trace.raw("/plant/truth")[5].data)
+    first = trace.records("/plant/truth")[5].data
     assert float(truth[5]["force_true_n"]) == first["force_true_n"]  # exact round trip
     assert main(["trace", "export", str(runs[0]), "--topic", "/nope", "--csv"]) == 2
 
