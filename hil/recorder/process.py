@@ -64,6 +64,8 @@ class RecorderProcess:
         (the frames passed to feed() are then not used); returns once it listens. ``tap``:
         --live's, in the recorder process, where the messages are (not in the journal)."""
         self.path = path
+        # the trace's time origin, taken once here: a trace rebuilt from the journal keeps it
+        kwargs.setdefault("origin_ns", time.time_ns())
         self.listener: BusListener | None = None
         self._journal: JournalWriter | None = None
         self._journal_error: OSError | None = None
@@ -431,7 +433,8 @@ def rebuild(trace: Path, out: Path | None = None, note: str | None = None,
     first = next(msgs, None)
     if first is None or first[0] != "init":
         raise RigError("recorder", f"cannot rebuild {trace}: {jpath.name} has no start record")
-    kw = {k: first[1][k] for k in ("bus", "node_id", "period_s", "metadata", "attachments")}
+    kw = {k: first[1][k] for k in ("bus", "node_id", "period_s", "metadata", "attachments",
+                                   "origin_ns") if k in first[1]}
     rec = RunRecorder(tmp, **kw)
     spool = SpoolReader(spath)
     try:

@@ -21,8 +21,11 @@ from hil.trace.format import (
     BUS_META_NAME,
     DECODED_INFIX,
     EVENTS_TOPIC,
+    JSON_ENCODING,
     LOOP_META_NAME,
     RECOVERY_META_NAME,
+    ROS1_ENCODING,
+    ROS1_SCHEMA_ENCODING,
     TELEMETRY_TOPIC,
     TRUTH_TOPIC,
     decoded_topic,
@@ -143,13 +146,34 @@ def _check_times(trace: Trace, rep: Report) -> None:
         last[m.channel_id] = m.log_time
 
 
+def _check_ros1(trace: Trace, topic: str, rep: Report) -> None:
+    """A fixed-layout ROS 1 channel: its schema is the layout's, every message has it."""
+    from hil.trace.ros1 import SCHEMA_TEXTS
+
+    ch = trace.scan.channel_by_topic()[topic]
+    s = trace.scan.schemas.get(ch.schema_id)
+    want = SCHEMA_TEXTS.get(s.name if s else "")
+    if s is None or s.encoding != ROS1_SCHEMA_ENCODING or want is None \
+            or s.data.decode(errors="replace") != want:
+        rep.problem("schema", f"{topic}: schema {s.name if s else None!r} is not one of "
+                    "the trace's fixed ROS 1 layouts")
+        return
+    try:
+        trace.records(topic)
+    except TraceError as e:
+        rep.problem("message", e.problem)
+
+
 def _check_schemas(trace: Trace, rep: Report) -> None:
     import jsonschema
 
     validators: dict[int, Any] = {}
     shape_only: dict[int, bool] = {}
     for cid, ch in trace.scan.channels.items():
-        if ch.message_encoding != "json":
+        if ch.message_encoding == ROS1_ENCODING:
+            _check_ros1(trace, ch.topic, rep)
+            continue
+        if ch.message_encoding != JSON_ENCODING:
             rep.notes.append(f"{ch.topic}: message encoding {ch.message_encoding!r} "
                              "not checked")
             continue
