@@ -187,6 +187,9 @@ def main() -> int:
               f", median {v['wall_median_s'] * 1e3:.2f} ms; cpu median "
               + ("-" if v["cpu_median_s"] is None else f"{v['cpu_median_s'] * 1e3:.2f} ms")
               + f")  {what}")
+    from bench import trace_writer  # the traced 20 s SIL run, whole run; writer messages/s
+    res["trace_writer"] = trace_writer.measure()
+    print(trace_writer.report(res["trace_writer"]), flush=True)
     res["monte_carlo_table2"] = monte_carlo(a.mc_cases)
     print(_line("MC Table 2", res["monte_carlo_table2"]))
     print("pacing (native, pinned, each in a child process):", flush=True)

@@ -333,12 +333,20 @@ class RunRecorder:
         for (rec, chan, times), pos in zip(recs, poss, strict=True):
             parts.append((rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan,
                           times, pos, 1))
-        for pos, chan, log, pub, data, first in singles:
+        by_size: dict[int, list[tuple[bytes, int, int, float, bool]]] = {}
+        for pos, chan, log, pub, data, first in singles:  # one part per record size
             b = MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan, self._next_seq(chan),
                                 log, pub) + data
-            parts.append((np.frombuffer(b, np.uint8).reshape(1, len(b)),
-                          np.array([chan]), np.array([log], np.int64), np.array([pos]),
-                          0 if first else 1))
+            by_size.setdefault(len(b), []).append((b, chan, log, pos, first))
+        for w, group in by_size.items():
+            for first in (True, False):
+                g = [x for x in group if x[4] is first]
+                if g:
+                    parts.append((np.frombuffer(b"".join(x[0] for x in g), np.uint8
+                                                ).reshape(len(g), w),
+                                  np.array([x[1] for x in g]),
+                                  np.array([x[2] for x in g], np.int64),
+                                  np.array([x[3] for x in g]), 0 if first else 1))
         self._merge(parts)
         self._block_singles = []
         self._frontier = max(f0, int(bulk_t.max()))
