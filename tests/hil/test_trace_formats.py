@@ -4,6 +4,7 @@ origin, and traces of the previous writer (JSON throughout, log time from 0) sti
 
 from __future__ import annotations
 
+import random
 import shutil
 from pathlib import Path
 
@@ -12,9 +13,12 @@ from mcap.reader import make_reader
 from mcap_ros1.decoder import DecoderFactory
 
 from hil.cli import main
+from hil.recorder import RunRecorder
+from hil.recorder.writer import rows_of
 from hil.trace.format import (
     META_NAME,
     ROS1_ENCODING,
+    TELEMETRY_FIELDS,
     TELEMETRY_TOPIC,
     TIME_ORIGIN_KEY,
     TRUTH_TOPIC,
@@ -22,6 +26,10 @@ from hil.trace.format import (
 from hil.trace.model import open_trace
 from hil.trace.rejudge import check
 from hil.trace.verify import verify
+from plant_emulator.lockstep import RX, Frame, TickRecord
+from protocols import frame_id
+from protocols.codec import MessageCodec
+from tests.hil.trace_read import messages
 from tests.hil.trace_synth import make_run
 
 JSON_RUN = Path(__file__).parent / "data" / "json_run"  # written by the all-JSON writer
@@ -89,3 +97,56 @@ def test_a_json_trace_of_the_previous_writer_still_reads(tmp_path: Path) -> None
     for cmd in (["info"], ["export", "--topic", TRUTH_TOPIC, "--csv", "--out",
                            str(tmp_path / "t.csv")]):
         assert main(["trace", cmd[0], str(folder / "trace.mcap"), *cmd[1:]]) == 0
+
+
+def _rows_one_by_one(frames: list[Frame]) -> tuple[dict[int, dict[str, float]],
+                                                   list[tuple[int, dict[str, float]]]]:
+    """The telemetry rows as the recorder assembled them frame by frame before (reference)."""
+    codecs = {frame_id(m, 1): MessageCodec(m) for m in ("TELEMETRY_FORCE", "TELEMETRY_CTRL")}
+    rows: dict[int, dict[str, float]] = {}
+    written = []
+    for fr in frames:
+        c = codecs.get(fr.can_id)
+        if c is None:
+            continue
+        vals = c.decode(fr.data)
+        full = fr.tick - ((fr.tick - int(vals.pop("tick_lo"))) & 0xFFFF)
+        row = rows.setdefault(full, {})
+        row.update(vals)
+        if all(f in row for f in TELEMETRY_FIELDS):
+            written.append((full, {f: row[f] for f in TELEMETRY_FIELDS}))
+    return rows, written
+
+
+# one block without repeats: the vectorized rows; repeats or short blocks: row by row
+@pytest.mark.parametrize(("block", "repeats"), [(5000, False), (5000, True), (37, False)])
+def test_telemetry_rows_as_frame_by_frame_with_repeats_losses_and_lateness(
+        tmp_path: Path, block: int, repeats: bool) -> None:
+    rng = random.Random(block)
+    tf, tc = MessageCodec("TELEMETRY_FORCE"), MessageCodec("TELEMETRY_CTRL")
+    frames: list[Frame] = []
+    r = TickRecord()
+    for k in range(5000):
+        r.append_at_rest(k, k)
+        for codec, sig in ((tf, "force_hat_n"), (tc, "acc_ref_m_per_s2")):
+            u = rng.random()
+            if u < 0.02:
+                continue  # lost
+            late = rng.choice((0, 0, 0, 1, 3))
+            data = codec.encode({"tick_lo": k & 0xFFFF, sig: rng.uniform(-5, 5)})
+            frames.append(Frame(k + late, k, codec.can_id, data, RX))
+            if repeats and u > 0.98:  # repeated, with other values
+                frames.append(Frame(k + late, k, codec.can_id, codec.encode(
+                    {"tick_lo": k & 0xFFFF, sig: rng.uniform(-5, 5)}), RX))
+    frames.sort(key=lambda f: f.tick)
+    rows, written = _rows_one_by_one(frames)
+    rec = RunRecorder(tmp_path / "t.mcap", bus="vcan0", node_id=1, period_s=1e-4,
+                      metadata={"period_s": "0.0001"}, attachments={})
+    for a in range(0, 5000 + 4, block):
+        rec.write_block([f for f in frames if a <= f.tick < a + block],
+                        rows_of(r, a, a + block) if a < 5000 else TickRecord())
+    res = rec.finish()
+    assert dict(res.telemetry) == rows
+    got = [(m["tick"], {f: m[f] for f in TELEMETRY_FIELDS})
+           for m in messages(tmp_path / "t.mcap", TELEMETRY_TOPIC)]
+    assert got == written and len(written) > 4000
