@@ -286,15 +286,19 @@ class RunRecorder:
         t_f = np.maximum(self._ticks_ns(fb.tick), f0)
         t_t = np.maximum(self._ticks_ns(ticks), f0)
         pos_f = np.arange(nf, dtype=np.float64)
-        pos_t = np.searchsorted(fb.tick, ticks, side="right") - 0.25
+        # the truths after frame r - 1 (before frame r) spread over (r - 0.4, r - 0.1), in
+        # tick order, so that every bulk message has a place of its own
+        after = np.searchsorted(fb.tick, ticks, side="right")
+        first = np.searchsorted(after, after, side="left")
+        size = np.searchsorted(after, after, side="right") - first
+        pos_t = after - 0.4 + 0.3 * (np.arange(nt) - first) / size
 
         # frames: counts, then decoding (telemetry vectorized, the rare rest one by one)
         ids, n_id = _counts(fb.can_id)
         by_id = self.frames_by_id
         for cid, k in zip(ids.tolist(), n_id.tolist(), strict=True):
             by_id[cid] = by_id.get(cid, 0) + k
-        # place, channel, log time, publish time, data, before the bulk at the same place
-        singles: list[tuple[float, int, int, int, bytes, bool]] = []
+        singles: list[tuple[float, int, int, int, bytes]] = []  # place, chan, log, pub, data
         self._block_singles = singles
         tel_pos, tel_ticks, tel_vals = self._telemetry(fb, t_f)
         flagged = np.flatnonzero((fb.can_id & FLAGS) != 0)
@@ -322,31 +326,26 @@ class RunRecorder:
         while pending and pending[0][0] <= last:
             log_ns, _, key, msg = heapq.heappop(pending)
             j = int(np.searchsorted(bulk_t, log_ns, side="left"))
-            self._single(key, bulk_pos[j], max(log_ns, f0), None, msg, first=True)
+            # before the first message at or after its time, after the one before that and
+            # what its frame made (at frame + 1/2)
+            at = bulk_pos[j] - (0.05 if j == 0 else min(0.05, (bulk_pos[j] - bulk_pos[j - 1])
+                                                        / 4))
+            self._single(key, at, max(log_ns, f0), None, msg)
 
         # the records
         ch_f, ch_t, ch_tel = self._ch["frames"], self._ch["truth"], self._ch["telemetry"]
         recs = [self._frame_records(fb, t_f, ch_f), self._truth_records(r, ticks, t_t, ch_t),
                 self._telemetry_records(tel_ticks, tel_vals, t_f, tel_pos, ch_tel)]
         poss = [pos_f, pos_t, tel_pos + 0.5]
-        parts = []
-        for (rec, chan, times), pos in zip(recs, poss, strict=True):
-            parts.append((rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan,
-                          times, pos, 1))
-        by_size: dict[int, list[tuple[bytes, int, int, float, bool]]] = {}
-        for pos, chan, log, pub, data, first in singles:  # one part per record size
-            b = MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan, self._next_seq(chan),
-                                log, pub) + data
-            by_size.setdefault(len(b), []).append((b, chan, log, pos, first))
-        for w, group in by_size.items():
-            for first in (True, False):
-                g = [x for x in group if x[4] is first]
-                if g:
-                    parts.append((np.frombuffer(b"".join(x[0] for x in g), np.uint8
-                                                ).reshape(len(g), w),
-                                  np.array([x[1] for x in g]),
-                                  np.array([x[2] for x in g], np.int64),
-                                  np.array([x[3] for x in g]), 0 if first else 1))
+        parts = [(rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan, times, pos)
+                 for (rec, chan, times), pos in zip(recs, poss, strict=True)]
+        if singles:  # in the order they were made: of two at one place, the first goes first
+            recs_s = [MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan,
+                                      self._next_seq(chan), log, pub) + data
+                      for _pos, chan, log, pub, data in singles]
+            parts.append((recs_s, np.array([x[1] for x in singles]),
+                          np.array([x[2] for x in singles], np.int64),
+                          np.array([x[0] for x in singles])))
         self._merge(parts)
         self._block_singles = []
         self._frontier = max(f0, int(bulk_t.max()))
@@ -362,21 +361,22 @@ class RunRecorder:
         return seq
 
     def _single(self, key: str, pos: float, log: int, pub: int | None,
-                msg: dict[str, Any], first: bool = False) -> None:
+                msg: dict[str, Any]) -> None:
         self._block_singles.append((pos, self._ch[key], log, log if pub is None else pub,
-                                    json.dumps(msg, separators=(",", ":")).encode(), first))
+                                    json.dumps(msg, separators=(",", ":")).encode()))
         self.counts[self._topics[key]] += 1
 
-    def _merge(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]]
-               ) -> None:
-        """Records of several kinds into one buffer, ordered by (place, log time, a pending
-        event before the bulk): the truths after one frame share a place."""
+    def _merge(self, parts: list[tuple[Any, Any, np.ndarray, np.ndarray]]) -> None:
+        """Records of several kinds into one buffer, ordered by place (stable): each part is
+        (records as an (n, width) uint8 array, or a list of bytes; channel(s); log times;
+        places)."""
         pos = np.concatenate([p[3] for p in parts])
-        rank = np.concatenate([np.full(len(p[0]), p[4], np.int8) for p in parts])
-        size = np.concatenate([np.full(len(p[0]), p[0].shape[1], np.int64) for p in parts])
+        size = np.concatenate([np.full(len(p[0]), p[0].shape[1], np.int64)
+                               if isinstance(p[0], np.ndarray) else
+                               np.array([len(b) for b in p[0]], np.int64) for p in parts])
         chans = np.concatenate([np.broadcast_to(p[1], len(p[0])) for p in parts])
         times = np.concatenate([p[2] for p in parts])
-        order = np.lexsort((rank, times, pos))
+        order = np.argsort(pos, kind="stable")
         size_s = size[order]
         ends = np.cumsum(size_s)
         dest = np.empty(len(order), np.int64)
@@ -384,12 +384,16 @@ class RunRecorder:
         out = np.empty(int(ends[-1]), np.uint8)
         base = 0
         for rec, *_ in parts:
-            n, w = rec.shape
-            # out as overlapping w-byte records, one at every byte: a record lands at any
-            # offset by one fancy index per message (not one per byte)
-            at = as_strided(out, shape=(len(out) - w + 1, w), strides=(1, 1),
-                            writeable=True).view(f"V{w}")[:, 0]
-            at[dest[base:base + n]] = np.ascontiguousarray(rec).view(f"V{w}")[:, 0]
+            n = len(rec)
+            if isinstance(rec, np.ndarray):
+                _scatter(out, dest[base:base + n], rec)
+            else:  # the few single messages: grouped by size
+                by_w: dict[int, list[int]] = {}
+                for k, b in enumerate(rec):
+                    by_w.setdefault(len(b), []).append(k)
+                for w, ks in by_w.items():
+                    _scatter(out, dest[base + np.array(ks)], np.frombuffer(
+                        b"".join(rec[k] for k in ks), np.uint8).reshape(len(ks), w))
             base += n
         self._emit_block(out, chans[order].astype(np.int64), times[order], size_s)
 
@@ -562,6 +566,18 @@ class RunRecorder:
         return RecorderResult(dict(self.counts), dict(self.frames_by_id),
                               TelemetryRows(self._tel, self._tel_blocks), self.status,
                               self.counters, self.bus)
+
+
+def _scatter(out: np.ndarray, dest: np.ndarray, rec: np.ndarray) -> None:
+    """Row i of ``rec`` (n, w) to out[dest[i]:dest[i] + w]: out seen as overlapping w-byte
+    records, one at every byte, so a record lands at any offset by one fancy index per
+    message (not one per byte)."""
+    n, w = rec.shape
+    if n == 0:
+        return
+    at = as_strided(out, shape=(len(out) - w + 1, w), strides=(1, 1),
+                    writeable=True).view(f"V{w}")[:, 0]
+    at[dest] = np.ascontiguousarray(rec).view(f"V{w}")[:, 0]
 
 
 def _counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

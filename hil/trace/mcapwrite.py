@@ -171,7 +171,12 @@ class McapBlockWriter:
         offs = np.concatenate(self._idx_off).astype(np.int64)
         order = np.argsort(offs, kind="stable")  # file order (singles were appended last)
         cids, times, offs = cids[order], times[order], offs[order]
-        data = b"".join(p if isinstance(p, bytes) else p.tobytes() for p in self._pieces)
+        p0 = self._pieces[0]
+        # a chunk cut from one block is a slice of it: compress and check it in place
+        data: bytes | memoryview = (memoryview(p0) if len(self._pieces) == 1
+                                    and isinstance(p0, np.ndarray) else
+                                    b"".join(p if isinstance(p, bytes) else p.tobytes()
+                                             for p in self._pieces))
         packed = self._zstd.compress(data)
         t0, t1 = int(times.min()), int(times.max())
         start = self._f.tell()
