@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,17 +32,25 @@ def measure(duration_s: float = 20.0, rounds: int = 3) -> dict[str, Any]:
     sil.simulate(scn)  # loads the library
     runs = []
     for i in range(rounds):
+        cpu = time.process_time()
         sil.run_sil(scn, d / f"run{i}", trace=True, prediction=pred)
+        cpu = time.process_time() - cpu
         m = json.loads((d / f"run{i}" / "summary.json").read_text())["metrics"]
         t = m["timings_s"]
         runs.append({"wall_s": m["wall_s"], "realtime_factor": m["realtime_factor"],
                      "loop_realtime_factor": m["loop_realtime_factor"],
                      "trace_s": t["trace_s"], "messages": m["trace_messages"],
                      "messages_per_s": m["trace_messages"] / t["trace_s"],
-                     "trace_bytes": (d / f"run{i}" / "trace.mcap").stat().st_size})
+                     "trace_bytes": (d / f"run{i}" / "trace.mcap").stat().st_size,
+                     # CPU seconds of the process: on a contended machine, the part of
+                     # the wall time it was running
+                     "cpu_s": cpu, "cpu_realtime_factor": duration_s / cpu})
     return {"scenario": scn.name, "sim_s": duration_s, "ticks": scn.n_ticks, "target": TARGET,
             "runs": runs,
             "realtime_factor_median": statistics.median(r["realtime_factor"] for r in runs),
+            "cpu_realtime_factor_median": statistics.median(r["cpu_realtime_factor"]
+                                                            for r in runs),
+            "load_average": os.getloadavg(),
             "messages_per_s_median": statistics.median(r["messages_per_s"] for r in runs)}
 
 
@@ -50,6 +60,8 @@ def report(r: dict[str, Any]) -> str:
             f"{len(r['runs'])} rounds): whole run median {r['realtime_factor_median']:.1f}x "
             f"real time (target {r['target']}x; best {best['realtime_factor']:.1f}x, wall "
             f"{best['wall_s']:.3f} s; the C loop alone {best['loop_realtime_factor']:.0f}x)\n"
+            f"  by CPU time: median {r['cpu_realtime_factor_median']:.1f}x (best run "
+            f"{best['cpu_s']:.3f} CPU s; load average {r['load_average'][0]:.1f})\n"
             f"  trace writer: median {r['messages_per_s_median'] / 1e6:.2f} M messages/s "
             f"({best['messages']} messages, {best['trace_bytes'] / 1e6:.1f} MB, "
             f"trace {best['trace_s']:.3f} s)")

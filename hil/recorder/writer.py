@@ -17,7 +17,7 @@ import numpy as np
 from mcap.opcode import Opcode
 from numpy.lib.stride_tricks import as_strided
 
-from hil.recorder.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, FLAGS, RTR_FLAG, describe_error
+from hil.recorder.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, RTR_FLAG, describe_error
 from hil.trace.format import (
     BUS_META_NAME,
     CHUNK_SIZE,
@@ -301,20 +301,16 @@ class RunRecorder:
         singles: list[tuple[float, int, int, int, bytes]] = []  # place, chan, log, pub, data
         self._block_singles = singles
         tel_pos, tel_ticks, tel_vals = self._telemetry(fb, t_f)
-        flagged = np.flatnonzero((fb.can_id & FLAGS) != 0)
-        rare = np.flatnonzero(np.isin(fb.can_id, [i for i in self._decoded_ids
-                                                  if i not in self._tel_ids]))
-        for i in sorted({*flagged.tolist(), *rare.tolist()}):
-            cid = int(fb.can_id[i])
+        for i in np.flatnonzero((fb.can_id & ERR_FLAG) != 0).tolist():
+            # what the controller said goes on the events topic, where a reader looks
             t = int(t_f[i])
-            if cid & ERR_FLAG:
-                self.error_frames += 1
-                self._single("events", i + 0.5, t, t, {
-                    "t_s": (t - self.origin_ns) / 1e9, "kind": "can_error",
-                    "label": describe_error(cid, fb.data[i, :fb.dlc[i]].tobytes())})
-            elif cid in self._codecs:
-                self._decoded_rare(cid, int(fb.tick[i]), int(fb.wall_ns[i]), i + 0.5, t,
-                                   fb.data[i, :fb.dlc[i]].tobytes())
+            self.error_frames += 1
+            self._single("events", i + 0.5, t, t, {
+                "t_s": (t - self.origin_ns) / 1e9, "kind": "can_error",
+                "label": describe_error(int(fb.can_id[i]), fb.data[i, :fb.dlc[i]].tobytes())})
+        for cid in self._decoded_ids:
+            if cid not in self._tel_ids:
+                self._decoded_block(cid, fb, t_f)
 
         # pending events and log lines up to the block's last time
         bulk_pos = np.concatenate([pos_f, pos_t])
@@ -339,7 +335,8 @@ class RunRecorder:
         poss = [pos_f, pos_t, tel_pos + 0.5]
         parts = [(rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan, times, pos)
                  for (rec, chan, times), pos in zip(recs, poss, strict=True)]
-        if singles:  # in the order they were made: of two at one place, the first goes first
+        if singles:  # of two at one place, the one made first goes first
+            singles.sort(key=lambda x: x[0])  # stable; sequences then follow file order
             recs_s = [MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan,
                                       self._next_seq(chan), log, pub) + data
                       for _pos, chan, log, pub, data in singles]
@@ -516,17 +513,35 @@ class RunRecorder:
         return (np.asarray(at, np.float64), np.asarray(ticks_out, np.int64),
                 np.asarray(vals_out, np.float64).reshape(-1, len(TELEMETRY_FIELDS)))
 
-    def _decoded_rare(self, cid: int, tick: int, wall_ns: int, pos: float, t: int,
-                      data: bytes) -> None:
+    def _decoded_block(self, cid: int, fb: FrameBlock, t_f: np.ndarray) -> None:
+        """The decoded topic of one message (COMMAND, STATUS, ...): its frames of the block
+        decoded at once, each as the JSON {"tick": ..., signals...} it always was."""
         codec = self._codecs[cid]
-        if len(data) != codec.length or codec.e2e_problem(data) is not None:
-            return  # the drive takes no such frame: it stays in the raw frames only
-        vals = codec.decode(data)
-        self._single(codec.name, pos, t, wall_ns, {"tick": tick, **vals})
+        sel = np.flatnonzero((fb.can_id == cid) & (fb.dlc == codec.length))
+        if len(sel) == 0:
+            return
+        if codec.e2e is not None:  # the drive takes no such frame: it stays raw only
+            ok = [codec.e2e_problem(fb.data[i, :codec.length].tobytes()) is None
+                  for i in sel.tolist()]
+            sel = sel[np.asarray(ok, dtype=bool)]
+        cols = _decode_columns(codec, fb.data[sel])
+        names = [s.name for s in codec.signals]
+        values = [cols[s.name].astype(np.int64).tolist() if s.is_int else cols[s.name].tolist()
+                  for s in codec.signals]
+        ticks = fb.tick[sel].tolist()
+        # json.dumps spells a float as repr does; a template is five times cheaper
+        tmpl = '{"tick":%d,' + ",".join(f'"{n}":%r' for n in names) + "}"
+        ch = self._ch[codec.name]
+        rows = [dict(zip(names, v, strict=True)) for v in zip(*values, strict=True)]
+        for i, t, pub, tick, v in zip(sel.tolist(), t_f[sel].tolist(),
+                                      fb.wall_ns[sel].tolist(), ticks,
+                                      zip(*values, strict=True), strict=True):
+            self._block_singles.append((i + 0.5, ch, t, pub, (tmpl % (tick, *v)).encode()))
+        self.counts[self._topics[codec.name]] += len(rows)
         if codec.name == "STATUS":
-            self.status.append((tick, vals))
-        elif codec.name == "STATUS_COUNTERS":
-            self.counters = vals
+            self.status.extend(zip(ticks, rows, strict=True))
+        elif codec.name == "STATUS_COUNTERS" and rows:
+            self.counters = rows[-1]
 
     def event(self, t_s: float, kind: str, label: str) -> None:
         self._later("events", self.origin_ns + round(t_s * 1e9),
