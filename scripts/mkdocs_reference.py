@@ -58,30 +58,37 @@ def params_page() -> str:
 def _schema_rows(topic: str, schema: dict[str, Any]) -> list[str]:
     props = schema.get("properties", {})
     fields = ", ".join(f"`{k}`" for k in props) or "-"
-    return [_row([f"`{topic}`", f"`{schema.get('title', '')}`", fields])]
+    return [_row([f"`{topic}`", f"`{schema.get('title', '')}`", "json", fields])]
 
 
 def trace_page() -> str:
     from hil.trace import format as f
-    from protocols import drive_states
     from protocols.codec import MessageCodec
 
     bus = "BUS"
     out = ["# Trace topics and schemas", "",
            "Generated from `hil.trace.format`, the one home of the trace format, when the site "
-           f"is built. `{bus}` is the run's bus (`vcan0`, `sil`, ...). Every message is JSON "
-           "with a JSON Schema.", "",
-           _row(["topic", "schema", "fields"]), _row(["---"] * 3)]
-    out += _schema_rows(f.frames_topic(bus), f.FRAME_SCHEMA)
+           f"is built. `{bus}` is the run's bus (`vcan0`, `sil`, ...). The per-tick topics are "
+           f"ROS 1 messages of a fixed layout (encoding `{f.ROS1_ENCODING}`, schema "
+           f"`{f.ROS1_SCHEMA_ENCODING}`); the others are JSON with a JSON Schema.", "",
+           _row(["topic", "schema", "encoding", "fields"]), _row(["---"] * 4)]
+
+    def ros1(topic: str, name: str, fields: Any) -> list[str]:
+        return [_row([f"`{topic}`", f"`{name}`", f.ROS1_ENCODING,
+                      ", ".join(f"`{n}` ({t})" for n, t in fields)])]
+
+    out += ros1(f.frames_topic(bus), f.FRAME_SCHEMA_NAME, f.FRAME_ROS1_FIELDS)
     for m in f.DECODED_MESSAGES:
         out += _schema_rows(f.decoded_topic(bus, m), f.decoded_schema(
             m, [s.name for s in MessageCodec(m).signals]))
-    out += _schema_rows(f.TRUTH_TOPIC, f.truth_schema(drive_states()))
-    out += _schema_rows(f.TELEMETRY_TOPIC, f.telemetry_schema())
+    out += ros1(f.TRUTH_TOPIC, f.TRUTH_SCHEMA_NAME, f.TRUTH_ROS1_FIELDS)
+    out += ros1(f.TELEMETRY_TOPIC, f.TELEMETRY_SCHEMA_NAME, f.TELEMETRY_ROS1_FIELDS)
     out += _schema_rows(f.EVENTS_TOPIC, f.EVENT_SCHEMA)
     out += _schema_rows(f.VERDICTS_TOPIC, f.VERDICT_SCHEMA)
     out += _schema_rows(f.LOG_TOPIC, f.LOG_SCHEMA)
-    out += ["", f"`drive_state` in `{f.TRUTH_TOPIC}` is optional (not every loop has it).", "",
+    out += ["", f"`drive_state` in `{f.TRUTH_TOPIC}` is {f.DRIVE_STATE_UNKNOWN} where the loop "
+            "does not report it. Log time = the run's start on the wall clock (metadata "
+            f"`{f.META_NAME}.{f.TIME_ORIGIN_KEY}`) + virtual time.", "",
             "## Metadata records and attachments", "",
             _row(["name", "what"]), _row(["---"] * 2),
             _row([f"`{f.META_NAME}`", "the run's metadata"]),
