@@ -23,6 +23,7 @@ from can.io.generic import BinaryIOMessageReader, BinaryIOMessageWriter
 from hil.trace.format import (
     FRAME_SCHEMA_NAME,
     LOGGER_FRAME_SCHEMA,
+    ROS1_ENCODING,
     frames_topic,
     new_writer,
     stamp,
@@ -90,10 +91,17 @@ class McapReader(BinaryIOMessageReader):
         frame_schemas = {i for i, s in scan.schemas.items() if s.name == FRAME_SCHEMA_NAME}
         channels = {i for i, c in scan.channels.items() if c.schema_id in frame_schemas}
         plant_side = _plant_side_ids(scan)
+        # a run trace's frames are fixed-layout ROS 1 messages: decoded per channel at once
+        ros1: dict[int, Iterator[dict[str, Any]]] = {}
+        for cid in channels:
+            if scan.channels[cid].message_encoding == ROS1_ENCODING:
+                from hil.trace.ros1 import decode_many
+                ros1[cid] = iter(decode_many(FRAME_SCHEMA_NAME, [
+                    m.data for m in scan.messages if m.channel_id == cid]))
         for m in scan.messages:
             if m.channel_id not in channels:
                 continue
-            d = json.loads(m.data)
+            d = next(ros1[m.channel_id]) if m.channel_id in ros1 else json.loads(m.data)
             cid = int(d["id"])
             is_rx = d.get("is_rx")
             if is_rx is None:

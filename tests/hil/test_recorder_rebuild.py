@@ -95,7 +95,7 @@ def test_recover_rebuilds_an_empty_trace_from_journal_and_spool(tmp_path: Path,
     for r in t.records("/can/vcan0/frames")[::97]:
         if r.data["id"] == sensor_id:
             tick = MessageCodec("SENSOR").decode(bytes(r.data["data"]))["tick"]
-            assert r.log_time_ns == round(tick * TS * 1e9)
+            assert r.log_time_ns - t.origin_ns == round(tick * TS * 1e9)
 
 
 def test_a_cut_journal_and_a_spool_without_end_record(tmp_path: Path) -> None:

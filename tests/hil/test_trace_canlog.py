@@ -52,7 +52,10 @@ def test_reading_a_run_trace_yields_its_frames(tmp_path: Path) -> None:
     sensor = [m for m in msgs if m.arbitration_id == 0x021]
     assert sensor and not any(m.is_rx for m in sensor)  # the plant sent them
     assert all(m.is_rx for m in msgs if m.arbitration_id == 0x031)
-    assert msgs[0].channel == "vcan9" and sensor[3].timestamp == pytest.approx(3e-3)
+    # Unix time (the run's start on the wall clock + virtual time), a float: to about 1 us
+    start = open_trace(trace).origin_ns / 1e9
+    assert msgs[0].channel == "vcan9"
+    assert sensor[3].timestamp - start == pytest.approx(3e-3, abs=1e-6)
     # the command line of the brief
     out = subprocess.run([sys.executable, "-c", "import can, sys; r = can.LogReader(sys.argv[1]);"
                           " print(sum(1 for _ in r))", str(trace)],
