@@ -174,5 +174,6 @@ def run_recover(args: argparse.Namespace) -> int:
               "CRC cannot be checked)")
     width = max((len(t) for t in r.messages), default=5)
     for topic, n in sorted(r.messages.items()):
-        print(f"  {topic.ljust(width)}  {n:8d}  last at {_fmt_s(r.last_log_time_ns[topic])}")
+        print(f"  {topic.ljust(width)}  {n:8d}  last at "
+              f"{_fmt_s(r.last_log_time_ns[topic] - r.origin_ns)}")
     return 0

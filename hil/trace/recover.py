@@ -21,7 +21,7 @@ from mcap.writer import CompressionType, Writer
 
 from hil.journal import journal_path, spool_path
 from hil.trace.errors import TraceError
-from hil.trace.format import CHUNK_SIZE, RECOVERY_META_NAME
+from hil.trace.format import CHUNK_SIZE, META_NAME, RECOVERY_META_NAME, TIME_ORIGIN_KEY
 from hil.trace.mcapfile import McapScan, scan_mcap
 
 
@@ -37,6 +37,7 @@ class Recovery:
     good_bytes: int = 0
     was_finished: bool = False
     rebuilt: bool = False  # written anew from the run's journal and spool
+    origin_ns: int = 0  # log time of the run's virtual time 0 (0 in traces before it)
 
     @property
     def total(self) -> int:
@@ -58,7 +59,8 @@ def recover(path: Path, out: Path | None = None) -> Recovery:
         raise TraceError(path, "nothing to recover: no complete chunk, channel, metadata or "
                          f"attachment before the cut ({'; '.join(scan.problems)})")
     rec = Recovery(path, out, problems=list(scan.problems), source_bytes=scan.size,
-                   good_bytes=scan.good_until, was_finished=scan.finished)
+                   good_bytes=scan.good_until, was_finished=scan.finished,
+                   origin_ns=_origin(scan))
     _write(scan, out, rec)
     return rec
 
@@ -78,13 +80,22 @@ def _rebuild(path: Path, out: Path) -> Recovery:
     except (RigError, ValueError, OSError, KeyError) as e:
         raise TraceError(path, f"cannot rebuild from the run's journal and spool: {e}") from e
     scan = scan_mcap(out)
-    rec = Recovery(path, out, source_bytes=size, good_bytes=size, rebuilt=True)
+    rec = Recovery(path, out, source_bytes=size, good_bytes=size, rebuilt=True,
+                   origin_ns=_origin(scan))
     topics = {cid: c.topic for cid, c in scan.channels.items()}
     for m in scan.messages:
         t = topics[m.channel_id]
         rec.messages[t] += 1
         rec.last_log_time_ns[t] = max(rec.last_log_time_ns.get(t, 0), m.log_time)
     return rec
+
+
+def _origin(scan: McapScan) -> int:
+    meta = next((m.metadata for m in scan.metadata if m.name == META_NAME), {})
+    try:
+        return int(meta.get(TIME_ORIGIN_KEY, 0))
+    except ValueError:
+        return 0
 
 
 def _write(scan: McapScan, out: Path, rec: Recovery) -> None:

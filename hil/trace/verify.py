@@ -333,7 +333,8 @@ def _check_frames(trace: Trace, rep: Report) -> None:
                     continue
                 last_seq = seq
             elif cid == ids["STATUS_COUNTERS"] and len(data) == counters_codec.length:
-                last_report = (counters_codec.decode(data), dict(derived), r.log_time_ns)
+                last_report = (counters_codec.decode(data), dict(derived),
+                               r.log_time_ns - trace.origin_ns)
     rep.notes.append(f"frames: {tx} from the plant/host side, {rx} from the drive")
     if trace.recovered:
         _note_recovery(trace, bus, rep)
