@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
@@ -140,8 +141,8 @@ def _salvage_chunk(body: bytes, scan: McapScan, offset: int) -> None:
         compression = st.read_prefixed_string()
         st.read8()  # compressed size (its data is not all there)
         data = body[st.count:]
-    except (struct.error, EOFError, ValueError, UnicodeDecodeError):
-        return
+    except (struct.error, EOFError, EndOfFile, ValueError, UnicodeDecodeError):
+        return  # cut inside the chunk's own header (mcap's EndOfFile is no EOFError)
     if compression == "zstd":
         import zstandard
         try:
