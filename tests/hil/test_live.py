@@ -8,8 +8,10 @@ import re
 import socket
 import subprocess
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 import pytest
 from mcap.reader import make_reader
@@ -18,7 +20,15 @@ from hil.errors import ScenarioError
 from hil.live import LiveServer, parse_address
 from hil.scenario import load_scenario
 from hil.sil import run_sil
-from hil.trace.format import TELEMETRY_TOPIC, TRUTH_TOPIC, frames_topic
+from hil.trace.format import (
+    META_NAME,
+    ROS1_ENCODING,
+    TELEMETRY_TOPIC,
+    TIME_ORIGIN_KEY,
+    TRUTH_TOPIC,
+    frames_topic,
+)
+from hil.trace.ros1 import decode_many
 from protocols import frame_id
 from tests.hil.foxglove_client import Viewer
 
@@ -27,11 +37,29 @@ SCENARIO = REPO / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
 
 
 def _messages(trace: Path) -> dict[str, list[tuple[int, int, bytes]]]:
+    """topic -> [(log time, publish time, payload)] in file order."""
     out: dict[str, list[tuple[int, int, bytes]]] = defaultdict(list)
     with trace.open("rb") as f:
         for _s, ch, m in make_reader(f).iter_messages(log_time_order=False):
             out[ch.topic].append((m.log_time, m.publish_time, m.data))
     return out
+
+
+def _origin(trace: Path) -> int:
+    """The run's wall-clock start the trace's log times count from (docs/trace.md)."""
+    with trace.open("rb") as f:
+        for rec in make_reader(f).iter_metadata():
+            if rec.name == META_NAME:
+                return int(rec.metadata.get(TIME_ORIGIN_KEY, "0"))
+    return 0
+
+
+def _decoded(trace: Path, topic: str) -> list[dict[str, Any]]:
+    with trace.open("rb") as f:
+        got = list(make_reader(f).iter_messages(topics=[topic], log_time_order=False))
+    if got and got[0][1].message_encoding == ROS1_ENCODING:
+        return decode_many(got[0][0].name, [m.data for _s, _c, m in got])
+    return [json.loads(m.data) for _s, _c, m in got]
 
 
 def test_parse_address() -> None:
@@ -60,6 +88,10 @@ def test_sil_trace_same_with_a_viewer(tmp_path: Path) -> None:
         viewer.start()
         assert viewer.subscribed.wait(30), viewer.error
         run_sil(scn, tmp_path / "watched", live=server)  # the viewer subscribed throughout
+        # the server forwards from its own process: the last batches may still be on the way
+        deadline = time.monotonic() + 30
+        while not viewer.received[TRUTH_TOPIC] and time.monotonic() < deadline:
+            time.sleep(0.1)
     finally:
         viewer.stop()
         stats = server.close()
@@ -77,20 +109,27 @@ def test_sil_trace_same_with_a_viewer(tmp_path: Path) -> None:
 
     assert watched.keys() == alone.keys() == first.keys()
     ctrl_id = frame_id("TELEMETRY_CTRL", scn.node_id)
+    traces = [tmp_path / d / "trace.mcap" for d in ("watched", "alone", "first")]
+    origins = [_origin(t) for t in traces]
+    assert all(origins)  # each run on its own wall-clock start
+    runs = (watched, alone, first)
     for topic in alone:
-        w, a, f = watched[topic], alone[topic], first[topic]
-        # the same messages with the same log times on every channel
-        assert [t for t, _p, _d in w] == [t for t, _p, _d in a] == [t for t, _p, _d in f]
-        # and the same payloads, but for what two runs without a viewer differ in already:
+        # the same messages at the same virtual times (log time - the run's start) on
+        # every channel
+        virtual = [[t - o for t, _p, _d in r[topic]] for r, o in zip(runs, origins, strict=True)]
+        assert virtual[0] == virtual[1] == virtual[2], topic
+        # and the same contents, but for what two runs without a viewer differ in already:
         # the tick's measured execution time (telemetry's exec_time_us, bytes 6-7 of its
-        # TELEMETRY_CTRL frame)
-        for (_, _, dw), (_, _, da) in zip(w, a, strict=True):
-            jw, ja = json.loads(dw), json.loads(da)
-            if topic == TELEMETRY_TOPIC:
-                jw.pop("exec_time_us")
-                ja.pop("exec_time_us")
-            elif topic == frames_topic("sil") and ja["id"] == ctrl_id:
-                jw["data"][6:8] = ja["data"][6:8] = []
+        # TELEMETRY_CTRL frame) and the stamps of the wall clock
+        dw, da = _decoded(traces[0], topic), _decoded(traces[1], topic)
+        for jw, ja in zip(dw, da, strict=True):
+            for j in (jw, ja):
+                j.pop("header", None)
+                j.pop("timestamp", None)
+                if topic == TELEMETRY_TOPIC:
+                    j.pop("exec_time_us")
+                elif topic == frames_topic("sil") and j["id"] == ctrl_id:
+                    j["data"] = list(j["data"])[:6]
             assert jw == ja, topic
     # publish times of frames are the wall clock of the run: two runs without a viewer
     # already differ there, so they are not compared
