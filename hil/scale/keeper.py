@@ -92,7 +92,14 @@ class Keeper:
                     busy.append(f"place {n} is held by {p.acquired}")
                     continue
                 self.session.args.place = n
-                self.session.loop.run_until_complete(self.session.acquire())
+                try:
+                    self.session.loop.run_until_complete(self.session.acquire())
+                except Exception:  # labgrid's Error: someone took it since our last sync?
+                    self._sync()
+                    if not self.session.places[n].acquired:
+                        raise
+                    busy.append(f"place {n} is held by {self.session.places[n].acquired}")
+                    continue
                 self.held.append(n)
                 todo.remove(n)
             if not todo or (not all_needed and self.held):
