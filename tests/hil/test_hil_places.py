@@ -23,7 +23,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE1 = ROOT / "scenarios" / "paper" / "table1"
-# `lab`: not in `make test` until it has passed whole on a quiet machine (make test-lab)
+# `lab`: `make test-lab`, not `make test`: about 30 min under TCG (docs/scale-out.md)
 pytestmark = [pytest.mark.hil, pytest.mark.lab]
 BIN = Path(sys.executable).parent
 RIGS = {"rig-a": "vcan0", "rig-b": "vcan1"}
