@@ -11,7 +11,7 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, overload
 
 import numpy as np
 from mcap.opcode import Opcode
@@ -134,6 +134,28 @@ class TelemetryRows(Mapping[int, dict[str, float]]):
         return len(self._get())
 
 
+class _Payloads(Sequence[bytes]):
+    """A block's payloads of one channel, cut from the records only when asked for: a tap
+    thins a block to a few per cent (or drops it with no viewer), and cutting every
+    message would cost the writer as much as writing it."""
+
+    def __init__(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> None:
+        self._buf, self._starts, self._ends = buf, starts, ends
+
+    def __len__(self) -> int:
+        return len(self._starts)
+
+    @overload
+    def __getitem__(self, i: int) -> bytes: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[bytes]: ...
+    def __getitem__(self, i: int | slice) -> bytes | list[bytes]:
+        if isinstance(i, slice):
+            return [self._buf[a:b].tobytes() for a, b in
+                    zip(self._starts[i].tolist(), self._ends[i].tolist(), strict=True)]
+        return self._buf[int(self._starts[i]):int(self._ends[i])].tobytes()
+
+
 class RunRecorder:
     """The trace of one run. ``tap`` (None, or an object with ``channel`` and ``messages``)
     sees every channel as it is registered and every message as it leaves for the file."""
@@ -221,12 +243,10 @@ class RunRecorder:
         self._w.add_records(buf, chans, times, sizes)
         if self.tap is not None:
             ends = np.cumsum(sizes)
-            starts = ends - sizes
+            starts = ends - sizes + MSG_HEADER_SIZE
             for ch in np.unique(chans).tolist():
                 sel = np.flatnonzero(chans == ch)
-                self.tap.messages(ch, times[sel].tolist(),
-                                  [buf[a + MSG_HEADER_SIZE:b].tobytes() for a, b in
-                                   zip(starts[sel].tolist(), ends[sel].tolist(), strict=True)])
+                self.tap.messages(ch, times[sel], _Payloads(buf, starts[sel], ends[sel]))
 
     def _reg_json(self, key: str, topic: str, name: str, schema: dict[str, Any]) -> None:
         self._reg(key, topic, JSON_ENCODING, name, "jsonschema", json.dumps(schema).encode())
