@@ -37,7 +37,8 @@ from hil.errors import EnvironmentProblemError, ScenarioError
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
-RATE_PER_TOPIC = 1000.0  # messages per wall second and topic handed to the viewer
+RATE_PER_TOPIC = 200.0  # messages per wall second and topic: a plot drawn at tens of fps
+LIVE_NICE = 19  # the server process's niceness (the lowest priority)
 _CHUNK = 48 * 1024  # bytes of payload per datagram (a datagram's limit is the socket buffer)
 _SOCK_BUF = 4 * 1024 * 1024  # asked for; the kernel caps it at net.core.[rw]mem_max
 _MSGS = struct.Struct("<BIII")  # kind, tap, channel, count
@@ -182,6 +183,9 @@ class LiveServer:
 
 def _serve(conn: Connection, rx: socket.socket, viewers: mmap.mmap, host: str,
            port: int) -> None:
+    # the viewer waits, the run does not: on a machine with few CPUs the drive and the plant
+    # hand each tick to each other, and a server thread that wakes between them delays both
+    os.nice(LIVE_NICE)
     try:
         import foxglove
         from foxglove.websocket import StatusLevel
