@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from hil.scenario import load_scenario
+from hil.trace.format import frames_topic
 from tests.hil.trace_read import messages, topic_counts
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,15 +54,16 @@ def test_trace_has_every_frame_both_directions(table1):
     summary = json.loads((run / "summary.json").read_text())
     counts = topic_counts(run / "trace.mcap")
     m = summary["metrics"]
+    frames_on = frames_topic(summary["metadata"]["channel"])  # the suite's runs share vcan0..
     # the recorder's own listener: every frame on the bus, none lost; while the loop
     # counted, the same frames per direction as the loop's own counters
     bus = summary["bus"]
-    assert counts["/can/vcan0/frames"] == bus["frames_recorded"]
+    assert counts[frames_on] == bus["frames_recorded"]
     assert bus["kernel_drops"] == 0
     assert (bus["window_frames_plant"], bus["window_frames_drive"]) == (m["frames_tx"],
                                                                         m["frames_rx"])
     assert counts["/plant/truth"] == m["ticks"] == 20000
-    frames = messages(run / "trace.mcap", "/can/vcan0/frames")
+    frames = messages(run / "trace.mcap", frames_on)
     ids = [fr["id"] for fr in frames]
     assert ids.count(0x21) == 20000  # SENSOR, one per tick
     assert ids.count(0x31) == 20000  # ACTUATION, one per SENSOR
