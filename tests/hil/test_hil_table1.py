@@ -15,6 +15,7 @@ from hil.trace.format import frames_topic
 from tests.hil.trace_read import messages, topic_counts
 
 ROOT = Path(__file__).resolve().parents[2]
+TABLE1 = ROOT / "scenarios" / "paper" / "table1"
 pytestmark = pytest.mark.hil
 
 
@@ -103,7 +104,7 @@ def test_runs_side_by_side_measure_what_a_run_alone_does(table1, tmp_path):
     assert len(channels) > 1, channels  # they did run side by side
     name = "table1_ktn1.0_mn1.0"
     r = subprocess.run([sys.executable, "-m", "hil.cli", "run",
-                        str(ROOT / "scenarios" / "paper" / "table1" / f"{name}.toml"),
+                        str(TABLE1 / f"{name.removeprefix('table1_')}.toml"),
                         "--out", str(tmp_path / name)], capture_output=True, text=True,
                        cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr
