@@ -20,6 +20,7 @@ from hil.scenario import Scenario
 
 if TYPE_CHECKING:
     from hil.live import LiveServer
+    from hil.rig import BusConfig
 
 MODES = ("lockstep", "wallclock", "sil")
 
@@ -32,6 +33,9 @@ class RunTarget:
     channel: str = "vcan0"
     drive: str = "spawn"  # spawn: the Linux firmware; external: a drive already on the bus
     node_id: int | None = None  # overrides the scenario's
+    # the bus in python-can's terms (hil.rig); None: SocketCAN on ``channel``
+    bus: BusConfig | None = None
+    expect_board_id: int | None = None  # external drive: the board it must report
     # called as ticks go by (ticks done, ticks planned), HIL only: a suite's live progress
     progress: Callable[[int, int], None] | None = field(default=None, compare=False)
     # --live: the hil.live.LiveServer the run's topics go to as they are written
