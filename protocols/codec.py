@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from protocols import frame_id, load_db
 from protocols.e2e import Protection, protection
 
@@ -77,6 +79,18 @@ class MessageCodec:
             if s.signed and raw >> (s.length - 1):
                 raw -= 1 << s.length
             out[s.name] = raw if s.is_int else raw * s.scale + s.offset
+        return out
+
+    def decode_many(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """decode() of many frames at once, for traces of millions of frames: ``rows`` is
+        (n, 8) bytes, zero past the message's length; integer signals come back as float64."""
+        word = np.ascontiguousarray(rows, dtype=np.uint8).view("<u8").reshape(-1)
+        out: dict[str, np.ndarray] = {}
+        for s in self.signals:
+            raw = ((word >> np.uint64(s.start)) & np.uint64(s.mask)).astype(np.int64)
+            if s.signed:
+                raw = np.where(raw >> (s.length - 1), raw - (1 << s.length), raw)
+            out[s.name] = raw.astype(np.float64) if s.is_int else raw * s.scale + s.offset
         return out
 
     def signal(self, name: str) -> _Sig:

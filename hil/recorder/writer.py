@@ -469,7 +469,7 @@ class RunRecorder:
                 ok = [codec.e2e_problem(fb.data[i, :codec.length].tobytes()) is None
                       for i in sel.tolist()]
                 sel = sel[np.asarray(ok, dtype=bool)]
-            vals = _decode_columns(codec, fb.data[sel])
+            vals = codec.decode_many(fb.data[sel])
             lo = vals.pop("tick_lo").astype(np.int64)
             full = fb.tick[sel] - ((fb.tick[sel] - lo) & 0xFFFF)
             groups.append((g, sel, full, vals))
@@ -544,7 +544,7 @@ class RunRecorder:
             ok = [codec.e2e_problem(fb.data[i, :codec.length].tobytes()) is None
                   for i in sel.tolist()]
             sel = sel[np.asarray(ok, dtype=bool)]
-        cols = _decode_columns(codec, fb.data[sel])
+        cols = codec.decode_many(fb.data[sel])
         names = [s.name for s in codec.signals]
         values = [cols[s.name].astype(np.int64).tolist() if s.is_int else cols[s.name].tolist()
                   for s in codec.signals]
@@ -630,18 +630,6 @@ def _header(h: np.ndarray, ch: int, payload: int, seq0: int, log: np.ndarray,
     h["op"], h["len"], h["channel_id"] = Opcode.MESSAGE, 22 + payload, ch
     h["sequence"] = seq0 + np.arange(len(h))
     h["log_time"], h["publish_time"] = log, pub
-
-
-def _decode_columns(codec: MessageCodec, data: np.ndarray) -> dict[str, np.ndarray]:
-    """MessageCodec.decode of many frames (rows of 8 bytes, zero past the length)."""
-    word = np.ascontiguousarray(data).view("<u8").reshape(-1)
-    out: dict[str, np.ndarray] = {}
-    for s in codec.signals:
-        raw = ((word >> np.uint64(s.start)) & np.uint64(s.mask)).astype(np.int64)
-        if s.signed:
-            raw = np.where(raw >> (s.length - 1), raw - (1 << s.length), raw)
-        out[s.name] = raw.astype(np.float64) if s.is_int else raw * s.scale + s.offset
-    return out
 
 
 def rows_of(r: TickRecord, a: int, b: int) -> TickRecord:

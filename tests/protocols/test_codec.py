@@ -3,6 +3,7 @@ shared vectors that the C codec is tested against too."""
 
 import random
 
+import numpy as np
 import pytest
 
 import protocols
@@ -87,3 +88,21 @@ def test_param_table_ranges():
     assert "out of range" in (p["mass_rfob_kg"].check(-1.0) or "")
     assert "whole number" in (p["watchdog_ticks"].check(2.5) or "")
     assert "must be a number" in (p["lead_enabled"].check(True) or "")
+
+
+@pytest.mark.parametrize("msg", [m.name for m in protocols.load_db().messages])
+def test_decode_many_is_decode_row_by_row(msg):
+    """The recorder's vectorized decode gives what decode() gives, frame by frame: on the
+    shared vectors and on random frames (zero past the length, as the spool holds them)."""
+    c = MessageCodec(msg)
+    rng = np.random.default_rng(7)
+    datas = [d for m, d, _ in VECTORS if m == msg]
+    datas += [bytes(r[:c.length]) for r in rng.integers(0, 256, (300, 8), dtype=np.uint8)]
+    rows = np.zeros((len(datas), 8), np.uint8)
+    for i, d in enumerate(datas):
+        rows[i, :len(d)] = np.frombuffer(d, np.uint8)
+    cols = c.decode_many(rows)
+    assert set(cols) == {s.name for s in c.signals}
+    for i, d in enumerate(datas):
+        for name, v in c.decode(d).items():
+            assert cols[name][i] == v, (name, d.hex())
