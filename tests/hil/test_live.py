@@ -3,7 +3,6 @@ written, and the trace is the same with a viewer as without."""
 
 from __future__ import annotations
 
-import json
 import re
 import socket
 import subprocess
@@ -11,7 +10,6 @@ import sys
 import time
 from collections import defaultdict
 from pathlib import Path
-from typing import Any
 
 import pytest
 from mcap.reader import make_reader
@@ -21,16 +19,14 @@ from hil.live import LiveServer, parse_address
 from hil.scenario import load_scenario
 from hil.sil import run_sil
 from hil.trace.format import (
-    META_NAME,
-    ROS1_ENCODING,
     TELEMETRY_TOPIC,
-    TIME_ORIGIN_KEY,
     TRUTH_TOPIC,
     frames_topic,
 )
-from hil.trace.ros1 import decode_many
+from hil.trace.model import open_trace
 from protocols import frame_id
 from tests.hil.foxglove_client import Viewer
+from tests.hil.trace_read import messages
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
@@ -43,23 +39,6 @@ def _messages(trace: Path) -> dict[str, list[tuple[int, int, bytes]]]:
         for _s, ch, m in make_reader(f).iter_messages(log_time_order=False):
             out[ch.topic].append((m.log_time, m.publish_time, m.data))
     return out
-
-
-def _origin(trace: Path) -> int:
-    """The run's wall-clock start the trace's log times count from (docs/trace.md)."""
-    with trace.open("rb") as f:
-        for rec in make_reader(f).iter_metadata():
-            if rec.name == META_NAME:
-                return int(rec.metadata.get(TIME_ORIGIN_KEY, "0"))
-    return 0
-
-
-def _decoded(trace: Path, topic: str) -> list[dict[str, Any]]:
-    with trace.open("rb") as f:
-        got = list(make_reader(f).iter_messages(topics=[topic], log_time_order=False))
-    if got and got[0][1].message_encoding == ROS1_ENCODING:
-        return decode_many(got[0][0].name, [m.data for _s, _c, m in got])
-    return [json.loads(m.data) for _s, _c, m in got]
 
 
 def test_parse_address() -> None:
@@ -110,7 +89,7 @@ def test_sil_trace_same_with_a_viewer(tmp_path: Path) -> None:
     assert watched.keys() == alone.keys() == first.keys()
     ctrl_id = frame_id("TELEMETRY_CTRL", scn.node_id)
     traces = [tmp_path / d / "trace.mcap" for d in ("watched", "alone", "first")]
-    origins = [_origin(t) for t in traces]
+    origins = [open_trace(t).origin_ns for t in traces]
     assert all(origins)  # each run on its own wall-clock start
     runs = (watched, alone, first)
     for topic in alone:
@@ -121,7 +100,7 @@ def test_sil_trace_same_with_a_viewer(tmp_path: Path) -> None:
         # and the same contents, but for what two runs without a viewer differ in already:
         # the tick's measured execution time (telemetry's exec_time_us, bytes 6-7 of its
         # TELEMETRY_CTRL frame) and the stamps of the wall clock
-        dw, da = _decoded(traces[0], topic), _decoded(traces[1], topic)
+        dw, da = messages(traces[0], topic), messages(traces[1], topic)
         for jw, ja in zip(dw, da, strict=True):
             for j in (jw, ja):
                 j.pop("header", None)
