@@ -59,7 +59,8 @@ def run(scn: Scenario, out_dir: Path, target: RunTarget = HIL_DEFAULT) -> RunOut
         from hil.wallclock_run import run_scenario_wallclock
         return run_scenario_wallclock(scn, out_dir, channel=target.channel,
                                       drive=target.drive, progress=target.progress,
-                                      live=target.live)
+                                      live=target.live, expect_board_id=target.expect_board_id)
     from hil.run import run_scenario
     return run_scenario(scn, out_dir, channel=target.channel, drive=target.drive,
-                        progress=target.progress, live=target.live)
+                        progress=target.progress, live=target.live,
+                        expect_board_id=target.expect_board_id)

@@ -30,7 +30,11 @@ class RunOutcome:
 
     @property
     def exit_code(self) -> int:
-        return {"PASS": 0, "FAIL": 1}.get(self.verdict, 2)
+        """0 PASS, 1 FAIL; an ERROR its error's own code (a drive that is not there: 31,
+        hil.rig), else 2."""
+        if self.verdict in ("PASS", "FAIL"):
+            return {"PASS": 0, "FAIL": 1}[self.verdict]
+        return int(self.summary.get("error_exit_code") or 2)
 
 
 def verdict_of(error: object | None, measurements: list[Measurement]) -> str:
@@ -98,6 +102,7 @@ class RunRecord:
             "scenario": scn.name, "scenario_file": str(scn.path), "mode": self.mode,
             "verdict": self.verdict, "error": None if e is None else str(e),
             "error_part": None if e is None else e.part, "interrupted": self.interrupted,
+            "error_exit_code": None if e is None else int(getattr(e, "exit_code", 2)),
             "parameters": {"plant": vars(scn.plant), "firmware": scn.firmware,
                            "duration_s": scn.duration_s, "node_id": scn.node_id,
                            **self.parameters},

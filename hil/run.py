@@ -14,10 +14,13 @@ from typing import TYPE_CHECKING, Any, Protocol
 from hil import predictions
 from hil.errors import RunError
 from hil.firmware import FirmwareProcess, firmware_path, lockstep_library
+from hil.flash.drives import identify
 from hil.flash.errors import FlashError
 from hil.flash.params import apply_params
+from hil.flash.uds import BusOptions
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
 from hil.recorder import RecorderProcess, RecorderResult
+from hil.rig import BusConfig, NoDriveError, WrongBoardError
 from hil.scenario import Scenario
 from hil.signals import run_signals
 from hil.specs import EvalContext, Measurement, evaluate_all
@@ -100,22 +103,34 @@ def _discard_queued(bus: Bus) -> None:
 
 
 def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
-                         alive: Callable[[], str | None]) -> dict[str, float]:
+                         alive: Callable[[], str | None],
+                         expect_board_id: int | None = None
+                         ) -> tuple[dict[str, float], dict[str, str]]:
     """A drive the harness did not start: disabled and its fault cleared, it must then
-    beat STATUS IDLE at the node id."""
+    beat STATUS IDLE at the node id and tell its version and board over UDS (the board
+    the rig names, if it names one). Its STATUS, and what the run's metadata records."""
+    where = f"node id {node_id} on {BusConfig('socketcan', channel).describe()}"
     bus.send_command(0, 0.0, clear_fault=True)  # out of FAULT, if it was
     try:
         idle = bus.wait_status(IDLE, timeout_s, alive=alive)
-        # disabled and cleared while IDLE: a new session, whose SENSOR ticks start at 0
-        # whatever the last run's reached (drive.c forget_stream)
-        bus.send_command(0, 0.0, clear_fault=True)
-        return idle
     except RigError as e:
         if "no STATUS frame" not in str(e):
             raise
-        raise RigError("firmware", f"no drive answers at node id {node_id} on {channel}: no "
-                       f"STATUS within {timeout_s:g} s (powered? on this bus? this node "
-                       "id?)") from None
+        raise NoDriveError(f"no drive answers at {where}: no STATUS within {timeout_s:g} s "
+                           "(powered? on this bus? this node id?)") from None
+    try:
+        seen = identify(BusOptions.socketcan(channel, node_id), request_timeout_s=timeout_s)
+    except FlashError as e:
+        raise NoDriveError(f"the drive at {where} beats STATUS but does not answer over "
+                           f"UDS: {e}") from e
+    board = "none" if seen.board_id is None else f"0x{seen.board_id:08X}"
+    if expect_board_id is not None and seen.board_id != expect_board_id:
+        raise WrongBoardError(f"the drive at {where} is board {board}, the rig expects "
+                              f"0x{expect_board_id:08X} (--board-id / the rig's board_id)")
+    # disabled and cleared while IDLE: a new session, whose SENSOR ticks start at 0
+    # whatever the last run's reached (drive.c forget_stream)
+    bus.send_command(0, 0.0, clear_fault=True)
+    return idle, {"drive_version": seen.version, "drive_board_id": board}
 
 
 class _Phases:
@@ -166,11 +181,13 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  loop: TickLoop | None = None, drive: str = "spawn",
                  progress: Callable[[int, int], None] | None = None,
                  metadata: dict[str, str] | None = None,
-                 live: LiveServer | None = None) -> RunOutcome:
+                 live: LiveServer | None = None,
+                 expect_board_id: int | None = None) -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
     ``loop`` paces the ticks (default LockstepLoop; hil.wallclock_run's by the clock). ``drive``:
     "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
-    scenario's node id (checked, its parameters set over UDS, left disabled). ``metadata``:
+    scenario's node id (checked, its parameters set over UDS, left disabled; it must report
+    board ``expect_board_id`` if that is given). ``metadata``:
     more of the trace's metadata (where it ran: a labgrid place)."""
     extra_metadata = dict(metadata or {})
     if drive not in ("spawn", "external"):
@@ -222,8 +239,12 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                         return f"interrupted by {stop[0]}"
                     return None if proc is None else proc.why_dead()
 
-                idle = (bus.wait_status(IDLE, wait_s, alive=why_not) if proc is not None
-                        else _meet_external_drive(bus, channel, scn.node_id, wait_s, why_not))
+                if proc is not None:
+                    idle = bus.wait_status(IDLE, wait_s, alive=why_not)
+                else:
+                    idle, seen = _meet_external_drive(bus, channel, scn.node_id, wait_s,
+                                                      why_not, expect_board_id)
+                    metadata.update(seen)
                 metadata["firmware_version"] = (
                     f"{int(idle['fw_major'])}.{int(idle['fw_minor'])}.{int(idle['fw_patch'])}")
                 clock.mark("start_s")  # the drive up and IDLE

@@ -60,10 +60,11 @@ def run_scenario_wallclock(scn: Scenario, out_dir: Path, *, channel: str = "vcan
                            cpu: int | None = None, deadline_frac: float = 0.8,
                            drive: str = "spawn",
                            progress: Callable[[int, int], None] | None = None,
-                           live: LiveServer | None = None) -> RunOutcome:
+                           live: LiveServer | None = None,
+                           expect_board_id: int | None = None) -> RunOutcome:
     loop = WallclockLoop(scn.period_s, fifo=fifo, lock_memory=lock_memory, cpu=cpu,
                          deadline_frac=deadline_frac)
     if loop.rt.refused:
         print(f"hil run: wallclock: {loop.rt.text()}", flush=True)
     return run_scenario(scn, out_dir, channel=channel, loop=loop, drive=drive,
-                        progress=progress, live=live)
+                        progress=progress, live=live, expect_board_id=expect_board_id)

@@ -66,14 +66,18 @@ def _read(c: Client, name: str, optional: bool = False) -> Any:
         raise fe.NoResponseError(f"read {name}: no answer from the drive ({e})") from e
 
 
+def identify(opts: BusOptions, request_timeout_s: float = 5.0) -> DriveSeen:
+    """The drive at opts.node_id over UDS: state, version, board (fe.NoResponseError if
+    it does not answer)."""
+    states = {v: k for k, v in protocols.drive_states().items()}
+    with uds_client(opts, request_timeout_s=request_timeout_s) as c:
+        st = int(_read(c, "drive_state"))
+        return DriveSeen(opts.node_id, states.get(st, str(st)), str(_read(c, "sw_version")),
+                         _read(c, "board_id", optional=True),
+                         _read(c, "running_slot", optional=True))
+
+
 def list_drives(bus_cfg: rig.BusConfig, listen_s: float = 0.5,
                 request_timeout_s: float = 5.0) -> list[DriveSeen]:
-    states = {v: k for k, v in protocols.drive_states().items()}
-    out = []
-    for node in answering_nodes(bus_cfg, listen_s):
-        with uds_client(BusOptions(bus_cfg, node), request_timeout_s=request_timeout_s) as c:
-            st = int(_read(c, "drive_state"))
-            out.append(DriveSeen(node, states.get(st, str(st)), str(_read(c, "sw_version")),
-                                 _read(c, "board_id", optional=True),
-                                 _read(c, "running_slot", optional=True)))
-    return out
+    return [identify(BusOptions(bus_cfg, node), request_timeout_s)
+            for node in answering_nodes(bus_cfg, listen_s)]
