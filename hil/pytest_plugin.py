@@ -24,7 +24,9 @@ Tests that run over a bus get the ``hil`` marker. ``--hil-out DIR`` keeps the ru
 
 from __future__ import annotations
 
+import argparse
 import copy
+import dataclasses
 import json
 import math
 import re
@@ -233,10 +235,14 @@ class HilRig:
     ``run()`` starts from."""
 
     def __init__(self, channel: str, out_dir: Path, root: Path | None = None,
-                 mode: str = "hil") -> None:
+                 mode: str = "hil", *, drive: str = "spawn", node_id: int | None = None,
+                 board_id: int | None = None) -> None:
         if mode not in ("sil", "hil"):
             raise ValueError(f"rig mode must be sil or hil, got {mode!r}")
         self.channel = channel
+        self.drive = drive  # hil: spawn the Linux firmware, or an external drive on the bus
+        self.node_id = node_id  # None: the scenario's
+        self.board_id = board_id  # external: the board it must report
         self.out_dir = out_dir
         self.root = root  # relative scenario paths are tried here first (the test's folder)
         self.mode = mode
@@ -284,11 +290,14 @@ class HilRig:
         path = out / "scenario.toml"
         path.write_text(to_toml(raw))  # to rerun it with `hil run`
         scn = build_scenario(raw, path)
+        if self.node_id is not None:
+            scn = dataclasses.replace(scn, node_id=self.node_id)
         if self.mode == "sil":
             outcome = run_sil(scn, out).outcome
         else:
             outcome = run_scenario(scn, out, channel=self.channel,
-                                   ack_timeout_s=ack_timeout_s)
+                                   ack_timeout_s=ack_timeout_s, drive=self.drive,
+                                   expect_board_id=self.board_id)
         return HilResult(scn, raw, out, outcome)
 
 
@@ -300,14 +309,72 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                 help="sil (no bus), hil (over --hil-channel; skipped where it is not a CAN "
                 "interface) or auto: hil where the channel is a CAN interface, else sil "
                 "(default: the ini key hil_mode, else auto)")
-    g.addoption("--hil-channel", default=None,
-                help="SocketCAN channel of the hil rig (default: the ini key hil_channel, "
-                "else vcan0)")
+    for key, what in RIG_OPTIONS.items():
+        flag = "--hil-" + key.replace("_", "-")
+        g.addoption(flag, default=None, help=f"{what} (default: the ini key hil_{key})")
+        parser.addini(f"hil_{key}", f"{what} (as {flag})", default="")
     g.addoption("--hil-out", default=None, type=Path,
                 help="keep the run folders (trace.mcap, summary.json) under this folder")
     parser.addini("hil_mode", "forcehil rig: auto, sil or hil (as --hil-mode)", default="auto")
-    parser.addini("hil_channel", "SocketCAN channel of the hil rig (as --hil-channel)",
-                  default="vcan0")
+
+
+# the rig's options, as `hil run` has them (hil.rig): --hil-KEY and the ini key hil_KEY
+RIG_OPTIONS = {
+    "rig": "a rig file (a TOML [rig] table), under the options below",
+    "interface": "python-can interface of the hil rig (unset: python-can's configuration)",
+    "channel": "channel of the hil rig (unset: python-can's configuration, else vcan0)",
+    "bitrate": "bitrate of the hil rig's bus",
+    "fd": "CAN FD on the hil rig's bus (true/false)",
+    "data_bitrate": "CAN FD data bitrate",
+    "bus_kwargs": "more python-can bus arguments, KEY=VALUE separated by spaces",
+    "node_id": "the drive's node id (default: the scenario's)",
+    "drive": "spawn (the harness starts the Linux firmware) or external",
+    "board_id": "external drive: the board id it must report (hex or int)",
+}
+
+
+def rig_from_options(get: Any) -> Any:  # -> hil.rig.Rig
+    """The rig from ``get(key)`` (an option, else its ini key; None or "" unset), over
+    the rig file it names; a bad value is a usage error naming the option."""
+    from hil.errors import HilError
+    from hil.rig import Rig, board_id_arg, load_rig_file, parse_rig_table
+
+    given: dict[str, Any] = {}
+    for key in RIG_OPTIONS:
+        v = get(key)
+        if v is None or (isinstance(v, str) and not v.strip()):
+            continue
+        v = str(v).strip()
+        name = f"--hil-{key.replace('_', '-')} / hil_{key}"
+        try:
+            if key in ("bitrate", "data_bitrate", "node_id"):
+                given[key] = int(v, 0)
+            elif key == "board_id":
+                given[key] = board_id_arg(v)
+            elif key == "fd":
+                if v.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError("must be true or false")
+                given[key] = v.lower() in ("true", "1")
+            elif key == "bus_kwargs":
+                pairs = [kv.partition("=") for kv in v.split()]
+                if any(not k or not sep for k, sep, _ in pairs):
+                    raise ValueError("must be KEY=VALUE pairs")
+                given[key] = {k: x for k, _, x in pairs}
+            else:
+                given[key] = v
+        except (ValueError, argparse.ArgumentTypeError) as e:
+            raise pytest.UsageError(f"{name} = {v!r}: {e}") from None
+    try:
+        rig_file = given.pop("rig", None)
+        layers = [("pytest options (--hil-* / hil_*)",
+                   parse_rig_table("pytest options (--hil-* / hil_*)", given, prefix=""))]
+        if rig_file is not None:
+            layers.append((rig_file, load_rig_file(Path(rig_file))))
+        rig = Rig.merge(layers)
+        rig.check()
+    except HilError as e:
+        raise pytest.UsageError(str(e)) from None
+    return rig
 
 
 @dataclass(frozen=True)
@@ -318,14 +385,25 @@ class RigChoice:
     mode: str  # "sil", "hil", or "none" (hil asked for, no bus here: the tests skip)
     channel: str
     why: str
+    drive: str = "spawn"
+    node_id: int | None = None
+    board_id: int | None = None
 
 
-def choose_rig(asked: str, channel: str) -> RigChoice:
-    """``asked`` (auto, sil, hil) on this machine: is ``channel`` a CAN interface here?"""
+def choose_rig(asked: str, channel: str | None, drive: str = "spawn",
+               node_id: int | None = None, board_id: int | None = None,
+               no_bus: str | None = None) -> RigChoice:
+    """``asked`` (auto, sil, hil) on this machine: is ``channel`` a CAN interface here?
+    ``no_bus``: why the rig's bus cannot carry a run (hil.rig.Rig.run_channel)."""
     if asked not in RIG_MODES:
         raise pytest.UsageError(f"hil_mode = {asked!r}: must be one of {', '.join(RIG_MODES)}")
     if asked == "sil":
-        return RigChoice(asked, "sil", channel, "asked for sil")
+        return RigChoice(asked, "sil", channel or "", "asked for sil")
+    if no_bus is not None or channel is None:
+        why = no_bus or "no channel"
+        if asked == "hil":
+            return RigChoice(asked, "none", "", f"--hil-mode hil: {why}")
+        return RigChoice(asked, "sil", "", f"auto: {why}, so sil")
     from hil.vcan.native import can_sockets_available, interface_is_can
 
     if not can_sockets_available():
@@ -333,7 +411,8 @@ def choose_rig(asked: str, channel: str) -> RigChoice:
     elif not interface_is_can(channel):
         why = f"no SocketCAN channel {channel!r} here: not a CAN interface"
     else:
-        return RigChoice(asked, "hil", channel, f"{channel} is a CAN interface")
+        return RigChoice(asked, "hil", channel, f"{channel} is a CAN interface", drive,
+                         node_id, board_id)
     if asked == "hil":
         return RigChoice(asked, "none", channel, f"--hil-mode hil: {why} (bring it up, e.g. "
                          "`ip link add dev vcan0 type vcan`, run through `python -m hil.vcan "
@@ -344,9 +423,19 @@ def choose_rig(asked: str, channel: str) -> RigChoice:
 def _rig_choice(config: pytest.Config) -> RigChoice:
     choice = getattr(config, "_forcehil_rig", None)
     if choice is None:
+        from hil.rig import BusOpenError
+
         asked = config.getoption("--hil-mode") or str(config.getini("hil_mode")).strip()
-        channel = config.getoption("--hil-channel") or str(config.getini("hil_channel")).strip()
-        choice = choose_rig(asked or "auto", channel or "vcan0")
+        rig = rig_from_options(lambda k: config.getoption("--hil-" + k.replace("_", "-"))
+                               or config.getini(f"hil_{k}"))
+        channel: str | None = None
+        no_bus = None
+        try:
+            channel = rig.run_channel()
+        except BusOpenError as e:
+            no_bus = str(e)
+        choice = choose_rig(asked or "auto", channel, rig.drive, rig.node_id, rig.board_id,
+                            no_bus)
         config._forcehil_rig = choice  # type: ignore[attr-defined]
     return choice
 
@@ -421,8 +510,10 @@ def hil_rig(request: pytest.FixtureRequest, tmp_path: Path, hil_mode: str,
     are found beside the test file first, then among the shipped scenarios. Its runs go
     to the test's tmp_path (or under --hil-out)."""
     _prepare(hil_mode)
+    c = _rig_choice(request.config)
     yield HilRig(hil_channel, _out(request.config, tmp_path, request.node.name),
-                 root=request.path.parent, mode=hil_mode)
+                 root=request.path.parent, mode=hil_mode, drive=c.drive, node_id=c.node_id,
+                 board_id=c.board_id)
 
 
 @pytest.fixture(scope="session")
@@ -431,5 +522,6 @@ def hil_rig_session(request: pytest.FixtureRequest, tmp_path_factory: pytest.Tem
     """One rig shared by the session's tests (runs numbered in order); relative scenario
     paths are found from the working folder, then among the shipped scenarios."""
     _prepare(hil_mode)
+    c = _rig_choice(request.config)
     yield HilRig(hil_channel, _out(request.config, tmp_path_factory.mktemp("hil"), "session"),
-                 mode=hil_mode)
+                 mode=hil_mode, drive=c.drive, node_id=c.node_id, board_id=c.board_id)

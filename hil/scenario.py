@@ -102,6 +102,8 @@ class Scenario:
     # the drive power-cycled before the run: through a labgrid place's power switch
     # (hil suite --place); a spawned drive starts anew for every run anyway
     power_cycle: bool = False
+    # its [rig] table, checked (hil.rig.parse_rig_table): under the command line and --rig
+    rig: dict[str, Any] = field(default_factory=dict)
 
     @property
     def period_s(self) -> float:
@@ -317,7 +319,8 @@ def check_disk(scenarios: list[Scenario], out_dir: Path) -> None:
 
 def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scenario:
     # [sweep] belongs to `hil sweep` (hil/sweep.py); a single run ignores it
-    _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs", "sweep"})
+    _unknown(path, "", raw, {"scenario", "plant", "firmware", "events", "specs", "sweep",
+                             "rig"})
     if "scenario" not in raw:
         raise ScenarioError(path, "scenario", "missing table [scenario]")
     sc = _table(path, "scenario", raw["scenario"])
@@ -334,7 +337,14 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     name = sc.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise ScenarioError(path, "scenario.name", "must be a non-empty string")
-    node_id = sc.get("node_id", 1)
+    rig: dict[str, Any] = {}
+    if "rig" in raw:  # the bus and drive this scenario was written for (hil.rig)
+        from hil.rig import parse_rig_table
+        rig = parse_rig_table(path, raw["rig"])
+        if "node_id" in rig and "node_id" in sc and rig["node_id"] != sc["node_id"]:
+            raise ScenarioError(path, "rig.node_id", f"{rig['node_id']} differs from "
+                                f"scenario.node_id = {sc['node_id']!r}: give one of them")
+    node_id = sc.get("node_id", rig.get("node_id", 1))
     if isinstance(node_id, bool) or not isinstance(node_id, int) or not (
             NODE_ID_MIN <= node_id <= NODE_ID_MAX):
         raise ScenarioError(path, "scenario.node_id", f"must be an integer in "
@@ -449,7 +459,7 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     return Scenario(path=path, name=name, description=str(sc.get("description", "")),
                     duration_s=duration, node_id=node_id, plant=plant, firmware=firmware,
                     events=events, specs=specs, source=source, notes=notes,
-                    power_cycle=power_cycle)
+                    power_cycle=power_cycle, rig=rig)
 
 
 def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:

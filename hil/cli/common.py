@@ -8,7 +8,12 @@ import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hil.modes import RunTarget
+    from hil.rig import Rig
+    from hil.scenario import Scenario
 
 
 def parse_sets(items: list[str]) -> dict[str, Any]:
@@ -29,15 +34,58 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
 
 
 def add_bus_args(p: argparse.ArgumentParser, drive: bool = True) -> None:
-    p.add_argument("--channel", default="vcan0", help="SocketCAN channel (default vcan0)")
-    if drive:
-        p.add_argument("--drive", choices=("spawn", "external"), default="spawn",
-                       help="spawn: the harness starts the Linux firmware (default); external: "
-                       "a drive already on the bus at the node id (it must tick on SENSOR)")
-        p.add_argument("--node-id", type=int, default=None,
-                       help="the drive's node id (default: the scenario's, 1)")
+    """The rig's options (hil.rig.add_rig_arguments): python-can's bus flags, --rig FILE,
+    --node-id and, where the command meets a drive, --drive and --board-id."""
+    from hil.rig import add_rig_arguments
+    add_rig_arguments(p, drive=drive)
     # set when the host hands the runs to the VM: the host does the rest
     p.add_argument("--runs-only", action="store_true", help=argparse.SUPPRESS)
+
+
+def rig_of(args: argparse.Namespace, scn: Scenario | None = None) -> Rig:
+    """The rig of a run: the command line over --rig FILE over the scenario's [rig] (over
+    python-can's configuration, which fills the bus when it is opened)."""
+    from hil.rig import Rig, rig_layers
+
+    layers = rig_layers(args)
+    if scn is not None and scn.rig:
+        layers.append((str(scn.path), scn.rig))
+    rig = Rig.merge(layers)
+    rig.check()
+    return rig
+
+
+def run_target(args: argparse.Namespace, scn: Scenario | None = None,
+               mode: str = "lockstep") -> RunTarget:
+    """A RunTarget from the rig; BusOpenError (exit 30) for a bus runs cannot take yet."""
+    from hil.modes import RunTarget
+
+    rig = rig_of(args, scn)
+    if mode == "sil":  # the C core in process: no bus
+        return RunTarget(mode, node_id=rig.node_id)
+    return RunTarget(mode, rig.run_channel(), rig.drive, rig.node_id,
+                     expect_board_id=rig.board_id)
+
+
+def rig_argv(args: argparse.Namespace) -> list[str]:
+    """The rig's options as given, for a `hil run` of this command's (compare's HIL run)."""
+    from hil.errors import ScenarioError
+
+    if getattr(args, "timing", None) is not None:
+        raise ScenarioError("--timing", "", "not passed on to the HIL run: give the "
+                            "bitrate, or the timing in python-can's configuration")
+    out: list[str] = []
+    for flag, key in (("-i", "interface"), ("-c", "channel"), ("-b", "bitrate"),
+                      ("--data-bitrate", "data_bitrate"), ("--rig", "rig"),
+                      ("--node-id", "node_id"), ("--drive", "drive"),
+                      ("--board-id", "board_id")):
+        if getattr(args, key, None) is not None:
+            out += [flag, str(getattr(args, key))]
+    if getattr(args, "fd", False):
+        out.append("--fd")
+    if getattr(args, "bus_kwargs", None):
+        out += ["--bus-kwargs", *(f"{k}={v}" for k, v in args.bus_kwargs.items())]
+    return out
 
 
 def add_live_arg(p: argparse.ArgumentParser) -> None:
@@ -67,17 +115,14 @@ def live_server(args: argparse.Namespace) -> Iterator[Any]:
 
 
 def scenario_sets(args: argparse.Namespace) -> dict[str, Any]:
-    """--set pairs, and --node-id as scenario.node_id (range-checked by the loader)."""
-    sets = parse_sets(getattr(args, "set", []))
-    if getattr(args, "node_id", None) is not None:
-        sets["scenario.node_id"] = args.node_id
-    return sets
+    """--set pairs (--node-id is the rig's: run_target)."""
+    return parse_sets(getattr(args, "set", []))
 
 
-def run_where_vcan(args: argparse.Namespace, writable: list[Path]) -> int | None:
+def run_where_vcan(args: argparse.Namespace, writable: list[Path], channel: str) -> int | None:
     """None where the channel exists or can be made here; else run this same command in
     the VM (runs only) and return its exit code."""
-    if os.environ.get("FORCEHIL_IN_VM") == "1" or Path(f"/sys/class/net/{args.channel}").exists():
+    if os.environ.get("FORCEHIL_IN_VM") == "1" or Path(f"/sys/class/net/{channel}").exists():
         return None
     from hil.vcan import choose_mode, exec_command, native_interfaces
 

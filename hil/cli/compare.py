@@ -25,6 +25,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--no-hil", action="store_true", help="model and SIL only")
+    from hil.cli.common import add_bus_args
+    add_bus_args(p)  # the HIL run's rig, passed on to its `hil run`
     p.set_defaults(func=run)
 
 
@@ -49,11 +51,14 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hil import predictions, sil
-    from hil.cli.common import parse_sets
+    from hil.cli.common import parse_sets, rig_argv, run_target
     from hil.scenario import load_scenario
 
     sets = parse_sets(args.set)
     scn = load_scenario(args.scenario, sets)
+    if not args.no_hil:
+        run_target(args, scn)  # a rig the HIL run would refuse: refused before the model
+        rig = rig_argv(args)
     args.out.mkdir(parents=True, exist_ok=True)
     pred = predictions.prepare(scn, args.out / "model", force=True)
     assert pred is not None
@@ -76,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.no_hil:
         hdir = args.out / "hil"
-        cmd = [sys.executable, "-m", "hil.cli", "run", str(args.scenario), "--out", str(hdir)]
+        cmd = [sys.executable, "-m", "hil.cli", "run", str(args.scenario), "--out", str(hdir),
+               *rig]
         for s in args.set:
             cmd += ["--set", s]
         r = subprocess.run(cmd, capture_output=True, text=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.cli._uds_args import add_uds_bus_args, report_flash_error
+from hil.cli._uds_args import add_uds_bus_args, report_flash_error, rig_bus
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -19,10 +19,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     from hil.errors import HilError
     from hil.flash.drives import list_drives
-    from hil.rig import EXIT_NO_DRIVE, BusConfig
+    from hil.rig import EXIT_NO_DRIVE
 
-    cfg = BusConfig.from_namespace(args)
     try:
+        cfg = rig_bus(args).bus
         drives = list_drives(cfg, args.listen_s, args.timeout_s)
     except HilError as e:
         return report_flash_error("drives", e)

@@ -38,9 +38,10 @@ def run(args: argparse.Namespace) -> int:
                 dev = bytes.fromhex(args.device_id)
             except ValueError:
                 raise FlashError(f"--device-id {args.device_id}: not hex") from None
-        got = security.provision(bus_options(args), master, dev, args.timeout_s)
+        opts = bus_options(args)
+        got = security.provision(opts, master, dev, args.timeout_s)
     except (FlashError, HilError) as e:
         return report_flash_error("provision", e)
-    print(f"provisioned node {args.node_id}: device id {got.device_id.hex()}; its secret is "
+    print(f"provisioned node {opts.node_id}: device id {got.device_id.hex()}; its secret is "
           "derived from the master secret and cannot be read back")
     return 0

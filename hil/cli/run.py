@@ -6,11 +6,19 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from hil.cli.common import add_bus_args, add_live_arg, live_server, run_where_vcan, scenario_sets
+from hil.cli.common import (
+    add_bus_args,
+    add_live_arg,
+    live_server,
+    run_target,
+    run_where_vcan,
+    scenario_sets,
+)
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("run", help="run one scenario over real SocketCAN")
+    p = sub.add_parser("run", help="run one scenario over real SocketCAN (the rig: "
+                       "docs/hardware.md)")
     p.add_argument("scenario", type=Path, help="scenario file (TOML)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -25,7 +33,6 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     from hil import predictions
-    from hil.modes import RunTarget
     from hil.modes import run as run_scenario_in
     from hil.report import verdict_table
     from hil.scenario import check_disk, load_scenario
@@ -37,9 +44,9 @@ def run(args: argparse.Namespace) -> int:
     check_disk([scn], args.out)
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
-    target = RunTarget(getattr(args, "mode", "lockstep"), args.channel, args.drive)
+    target = run_target(args, scn, getattr(args, "mode", "lockstep"))  # bad rig: nothing started
     if target.mode != "sil":  # SIL runs in process: no CAN, no VM
-        code = run_where_vcan(args, [args.out])
+        code = run_where_vcan(args, [args.out], target.channel)
         if code is not None:
             return code
     with live_server(args) as live:

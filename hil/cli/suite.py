@@ -17,10 +17,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil.cli.common import add_bus_args, add_live_arg, live_server, run_where_vcan
+from hil.cli.common import add_bus_args, add_live_arg, live_server, run_target, run_where_vcan
 
 if TYPE_CHECKING:
-    from hil.live import LiveServer
+    from hil.modes import RunTarget
     from hil.outcome import RunOutcome
     from hil.scale.places import PlaceLease
 
@@ -34,7 +34,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     add_bus_args(p)
     p.add_argument("--parallel", type=int, default=0, metavar="N",
                    help="scenarios at a time, each on its own vcan (vcan0..): default one "
-                   "per CPU; 1 runs them one after another on --channel")
+                   "per CPU; 1 runs them one after another on the rig's channel")
     g = p.add_argument_group("labgrid places (instead of --channel; docs/scale-out.md)")
     g.add_argument("--place", action="append", metavar="NAME",
                    help="run on this labgrid place (repeat for more: runs in parallel)")
@@ -73,9 +73,13 @@ def run(args: argparse.Namespace) -> int:
                 f.write_text(json.dumps(predicted_boundary(sd)))
     host["predictions"] = time.monotonic() - t
     t = time.monotonic()
-    code = run_where_vcan(args, [args.out])
+    # every scenario's rig checked before any run (a scenario may name its own: [rig])
+    target = run_target(args)
+    own = {scn.name: run_target(args, scn) for suite in suites for scn in suite.scenarios
+           if scn.rig}
+    code = run_where_vcan(args, [args.out], target.channel)
     if code is None:  # vcan is here
-        code = _run_suites(args, suites)
+        code = _run_suites(args, suites, target, own)
         host["runs"] = time.monotonic() - t
     else:
         host["VM (boot and runs)"] = time.monotonic() - t
@@ -89,15 +93,18 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
-def _run_suites(args: argparse.Namespace, suites: list) -> int:  # type: ignore[type-arg]
+def _run_suites(args: argparse.Namespace, suites: list,  # type: ignore[type-arg]
+                target: RunTarget, own: dict[str, RunTarget]) -> int:
     from hil.scale.places import held
 
     with held(args) as lease, live_server(args) as live:
-        return _run_suites_on(args, suites, lease, live)
+        return _run_suites_on(args, suites, lease, dataclasses.replace(target, live=live),
+                              own)
 
 
 def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-arg]
-                   lease: PlaceLease | None, live: LiveServer | None = None) -> int:
+                   lease: PlaceLease | None, target: RunTarget,
+                   own: dict[str, RunTarget]) -> int:
     from hil.modes import RunTarget
     from hil.modes import run as run_in
     from hil.report import checks_table, verdict_table
@@ -105,13 +112,13 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
     from hil.search import run_search
     from hil.suite import evaluate_checks, write_suite_summary
 
-    # --node-id applies to every run of the suite, the search's probes too
+    # the rig's node id applies to every run of the suite, the search's probes too; a
+    # scenario with a [rig] of its own runs on it (own), one after another
     # --live: the runs on this host, one server for all (runs on labgrid places are not served)
-    target = RunTarget("lockstep", args.channel, args.drive, args.node_id, live=live)
     if lease is not None:  # searches probe one after another: on the first place
         from hil.scale.places import run_on_places
         first = lease.places[0]
-        target = RunTarget("lockstep", first.channel, first.drive, args.node_id)
+        target = RunTarget("lockstep", first.channel, first.drive, target.node_id)
         print("places: " + ", ".join(f"{p.name} ({p.channel}, node {p.node_id}, {p.drive})"
                                      for p in lease.places))
     worst = 0
@@ -131,7 +138,8 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
                 bar.close()
                 print("interrupted", file=sys.stderr)
                 return 130
-        buses = _parallel_buses(args, len(suite.scenarios)) if lease is None else []
+        buses = (_parallel_buses(args, target, len(suite.scenarios))
+                 if lease is None and not own else [])
         if len(buses) > 1:
             from hil.parallel import run_parallel
 
@@ -153,7 +161,8 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
         for scn in suite.scenarios if lease is None and len(buses) <= 1 else []:
             bar.update(done, f"{scn.name}: starting the rig")
             o = run_in(scn, out / scn.name, dataclasses.replace(
-                target, progress=_run_progress(bar, scn.name)))
+                own.get(scn.name, target), live=target.live,
+                progress=_run_progress(bar, scn.name)))
             outcomes[scn.name] = o
             m = o.summary["metrics"]
             rate = m.get("ticks_per_s")
@@ -201,19 +210,21 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
     return worst
 
 
-def _parallel_buses(args: argparse.Namespace, n_scenarios: int) -> list[str]:
+def _parallel_buses(args: argparse.Namespace, target: RunTarget,
+                    n_scenarios: int) -> list[str]:
     """The buses a suite's scenarios share: vcan0, vcan1, ... (those the harness made) up
     to --parallel (default: one per CPU), when the drives are the harness's own; else the
-    one channel given."""
+    one channel of the rig."""
     want = args.parallel or os.cpu_count() or 1
-    if (args.drive != "spawn" or args.channel != "vcan0" or want <= 1 or n_scenarios <= 1):
-        return [args.channel]
+    if (target.drive != "spawn" or target.channel != "vcan0" or want <= 1
+            or n_scenarios <= 1):
+        return [target.channel]
     buses = []
     for i in range(min(want, n_scenarios)):
         if not Path(f"/sys/class/net/vcan{i}").exists():
             break
         buses.append(f"vcan{i}")
-    return buses or [args.channel]
+    return buses or [target.channel]
 
 
 def _run_progress(bar: Any, name: str) -> Callable[[int, int], None]:

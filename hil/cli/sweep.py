@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.cli.common import add_bus_args, run_where_vcan
+from hil.cli.common import add_bus_args, rig_of, run_where_vcan
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -28,7 +28,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     p.add_argument("--traces-to", type=Path, default=None, metavar="DIR",
                    help="--cluster: the workers write the case folders (traces) into DIR, "
                    "a folder they all see; default: sent back to the client, under --out")
-    add_bus_args(p, drive=False)  # each worker spawns the drive on its own bus
+    add_bus_args(p, drive=False)  # each worker spawns the drive on its own vcan<i>
     p.set_defaults(func=run)
 
 
@@ -65,7 +65,12 @@ def run(args: argparse.Namespace) -> int:
     parallel = args.parallel or sd.parallel
     if not 1 <= parallel <= 4:
         raise ScenarioError("--parallel", "", f"must be 1 to 4, got {parallel}")
-    code = run_where_vcan(args, [args.out])
+    rig = rig_of(args)
+    if rig.drive != "spawn":
+        raise ScenarioError(rig.origin.get("drive", "rig"), "drive",
+                            "a sweep spawns the drive of each worker on its own bus: "
+                            "drive = spawn only")
+    code = run_where_vcan(args, [args.out], rig.run_channel())
     if code is not None:
         return code
     bar = Progress(len(sd.cases), f"sweep {args.scenario.stem}")
