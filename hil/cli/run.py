@@ -41,10 +41,10 @@ def run(args: argparse.Namespace) -> int:
     if args.live is not None:
         from hil.live import parse_address
         parse_address(args.live)
+    target = run_target(args, scn, getattr(args, "mode", "lockstep"))  # bad rig: nothing started
     check_disk([scn], args.out)
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
-    target = run_target(args, scn, getattr(args, "mode", "lockstep"))  # bad rig: nothing started
     if target.mode != "sil":  # SIL runs in process: no CAN, no VM
         code = run_where_vcan(args, [args.out], target.channel)
         if code is not None:

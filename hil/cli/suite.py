@@ -57,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
     host: dict[str, float] = {}
     t = time.monotonic()
     suites = [load_suite(p) for p in find_suites(args.suite)]  # all checked before any run
+    # every scenario's rig too (a scenario may name its own: [rig])
+    target = run_target(args)
+    own = {scn.name: run_target(args, scn) for suite in suites for scn in suite.scenarios
+           if scn.rig}
     if args.live is not None:
         from hil.live import parse_address
         parse_address(args.live)
@@ -73,10 +77,6 @@ def run(args: argparse.Namespace) -> int:
                 f.write_text(json.dumps(predicted_boundary(sd)))
     host["predictions"] = time.monotonic() - t
     t = time.monotonic()
-    # every scenario's rig checked before any run (a scenario may name its own: [rig])
-    target = run_target(args)
-    own = {scn.name: run_target(args, scn) for suite in suites for scn in suite.scenarios
-           if scn.rig}
     code = run_where_vcan(args, [args.out], target.channel)
     if code is None:  # vcan is here
         code = _run_suites(args, suites, target, own)
