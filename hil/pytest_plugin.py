@@ -15,9 +15,11 @@ gets it (docs/pytest-plugin.md is its manual)::
 The rig (``--hil-mode`` or the ini key ``hil_mode``):
 
 - ``sil``: the drive's C core in process (hil.sil.run_sil), no bus needed;
-- ``hil``: the firmware process and the plant over SocketCAN (hil.run.run_scenario, as
-  `hil run` does) on ``--hil-channel`` / ``hil_channel`` (default vcan0); where that
-  channel is not a CAN interface here, the rig's tests are skipped with the reason;
+- ``hil``: the firmware process (or an external drive) and the plant over SocketCAN
+  (hil.run.run_scenario, as `hil run` does) on the rig of ``--hil-rig``, ``--hil-channel``,
+  ``--hil-interface`` ... (``RIG_OPTIONS``, each also an ini key: ``hil_channel`` ...; unset:
+  python-can's configuration, else vcan0); where that channel is not a CAN interface here,
+  the rig's tests are skipped with the reason;
 - ``auto`` (default): ``hil`` where the channel is a CAN interface, else ``sil``.
 Tests that run over a bus get the ``hil`` marker. ``--hil-out DIR`` keeps the run folders.
 """
@@ -473,7 +475,8 @@ def hil_mode(pytestconfig: pytest.Config) -> str:
 
 @pytest.fixture(scope="session")
 def hil_channel(pytestconfig: pytest.Config) -> str:
-    """The SocketCAN channel of the hil rig (--hil-channel / hil_channel, default vcan0)."""
+    """The SocketCAN channel of the hil rig (--hil-channel / hil_channel, a rig file or
+    python-can's configuration; else vcan0)."""
     return _rig_choice(pytestconfig).channel
 
 

@@ -29,6 +29,7 @@ from hil.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
+pytest_plugins = ["pytester"]
 
 
 @pytest.fixture
@@ -216,3 +217,36 @@ def test_the_commands_refuse_a_bad_rig_in_one_line(tmp_path):
         "hil run: error: bus virtual:rig0: interface 'virtual' is not supported for runs yet "
         "(runs take socketcan; flash, param and drives take any python-can interface)")
     assert not (tmp_path / "o" / "summary.json").exists()  # nothing started
+
+
+def test_the_plugin_takes_the_rig_options(no_can_config, tmp_path):
+    from hil.pytest_plugin import rig_from_options
+
+    f = tmp_path / "bench.toml"
+    f.write_text("[rig]\nchannel = 'vcan3'\nnode_id = 9\n")
+    rig = rig_from_options({"rig": str(f), "channel": "vcan2", "drive": "external",
+                            "board_id": "0x46480001", "bus_kwargs": "a=1 b=x",
+                            "fd": "false", "bitrate": ""}.get)
+    assert (rig.run_channel(), rig.node_id, rig.drive, rig.board_id) == (
+        "vcan2", 9, "external", 0x46480001)
+    assert rig.bus.kwargs == {"a": "1", "b": "x"} and not rig.bus.fd
+    with pytest.raises(pytest.UsageError, match=r"--hil-bitrate / hil_bitrate = 'fast': "):
+        rig_from_options({"bitrate": "fast"}.get)
+    with pytest.raises(pytest.UsageError, match=r"--hil-fd / hil_fd = 'yes': must be true"):
+        rig_from_options({"fd": "yes"}.get)
+    with pytest.raises(pytest.UsageError, match=r"node_id: must be an integer in \[1, 15\]"):
+        rig_from_options({"node_id": "0"}.get)
+    with pytest.raises(pytest.UsageError, match=r"bench\.toml: rig\.nodeid: unknown key"):
+        f.write_text("[rig]\nnodeid = 9\n")
+        rig_from_options({"rig": str(f)}.get)
+
+
+def test_the_plugin_names_a_bus_runs_do_not_take(pytester: pytest.Pytester, no_can_config,
+                                                 monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))  # this checkout's plugin, not an installed one
+    pytester.makepyfile("def test_uses_rig(hil_rig, hil_mode):\n    assert hil_mode == 'sil'\n")
+    pytester.makeini("[pytest]\nhil_interface = virtual\nhil_channel = rig0\n")
+    r = pytester.runpytest_subprocess()
+    r.stdout.fnmatch_lines(["forcehil rig: sil (auto: bus virtual:rig0: interface 'virtual' "
+                            "is not supported for runs yet*"])
+    r.assert_outcomes(passed=1)
