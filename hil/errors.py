@@ -28,9 +28,12 @@ class RunError(HilError):
     """A run could not start or finish because a part of the rig broke (names the part and
     the run's time; the plant emulator's RigError names the tick)."""
 
-    def __init__(self, part: str, message: str, t_s: float | None = None) -> None:
+    def __init__(self, part: str, message: str, t_s: float | None = None, *,
+                 exit_code: int | None = None) -> None:
         self.part = part
         self.t_s = t_s
+        if exit_code is not None:  # a failure with an exit code of its own (hil.run)
+            self.exit_code = exit_code
         at = f" at t = {t_s:.4f} s" if t_s is not None else ""
         super().__init__(f"{part}{at}: {message}")
 

@@ -59,8 +59,9 @@ def run(scn: Scenario, out_dir: Path, target: RunTarget = HIL_DEFAULT) -> RunOut
         from hil.wallclock_run import run_scenario_wallclock
         return run_scenario_wallclock(scn, out_dir, channel=target.channel,
                                       drive=target.drive, progress=target.progress,
-                                      live=target.live, expect_board_id=target.expect_board_id)
+                                      live=target.live, expect_board_id=target.expect_board_id,
+                                      bus_cfg=target.bus)
     from hil.run import run_scenario
     return run_scenario(scn, out_dir, channel=target.channel, drive=target.drive,
                         progress=target.progress, live=target.live,
-                        expect_board_id=target.expect_board_id)
+                        expect_board_id=target.expect_board_id, bus_cfg=target.bus)

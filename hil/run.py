@@ -28,6 +28,8 @@ from plant_emulator.errors import PlantError, RigError
 from plant_emulator.lockstep import (
     STATE_NAMES,
     Bus,
+    BusGoneError,
+    BusStateError,
     Frame,
     LockstepResult,
     TickRecord,
@@ -40,8 +42,12 @@ from protocols import drive_states
 
 if TYPE_CHECKING:
     from hil.live import LiveServer
+    from hil.rig import BusConfig
 
 IDLE = drive_states()["IDLE"]
+# Exit codes of a bus that fails mid-run (docs/hardware.md; hil.rig has 30-32)
+EXIT_BUS_STATE = 33  # bus-off or error passive
+EXIT_BUS_GONE = 34  # the adapter or interface went away
 
 
 @contextlib.contextmanager
@@ -80,14 +86,51 @@ def _write_params(path: Path, firmware: dict[str, float]) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def _set_params(channel: str, scn: Scenario, timeout_s: float) -> list[str]:
+def _set_params(channel: str, scn: Scenario, timeout_s: float,
+                interface: str = "socketcan", bitrate: int | None = None) -> list[str]:
     """The scenario's firmware table, written over UDS and read back; the names written."""
     try:
-        _, written = apply_params(channel, scn.node_id, scn.firmware,
-                                  request_timeout_s=timeout_s)
+        _, written = apply_params(channel, scn.node_id, scn.firmware, interface=interface,
+                                  bitrate=bitrate, request_timeout_s=timeout_s)
     except FlashError as e:
         raise RigError("firmware", f"setting the scenario's parameters over UDS: {e}") from e
     return written
+
+
+class _Rig:
+    """How a run reaches its bus: the plant's node, the recorder's listener, UDS."""
+
+    def __init__(self, channel: str, bus: BusConfig | None, pycan: bool | None) -> None:
+        from hil.rig import open_bus
+        from plant_emulator.lockstep import use_pycan
+        self.cfg = bus
+        self.interface, self.bitrate = "socketcan", None
+        self.channel = channel
+        if bus is not None:
+            r = _resolved(bus)
+            self.interface = str(r.get("interface"))
+            self.channel = str(r.get("channel"))
+            self.bitrate = r.get("bitrate")
+        self.pycan = use_pycan(self.interface, pycan)
+        self.bus_args = (bus.bus_args() if bus is not None
+                         else {"interface": "socketcan", "channel": channel})
+        self.open = None if bus is None else (lambda **kw: open_bus(bus, **kw))
+
+    def node(self, node_id: int) -> Bus:
+        return Bus(self.channel, node_id, open_bus=self.open, pycan=self.pycan)
+
+    def listen_bus(self) -> dict[str, Any] | None:
+        """None: can_spool on the SocketCAN channel; else python-can's Bus (pylisten)."""
+        return self.bus_args if self.pycan else None
+
+
+def _resolved(cfg: BusConfig) -> dict[str, Any]:
+    from hil.rig import BusOpenError, open_bus
+    try:
+        return cfg.resolved()
+    except Exception:  # open_bus says why, in the words of hil.rig
+        open_bus(cfg)
+        raise BusOpenError(f"cannot open CAN bus {cfg.describe()}") from None
 
 
 def _discard_queued(bus: Bus) -> None:
@@ -182,13 +225,16 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                  progress: Callable[[int, int], None] | None = None,
                  metadata: dict[str, str] | None = None,
                  live: LiveServer | None = None,
-                 expect_board_id: int | None = None) -> RunOutcome:
+                 expect_board_id: int | None = None, bus_cfg: BusConfig | None = None,
+                 pycan: bool | None = None) -> RunOutcome:
     """Run ``scn`` end to end; never raises for a broken rig (the outcome says ERROR).
     ``loop`` paces the ticks (default LockstepLoop; hil.wallclock_run's by the clock). ``drive``:
     "spawn" starts the Linux firmware; "external" runs a drive already on the bus at the
     scenario's node id (checked, its parameters set over UDS, left disabled; it must report
-    board ``expect_board_id`` if that is given). ``metadata``:
-    more of the trace's metadata (where it ran: a labgrid place)."""
+    board ``expect_board_id`` if that is given). ``metadata``: more of the trace's metadata
+    (where it ran: a labgrid place). ``bus_cfg``: the rig's bus in python-can's terms (None:
+    SocketCAN on ``channel``); off SocketCAN, or with ``pycan`` (default: FORCEHIL_PYCAN=1),
+    the plant's node and the recorder use python-can's Bus."""
     extra_metadata = dict(metadata or {})
     if drive not in ("spawn", "external"):
         raise ValueError(f"drive must be 'spawn' or 'external', got {drive!r}")
@@ -196,6 +242,8 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
     in_vm = os.environ.get("FORCEHIL_IN_VM") == "1"
     if ack_timeout_s is None:
         ack_timeout_s = 5.0 if in_vm else 1.0
+    rig = _Rig(channel, bus_cfg, pycan)
+    channel = rig.channel
     exe = firmware_path() if drive == "spawn" else None
     lockstep_library()  # an installed copy builds it into its cache, as the firmware
     params_file = out_dir / "firmware_params.txt"
@@ -223,7 +271,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         with _stop_on_signals(stop):
             try:
                 plant = Plant(scn.plant_params(), scn.period_s)
-                bus = Bus(channel, scn.node_id)
+                bus = rig.node(scn.node_id)
                 watchdog_ms = max(2000, int(ack_timeout_s * 2000))
                 wait_s = 30.0 if in_vm else 5.0
                 if exe is not None:
@@ -251,12 +299,14 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 rec = RecorderProcess(out_dir / "trace.mcap", bus=channel, node_id=scn.node_id,
                                   period_s=scn.period_s, metadata=metadata,
                                   attachments={scn.path.name: scn.source}, listen=channel,
-                                  tap=None if live is None else live.tap(scn.name))
+                                  tap=None if live is None else live.tap(scn.name),
+                                  listen_bus=rig.listen_bus())
                 timeline = scn.timeline()
                 rec.log(0.0, "info", f"run {scn.name}: {scn.n_ticks} ticks of "
                         f"{scn.period_s * 1e6:g} us, firmware {metadata['firmware_version']}")
                 clock.mark("recorder_start_s")
-                params_written = _set_params(channel, scn, 10.0 if in_vm else 2.0)
+                params_written = _set_params(channel, scn, 10.0 if in_vm else 2.0,
+                                             rig.interface, rig.bitrate)
                 clock.mark("params_s")
                 rec.log(0.0, "info", f"firmware parameters set over UDS: "
                         f"{len(params_written)} written ({', '.join(params_written) or 'none'}),"
@@ -307,6 +357,11 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                     raise RunError("hil", f"interrupted by {stop[0]}",
                                          None if e.tick is None else e.tick * scn.period_s
                                          ) from e
+                if isinstance(e, (BusStateError, BusGoneError)):  # the bus, not the drive
+                    raise RunError("bus", str(e), None if e.tick is None
+                                   else e.tick * scn.period_s,
+                                   exit_code=EXIT_BUS_STATE if isinstance(e, BusStateError)
+                                   else EXIT_BUS_GONE) from e
                 why = fw.why_dead() if fw is not None else None
                 part = "firmware" if why else e.part
                 t = None if e.tick is None else e.tick * scn.period_s
@@ -376,6 +431,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         STATE_NAMES.get(int(last_status["state"]), "?"),
         "bus_faults": None if result is None or result.faults is None
         else result.faults.to_dict(),
+        "bus_io": "python-can" if rig.pycan else "socket",
         **loop.metrics(),
         "timings_s": clock.done(),
     }

@@ -24,6 +24,7 @@ from plant_emulator.wallclock import WallclockResult, realtime_setup, run_wallcl
 
 if TYPE_CHECKING:
     from hil.live import LiveServer
+    from hil.rig import BusConfig
 
 
 class WallclockLoop:
@@ -61,10 +62,12 @@ def run_scenario_wallclock(scn: Scenario, out_dir: Path, *, channel: str = "vcan
                            drive: str = "spawn",
                            progress: Callable[[int, int], None] | None = None,
                            live: LiveServer | None = None,
-                           expect_board_id: int | None = None) -> RunOutcome:
+                           expect_board_id: int | None = None,
+                           bus_cfg: BusConfig | None = None) -> RunOutcome:
     loop = WallclockLoop(scn.period_s, fifo=fifo, lock_memory=lock_memory, cpu=cpu,
                          deadline_frac=deadline_frac)
     if loop.rt.refused:
         print(f"hil run: wallclock: {loop.rt.text()}", flush=True)
     return run_scenario(scn, out_dir, channel=channel, loop=loop, drive=drive,
-                        progress=progress, live=live, expect_board_id=expect_board_id)
+                        progress=progress, live=live, expect_board_id=expect_board_id,
+                        bus_cfg=bus_cfg)

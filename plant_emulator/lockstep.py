@@ -3,12 +3,15 @@
 Per tick k the plant sends SENSOR(k, x_k), waits for the drive's ACTUATION(k, u_k) and
 holds u_k over [t_k, t_k+1). Commands from the scenario timeline go out on the same
 socket just before SENSOR(k), so the drive sees them in order. python-can sets the bus
-up (interface, filters); the per-tick path uses its raw socket directly because
-python-can's per-message cost is several times the whole tick's budget.
+up (interface, filters); on SocketCAN the per-tick path uses its raw socket directly
+because python-can's per-message cost is several times the whole tick's budget. Any other
+interface (or SocketCAN with ``FORCEHIL_PYCAN=1``) goes through python-can's Bus behind
+PyCanSocket, the subset of the socket the loop uses, so the same loop runs on both.
 """
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import socket
@@ -16,18 +19,26 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import can
 
 from plant_emulator.errors import RigError
 from plant_emulator.faults import FaultInjector, FaultStats
-from plant_emulator.lockstep_c import HANDBACK, IO_ERROR, TIMEOUT, CBlock, load_library
+from plant_emulator.lockstep_c import (
+    BUS_STATE,
+    HANDBACK,
+    IO_ERROR,
+    TIMEOUT,
+    CBlock,
+    load_library,
+)
 from plant_emulator.physics import Plant
 from plant_emulator.timeline import Timeline
 from plant_emulator.wire import WireLayout
 from protocols import drive_states, frame_id
 from protocols.codec import MessageCodec
+from protocols.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, RTR_FLAG, fatal_state
 
 CAN_FRAME = struct.Struct("=IB3x8s")
 CAN_FRAME_Q = struct.Struct("=IB3xQ")  # the same, payload as one little-endian integer
@@ -40,6 +51,96 @@ DRIVE_MESSAGES = ("ACTUATION", "STATUS", "STATUS_COUNTERS", "TELEMETRY_FORCE", "
 # round trip); the recorder's own listener records every frame.
 LOOP_RX_MESSAGES = ("ACTUATION", "STATUS")
 STATE_NAMES = {v: k for k, v in drive_states().items()}
+PYCAN_ENV = "FORCEHIL_PYCAN"  # "1": python-can's Bus on SocketCAN too (its cost measured)
+
+
+class BusStateError(RigError):
+    """The controller reported bus-off or error passive during the run."""
+
+    def __init__(self, channel: str, state: str, tick: int | None = None) -> None:
+        super().__init__("bus", f"CAN bus {channel}: the controller reported {state}: the "
+                         "run stopped (check termination, bitrate and wiring)", tick=tick)
+
+
+class BusGoneError(RigError):
+    """The adapter or interface went away (unplugged, link down) during the run."""
+
+    def __init__(self, channel: str, cause: str, tick: int | None = None) -> None:
+        super().__init__("bus", f"CAN bus {channel} went away during the run ({cause}): "
+                         "adapter unplugged or interface down?", tick=tick)
+
+
+def _os_cause(e: BaseException) -> str:
+    if isinstance(e, OSError) and e.errno:
+        return f"{errno.errorcode.get(e.errno, e.errno)}: {os.strerror(e.errno)}"
+    return str(e) or type(e).__name__
+
+
+class PyCanSocket:
+    """The part of a raw CAN socket run_lockstep uses, over a python-can Bus: frames go
+    in and out packed as struct can_frame (CAN_FRAME), identifier flags included, and a
+    wait that runs out raises TimeoutError, as the socket's would."""
+
+    def __init__(self, bus: can.BusABC) -> None:
+        self.bus = bus
+        self._timeout: float | None = None  # settimeout's
+        self._rcvtimeo: float | None = None  # SO_RCVTIMEO's, for blocking waits
+
+    def settimeout(self, t: float | None) -> None:
+        self._timeout = t
+
+    def setblocking(self, flag: bool) -> None:
+        self._timeout = None if flag else 0.0
+
+    def setsockopt(self, level: int, opt: int, value: Any) -> None:
+        if level == socket.SOL_SOCKET and opt == socket.SO_RCVTIMEO:
+            sec, usec = struct.unpack("@ll", value)
+            self._rcvtimeo = (sec + usec / 1e6) or None
+
+    def send(self, buf: bytes) -> int:
+        cid, dlc, data = CAN_FRAME.unpack(buf)
+        msg = can.Message(arbitration_id=cid & EFF_MASK, is_extended_id=bool(cid & EFF_FLAG),
+                          is_remote_frame=bool(cid & RTR_FLAG), data=data[:dlc], dlc=dlc)
+        try:
+            self.bus.send(msg)
+        except can.CanOperationError as e:
+            raise _as_oserror(e) from e
+        return len(buf)
+
+    def recv(self, n: int = 16) -> bytes:
+        t = self._timeout if self._timeout is not None else self._rcvtimeo
+        try:
+            msg = self.bus.recv(t)
+        except can.CanOperationError as e:
+            raise _as_oserror(e) from e
+        if msg is None:
+            if t == 0.0:
+                raise BlockingIOError
+            raise TimeoutError
+        return CAN_FRAME.pack(message_id(msg), msg.dlc, bytes(msg.data))
+
+    def fileno(self) -> int:
+        return -1  # no C block: there is no socket
+
+
+def message_id(msg: can.Message) -> int:
+    """A python-can Message's identifier as SocketCAN's can_id, its flags kept."""
+    return (msg.arbitration_id | (EFF_FLAG if msg.is_extended_id else 0)
+            | (RTR_FLAG if msg.is_remote_frame else 0)
+            | (ERR_FLAG if msg.is_error_frame else 0))
+
+
+def _as_oserror(e: can.CanOperationError) -> OSError:
+    code = e.error_code if isinstance(e.error_code, int) else errno.EIO
+    return OSError(code, str(e))
+
+
+def use_pycan(resolved_interface: str | None, force: bool | None = None) -> bool:
+    """python-can's Bus per tick: off SocketCAN always, on it when forced (argument, or
+    FORCEHIL_PYCAN=1)."""
+    if resolved_interface != "socketcan":
+        return True
+    return bool(force) if force is not None else os.environ.get(PYCAN_ENV) == "1"
 
 
 class Frame(NamedTuple):
@@ -99,26 +200,42 @@ class LockstepResult:
 
 
 class Bus:
-    """The plant's node on a SocketCAN channel: python-can for set-up, raw I/O per tick."""
+    """The plant's node on the drive's bus: python-can for set-up; raw I/O per tick on
+    SocketCAN, python-can's Bus per tick (PyCanSocket) anywhere else."""
 
     def __init__(self, channel: str, node_id: int,
-                 rx_messages: tuple[str, ...] = LOOP_RX_MESSAGES) -> None:
+                 rx_messages: tuple[str, ...] = LOOP_RX_MESSAGES, *,
+                 open_bus: Callable[..., can.BusABC] | None = None,
+                 pycan: bool = False) -> None:
         """``rx_messages``: what the socket takes in (bench.vm_lockstep measures the cost
-        of taking in every drive message instead)."""
+        of taking in every drive message instead). ``open_bus``: opens the rig's bus with
+        the keyword arguments given (hil.rig.open_bus, which names the bus in its error);
+        None: SocketCAN on ``channel``. ``pycan``: per-tick I/O through python-can even on
+        SocketCAN."""
         self.channel = channel
         self.node_id = node_id
         self.ids = {m: frame_id(m, node_id) for m in (*DRIVE_MESSAGES, "SENSOR", "COMMAND")}
         filters = [{"can_id": self.ids[m], "can_mask": 0x7FF, "extended": False}
                    for m in rx_messages]
         try:
-            self._bus = can.Bus(interface="socketcan", channel=channel, can_filters=filters)
+            if open_bus is None:
+                self._bus = can.Bus(interface="socketcan", channel=channel,
+                                    can_filters=filters)
+            else:
+                self._bus = open_bus(can_filters=filters)
         except (OSError, can.CanError) as e:
             raise RigError("bus", f"cannot open SocketCAN channel {channel!r}: {e}") from e
-        self.sock: socket.socket = self._bus.socket
-        try:
-            self.sock.setsockopt(socket.SOL_SOCKET, 33, RCVBUF_BYTES)  # SO_RCVBUFFORCE
-        except OSError:
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+        raw = getattr(self._bus, "socket", None) if not pycan else None
+        self.sock: socket.socket | PyCanSocket
+        if isinstance(raw, socket.socket):
+            self.sock = raw
+            try:
+                raw.setsockopt(socket.SOL_SOCKET, 33, RCVBUF_BYTES)  # SO_RCVBUFFORCE
+            except OSError:
+                raw.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+        else:
+            self.sock = PyCanSocket(self._bus)
+        self.pycan = isinstance(self.sock, PyCanSocket)
         self.command = MessageCodec("COMMAND", node_id)
         self.status = MessageCodec("STATUS", node_id)
         self.cmd_seq = 0
@@ -265,6 +382,12 @@ def run_lockstep(
         fx.stats.count("ACTUATION failed its CRC")
         return False
 
+    def bus_error(cid: int, d: bytes, k: int) -> None:
+        """An error frame (SocketCAN delivers them: python-can sets CAN_RAW_ERR_FILTER):
+        bus-off or error passive ends the run; the recorder records every one."""
+        if (what := fatal_state(cid, d)) is not None:
+            raise BusStateError(bus.channel, what, tick=k)
+
     def decode_act(d: bytes) -> tuple[int, float]:
         w = int.from_bytes(d, "little")
         raw = (w >> i_shift) & i_mask
@@ -318,7 +441,9 @@ def run_lockstep(
                     cid, dlc, d = unpack(buf)
                     frames_rx += 1
                     fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
-                    if cid == act_id:
+                    if cid & ERR_FLAG:
+                        bus_error(cid, d[:dlc], k)
+                    elif cid == act_id:
                         if act_ok(d, dlc) and is_stop(d, dlc):
                             stop_seen = True
                         else:
@@ -347,7 +472,9 @@ def run_lockstep(
                     cid, dlc, d = unpack(buf)
                     frames_rx += 1
                     fappend(Frame(k, now_wall(), cid, d[:dlc], RX))
-                    if cid == act_id and not act_ok(d, dlc):
+                    if cid & ERR_FLAG:
+                        bus_error(cid, d[:dlc], k)
+                    elif cid == act_id and not act_ok(d, dlc):
                         stale += 1
                     elif cid == act_id:
                         t = int.from_bytes(d, "little") & a_tick_mask
@@ -387,7 +514,8 @@ def run_lockstep(
     no_cmds: list[bytes] = []  # the clean tick's (only read)
     # Quiet ticks (no timeline action, no fault window) run in C where it is built;
     # a tick the C block hands back (a contact change, a stroke end) is stepped here.
-    cb = _c_block(sock, sensor_id, act_id) if fx is None and use_c else None
+    cb = (_c_block(sock, sensor_id, act_id)
+          if fx is None and use_c and isinstance(sock, socket.socket) else None)
     t_start = time.monotonic()
     handed: tuple[float, int, int, int] | None = None  # i_ref, latency, wall, drive state
     k = c_ticks = 0
@@ -419,7 +547,11 @@ def run_lockstep(
                                        f"{ack_timeout_s:g} s" + _crc_note(bad_crc + cb.bad_crc),
                                        tick=k)
                     elif got.status == IO_ERROR:
-                        raise RigError("bus", f"tick {k}: {os.strerror(got.err)}", tick=k)
+                        raise BusGoneError(bus.channel, _os_cause(OSError(got.err, "")),
+                                           tick=k)
+                    elif got.status == BUS_STATE:
+                        cls, d1 = got.err & 0xFFFF, (got.err >> 16) & 0xFF
+                        bus_error(ERR_FLAG | cls, bytes((0, d1)), k)
                     else:
                         continue
             if handed is not None:  # its I/O is done; the timeline was idle on it
@@ -482,6 +614,8 @@ def run_lockstep(
                                 drive_state = (w >> state_shift) & state_mask
                                 break
                             stale += 1
+                        elif cid & ERR_FLAG:
+                            bus_error(cid, w.to_bytes(8, "little")[:dlc], k)
                 lat = perf() - t0
             force = step(i_ref)
             if plant.stroke_hit:
@@ -509,6 +643,8 @@ def run_lockstep(
                 on_block(k)
     except RigError as e:
         error = e
+    except OSError as e:  # the adapter went away (ENETDOWN, ENODEV; python-can's errors)
+        error = BusGoneError(bus.channel, _os_cause(e), tick=k)
     finally:
         sock.settimeout(ack_timeout_s)  # what callers before this loop left it at
     if cb is not None:

@@ -24,8 +24,8 @@ if TYPE_CHECKING:
 
 LIB_ENV = "FORCEHIL_LOCKSTEP_LIB"
 LIB_NAME = "libforcehil_lockstep.so"
-ABI_VERSION = 2
-DONE, HANDBACK, TIMEOUT, IO_ERROR = range(4)
+ABI_VERSION = 3
+DONE, HANDBACK, TIMEOUT, IO_ERROR, BUS_STATE = range(5)
 
 _d, _i32, _u32, _u64, _i64 = (ctypes.c_double, ctypes.c_int32, ctypes.c_uint32,
                               ctypes.c_uint64, ctypes.c_int64)

@@ -11,7 +11,8 @@
  * (SO_RXQ_OVFL). Frames go to FILE as fixed-size records within 20 ms, so the
  * MCAP writer, which is slower, can lag behind and drain the file at its own pace without
  * the socket ever overflowing. SIGTERM (or the parent's death) reads what is still queued,
- * appends an end record with the final drop count and exits 0.
+ * appends an end record with the final drop count and exits 0; an interface that goes
+ * away (ENETDOWN, ENODEV) ends the file the same way, exit 3.
  *
  * FILE layout (native little-endian, checked by the reader):
  *   header, 16 bytes: "FHSPOOL1", u64 CLOCK_REALTIME ns when the socket was bound
@@ -194,6 +195,7 @@ static int listen_cmd(const char *channel, const char *out)
     static struct mmsghdr msgs[BATCH];
     static unsigned char buf[OUT_RECS * REC_BYTES];
     uint32_t drops = 0, written = 0;
+    int gone = 0;
     int pending = 0;
     uint64_t first_ns = 0; /* CLOCK_MONOTONIC when the oldest pending record was read */
     for (;;) {
@@ -242,6 +244,12 @@ static int listen_cmd(const char *channel, const char *out)
                     break;
                 }
                 continue;
+            }
+            if (errno == ENETDOWN || errno == ENODEV) {
+                /* the interface went away: keep what was read, end the file, say so */
+                fprintf(stderr, "can_spool: %s went away: %s\n", channel, strerror(errno));
+                gone = 1;
+                break;
             }
             fprintf(stderr, "can_spool: recvmmsg: %s\n", strerror(errno));
             return 2;
@@ -297,7 +305,7 @@ static int listen_cmd(const char *channel, const char *out)
         return 2;
     }
     close(fd);
-    return 0;
+    return gone ? 3 : 0;
 }
 
 #define MAX_BURST 64

@@ -15,6 +15,7 @@
 #define _GNU_SOURCE
 #include <errno.h>
 #include <linux/can.h>
+#include <linux/can/error.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -24,7 +25,7 @@
 
 #include "e2e.h"
 
-#define LB_ABI_VERSION 2
+#define LB_ABI_VERSION 3
 #define LB_BATCH 8 /* frames taken in per read: the tick's ACTUATION and what queued before */
 
 /* Keep in step with plant_emulator/lockstep_c.py (ctypes Structures). */
@@ -57,14 +58,15 @@ struct lb_cols { /* each of cap entries; the block fills [0, n) */
 struct lb_result {
     int32_t ticks;        /* ticks done and recorded */
     int32_t status;       /* enum lb_status */
-    int32_t err;          /* errno of LB_IO_ERROR */
+    int32_t err;          /* errno of LB_IO_ERROR; LB_BUS_STATE: class | data[1] << 16 */
     int32_t drive_state;  /* the last ACTUATION's state (held) */
     int64_t frames_tx, frames_rx, stale, bad_crc;
     double i_ref_a;       /* LB_HANDBACK: the ACTUATION of the tick handed back */
     int64_t latency_ns, wall_ns; /* LB_HANDBACK: that tick's */
 };
 
-enum lb_status { LB_DONE = 0, LB_HANDBACK = 1, LB_TIMEOUT = 2, LB_IO_ERROR = 3 };
+enum lb_status { LB_DONE = 0, LB_HANDBACK = 1, LB_TIMEOUT = 2, LB_IO_ERROR = 3,
+                 LB_BUS_STATE = 4 };
 
 int lb_abi_version(void) { return LB_ABI_VERSION; }
 int lb_sizes(int which)
@@ -145,6 +147,18 @@ static int tick_io(const struct lb_wire *w, uint64_t sensor_word, uint32_t want,
         for (int i = 0; i < n; i++) {
             r->frames_rx++;
             const struct can_frame *f = &in[i];
+            /* bus-off or error passive ends the run (protocols/errframes.py fatal_state) */
+            if (f->can_id & CAN_ERR_FLAG) {
+                const uint32_t cls = f->can_id & CAN_ERR_MASK;
+                const uint8_t d1 = f->can_dlc > 1 ? f->data[1] : 0;
+                if ((cls & CAN_ERR_BUSOFF) ||
+                    ((cls & CAN_ERR_CRTL) &&
+                     (d1 & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)))) {
+                    r->err = (int32_t)((cls & 0xFFFFu) | ((uint32_t)d1 << 16));
+                    return LB_BUS_STATE;
+                }
+                continue;
+            }
             if (found || (f->can_id & CAN_SFF_MASK) != w->act_id || f->can_dlc != 8) {
                 continue;
             }

@@ -7,8 +7,10 @@ from __future__ import annotations
 import bisect
 import contextlib
 import dataclasses
+import json
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -38,15 +40,24 @@ class BusListener:
     waits on it, so that a listener that dies during the run is noticed at once (failure()).
     """
 
-    def __init__(self, channel: str, spool: Path, ready_timeout_s: float = 30.0) -> None:
-        exe = spool_tool()
-        if not exe.exists():
-            raise RigError("recorder", f"bus listener not built: {exe} is missing "
-                           "(run `make firmware`)")
+    def __init__(self, channel: str, spool: Path, ready_timeout_s: float = 30.0, *,
+                 bus_args: dict[str, Any] | None = None) -> None:
+        """``bus_args``: can.Bus's keyword arguments: the listener is then
+        hil.recorder.pylisten over python-can's Bus (any interface), not can_spool."""
+        if bus_args is None:
+            exe = spool_tool()
+            if not exe.exists():
+                raise RigError("recorder", f"bus listener not built: {exe} is missing "
+                               "(run `make firmware`)")
+            argv = [str(exe), "listen", "--channel", channel, "--out", str(spool)]
+            self.name = "can_spool"
+        else:
+            argv = [sys.executable, "-m", "hil.recorder.pylisten",
+                    "--bus", json.dumps(bus_args, default=str), "--out", str(spool)]
+            self.name = "pylisten"
         self.channel = channel
         self.spool = spool
-        self._proc = subprocess.Popen([str(exe), "listen", "--channel", channel,
-                                       "--out", str(spool)],
+        self._proc = subprocess.Popen(argv,
                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.PIPE, start_new_session=True)
         self.pid = self._proc.pid
@@ -95,7 +106,7 @@ class BusListener:
         """Why it ended before the harness stopped it; None while it listens."""
         if self._asked or self.exit_code is None:
             return None
-        return (f"can_spool (pid {self.pid}) on {self.channel} ended during the run "
+        return (f"{self.name} (pid {self.pid}) on {self.channel} ended during the run "
                 f"({self.how_ended()}): the trace has no frames after it")
 
     def stop(self, timeout_s: float = 60.0) -> dict[str, Any]:

@@ -59,10 +59,12 @@ class RecorderProcess:
     """
 
     def __init__(self, path: Path, *, listen: str | None = None, tap: LiveTap | None = None,
-                 **kwargs: Any) -> None:
+                 listen_bus: dict[str, Any] | None = None, **kwargs: Any) -> None:
         """``listen``: a SocketCAN channel to record every frame of from its own socket
         (the frames passed to feed() are then not used); returns once it listens. ``tap``:
-        --live's, in the recorder process, where the messages are (not in the journal)."""
+        --live's, in the recorder process, where the messages are (not in the journal).
+        ``listen_bus``: can.Bus's keyword arguments: listen through python-can's Bus
+        (hil.recorder.pylisten) rather than can_spool's socket on ``listen``."""
         self.path = path
         # the trace's time origin, taken once here: a trace rebuilt from the journal keeps it
         kwargs.setdefault("origin_ns", time.time_ns())
@@ -73,7 +75,7 @@ class RecorderProcess:
         spool: Path | None = None
         if listen is not None:
             spool = spool_path(path)
-            self.listener = BusListener(listen, spool)
+            self.listener = BusListener(listen, spool, bus_args=listen_bus)
             try:
                 self._journal = JournalWriter(journal_path(path), kwargs)
             except OSError as e:

@@ -17,7 +17,6 @@ import numpy as np
 from mcap.opcode import Opcode
 from numpy.lib.stride_tricks import as_strided
 
-from hil.recorder.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, RTR_FLAG, describe_error
 from hil.trace.format import (
     BUS_META_NAME,
     CHUNK_SIZE,
@@ -69,6 +68,7 @@ from plant_emulator.lockstep import (
 )
 from protocols import DBC_PATH, frame_id
 from protocols.codec import MessageCodec
+from protocols.errframes import EFF_FLAG, EFF_MASK, ERR_FLAG, RTR_FLAG, describe_error
 
 WRITER_NICE = 10
 

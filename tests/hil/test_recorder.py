@@ -188,8 +188,8 @@ def test_bus_frames_keep_their_flags_and_error_frames_become_events(tmp_path: Pa
     import numpy as np
 
     from hil.recorder import SPOOL_REC, BusTimeline, RunRecorder
-    from hil.recorder.errframes import EFF_FLAG, ERR_FLAG, RTR_FLAG
     from hil.trace.model import open_trace
+    from protocols.errframes import EFF_FLAG, ERR_FLAG, RTR_FLAG
 
     path = tmp_path / "t.mcap"
     rr = RunRecorder(path, **KW)

@@ -34,3 +34,19 @@ def describe_error(can_id: int, data: bytes) -> str:
     if cls & 0x200 and len(data) > 7:
         parts.append(f"TX errors {data[6]}, RX errors {data[7]}")
     return ", ".join(parts) or f"error class 0x{cls:x}"
+
+
+# what ends a run: the controller left the bus, or it went error passive (its frames may
+# no longer reach the drive in time: a lockstep run's numbers would not be the bus's)
+BUSOFF_CLASS, CONTROLLER_CLASS = 0x040, 0x004
+PASSIVE_BITS = 0x10 | 0x20
+
+
+def fatal_state(can_id: int, data: bytes) -> str | None:
+    """The controller state an error frame reports if it ends a run (bus-off, error
+    passive), in words; None for any other error frame (warnings, protocol errors)."""
+    cls = can_id & EFF_MASK
+    if cls & BUSOFF_CLASS or (cls & CONTROLLER_CLASS and len(data) > 1
+                              and data[1] & PASSIVE_BITS):
+        return describe_error(can_id, data)
+    return None
