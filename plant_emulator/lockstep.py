@@ -76,6 +76,9 @@ def _os_cause(e: BaseException) -> str:
     return str(e) or type(e).__name__
 
 
+WAIT_SLICE_S = 0.25
+
+
 class PyCanSocket:
     """The part of a raw CAN socket run_lockstep uses, over a python-can Bus: frames go
     in and out packed as struct can_frame (CAN_FRAME), identifier flags included, and a
@@ -109,14 +112,22 @@ class PyCanSocket:
 
     def recv(self, n: int = 16) -> bytes:
         t = self._timeout if self._timeout is not None else self._rcvtimeo
-        try:
-            msg = self.bus.recv(t)
-        except can.CanOperationError as e:
-            raise _as_oserror(e) from e
-        if msg is None:
+        # a long wait goes in slices: a bus closed under a waiting recv (its adapter gone)
+        # is then seen within one, whatever the interface's recv does meanwhile
+        end = None if t is None else time.monotonic() + t
+        while True:
+            wait = WAIT_SLICE_S if end is None else min(WAIT_SLICE_S,
+                                                        max(0.0, end - time.monotonic()))
+            try:
+                msg = self.bus.recv(wait)
+            except can.CanOperationError as e:
+                raise _as_oserror(e) from e
+            if msg is not None:
+                break
             if t == 0.0:
                 raise BlockingIOError
-            raise TimeoutError
+            if end is not None and time.monotonic() >= end:
+                raise TimeoutError
         return CAN_FRAME.pack(message_id(msg), msg.dlc, bytes(msg.data))
 
     def fileno(self) -> int:
@@ -124,10 +135,12 @@ class PyCanSocket:
 
 
 def message_id(msg: can.Message) -> int:
-    """A python-can Message's identifier as SocketCAN's can_id, its flags kept."""
+    """A python-can Message's identifier as SocketCAN's can_id, its flags kept (an error
+    frame's is its class: no EFF flag, whatever the Message's is_extended_id says)."""
+    if msg.is_error_frame:
+        return ERR_FLAG | (msg.arbitration_id & EFF_MASK)
     return (msg.arbitration_id | (EFF_FLAG if msg.is_extended_id else 0)
-            | (RTR_FLAG if msg.is_remote_frame else 0)
-            | (ERR_FLAG if msg.is_error_frame else 0))
+            | (RTR_FLAG if msg.is_remote_frame else 0))
 
 
 def _as_oserror(e: can.CanOperationError) -> OSError:

@@ -123,7 +123,7 @@ class BusListener:
         if self._watcher.is_alive():
             self._proc.kill()
             self._watcher.join()
-        return {"pid": self.pid, "exit": self.how_ended(), "failure": failed,
+        return {"pid": self.pid, "name": self.name, "exit": self.how_ended(), "failure": failed,
                 "ended_ns": self.ended_ns}
 
     def close(self) -> None:

@@ -349,6 +349,7 @@ class _Recording:
         info = listener or {}
         failure = info.get("failure")
         rec.bus = {**bt.summary(spool.drops, spool.frames),
+                   **({"listener": info["name"]} if "name" in info else {}),
                    "listener_end_record": spool.ended,
                    "listener_exit": info.get("exit"),
                    "listener_failure": failure,
