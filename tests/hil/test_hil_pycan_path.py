@@ -42,3 +42,8 @@ def test_python_can_path_gives_the_raw_paths_measurements_to_the_bit(tmp_path, f
     assert counts["/plant/truth"] == py["metrics"]["ticks"]
     assert py["bus"]["frames_plant"] == raw["bus"]["frames_plant"]
     assert py["bus"]["listener_end_record"] and py["bus"]["kernel_drops"] == 0
+    # and its trace checks against the loop's counters, as can_spool's does
+    v = subprocess.run([sys.executable, "-m", "hil.cli", "trace", "verify",
+                        str(tmp_path / "pycan" / "trace.mcap")], cwd=ROOT, text=True,
+                       capture_output=True)
+    assert v.returncode == 0, v.stdout + v.stderr
