@@ -9,6 +9,8 @@ as medians, the ticks/s of
   (quiet ticks in its C block, plant_emulator.lockstep_c, and the socket taking in only
   ACTUATION and STATUS, as `hil run` has them);
 - ``python_bare_python_tick``: the same with every tick in Python (use_c=False);
+- ``python_bare_pycan``: every tick through python-can's Bus (PyCanSocket), the path of
+  every interface but SocketCAN;
 - ``python_bare_all_drive_frames``: python_bare with the plant's socket taking in every
   drive message (the telemetry too, whose every frame wakes the plant);
 - ``python_hil_run``: hil.run.run_scenario (recorder and trace, as `hil run` does),
@@ -39,7 +41,7 @@ SCENARIO = ROOT / "scenarios/paper/table1/ktn1.0_mn0.8.toml"
 PEER = ROOT / "build/fw/lockstep_peer"
 CHANNEL = "vcan0"
 FIGURES = ("c_floor", "c_plant_firmware", "python_bare", "python_bare_python_tick",
-           "python_bare_all_drive_frames", "python_hil_run")
+           "python_bare_pycan", "python_bare_all_drive_frames", "python_hil_run")
 
 
 class BenchError(Exception):
@@ -93,13 +95,13 @@ def _c_plant_firmware(ticks: int, timeout_ms: int, tmp: Path) -> tuple[float, fl
 
 
 def _python_bare(ticks: int, ack_timeout_s: float, tmp: Path, use_c: bool = True,
-                 rx: tuple[str, ...] | None = None) -> tuple[float, float]:
+                 rx: tuple[str, ...] | None = None, pycan: bool = False) -> tuple[float, float]:
     from hil.scenario import load_scenario
-    from plant_emulator.lockstep import Bus, TickRecord, run_lockstep
+    from plant_emulator.lockstep import LOOP_RX_MESSAGES, Bus, TickRecord, run_lockstep
     from plant_emulator.physics import Plant
 
     scn = load_scenario(SCENARIO)
-    bus = Bus(CHANNEL, scn.node_id) if rx is None else Bus(CHANNEL, scn.node_id, rx)
+    bus = Bus(CHANNEL, scn.node_id, rx or LOOP_RX_MESSAGES, pycan=pycan)
     fw = _firmware(tmp / "fw_py.log")
     try:
         bus.wait_status(1, 60.0, alive=fw.why_dead)  # IDLE
@@ -154,6 +156,7 @@ def measure_here(ticks: int, rounds: int, pin: bool = True) -> dict[str, Any]:
                     ("python_bare", _python_bare(ticks, timeout_ms / 1e3, tmp)),
                     ("python_bare_python_tick",
                      _python_bare(ticks, timeout_ms / 1e3, tmp, use_c=False)),
+                    ("python_bare_pycan", _python_bare(ticks, timeout_ms / 1e3, tmp, pycan=True)),
                     ("python_bare_all_drive_frames",
                      _python_bare(ticks, timeout_ms / 1e3, tmp, rx=DRIVE_MESSAGES))):
                 per[k].append(tps)
