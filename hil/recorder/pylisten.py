@@ -18,15 +18,19 @@ import argparse
 import json
 import os
 import signal
+import socket
+import struct
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
+from typing import BinaryIO
 
 from hil.recorder.spool import SPOOL_END, SPOOL_HEAD, SPOOL_MAGIC, SPOOL_REC
+from plant_emulator.lockstep import RCVBUF_BYTES, message_id
 from protocols.errframes import ERR_FLAG
 
+REC = struct.Struct("<QIIBB6x8s")  # SPOOL_REC's layout, packed without numpy per frame
+assert REC.size == SPOOL_REC.itemsize
 FLUSH_S = 0.02  # records reach the file within this, as can_spool's
 EXIT_GONE = 3
 
@@ -46,7 +50,6 @@ def _state_frame(state: object) -> tuple[int, bytes] | None:
 def listen(bus_args: dict[str, object], out: Path) -> int:
     import can
 
-    from plant_emulator.lockstep import message_id
 
     stop: list[int] = []
     signal.signal(signal.SIGTERM, lambda s, f: stop.append(s))
@@ -56,6 +59,12 @@ def listen(bus_args: dict[str, object], out: Path) -> int:
     except Exception as e:  # every backend has its own
         print(f"pylisten: cannot open CAN bus {bus_args}: {e}", file=sys.stderr)
         return 2
+    sock = getattr(bus, "socket", None)
+    if isinstance(sock, socket.socket):  # SocketCAN: python-can's default buffer drops frames
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, 33, RCVBUF_BYTES)  # SO_RCVBUFFORCE
+        except OSError:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
     parent = os.getppid()
     written = 0
     rows: list[tuple[int, int, int, bytes]] = []
@@ -64,18 +73,14 @@ def listen(bus_args: dict[str, object], out: Path) -> int:
     def put(ts: int, cid: int, data: bytes) -> None:
         rows.append((ts, cid, min(len(data), 8), data[:8]))
 
-    def flush(f: object, end: bool = False) -> None:
+    def flush(f: BinaryIO, end: bool = False) -> None:
         nonlocal written
-        recs = np.zeros(len(rows) + end, SPOOL_REC)
-        for i, (ts, cid, n, d) in enumerate(rows):
-            recs[i]["ts"], recs[i]["can_id"], recs[i]["len"] = ts, cid, n
-            recs[i]["data"] = d.ljust(8, b"\0")
+        out = b"".join([REC.pack(ts, cid, 0, n, 0, d.ljust(8, b"\0")) for ts, cid, n, d in rows])
         written += len(rows)
         if end:
-            recs[-1]["ts"], recs[-1]["can_id"] = time.time_ns(), written & 0xFFFFFFFF
-            recs[-1]["kind"] = SPOOL_END
-        f.write(recs.tobytes())  # type: ignore[attr-defined]
-        f.flush()  # type: ignore[attr-defined]
+            out += REC.pack(time.time_ns(), written & 0xFFFFFFFF, 0, 0, SPOOL_END, bytes(8))
+        f.write(out)
+        f.flush()
         rows.clear()
 
     with out.open("wb") as f:
