@@ -55,6 +55,8 @@ class BusListener:
             argv = [sys.executable, "-m", "hil.recorder.pylisten",
                     "--bus", json.dumps(bus_args, default=str), "--out", str(spool)]
             self.name = "pylisten"
+            # a Python process: its imports (python-can, numpy) took 20-30 s in a loaded VM
+            ready_timeout_s = max(ready_timeout_s, 120.0)
         self.channel = channel
         self.spool = spool
         self._proc = subprocess.Popen(argv,
