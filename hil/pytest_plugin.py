@@ -433,7 +433,7 @@ def _rig_choice(config: pytest.Config) -> RigChoice:
         channel: str | None = None
         no_bus = None
         try:
-            channel = rig.run_channel()
+            channel = rig.run_channel("the pytest plugin")
         except BusOpenError as e:
             no_bus = str(e)
         choice = choose_rig(asked or "auto", channel, rig.drive, rig.node_id, rig.board_id,

@@ -138,7 +138,6 @@ def open_bus(cfg: BusConfig, **extra: Any) -> can.BusABC:
 
 DRIVES = ("spawn", "external")
 DEFAULT_CHANNEL = "vcan0"
-RUN_INTERFACES = ("socketcan",)  # what a run's tick loop and recorder open today
 
 # key: (types, what the error says it must be)
 RIG_KEYS: dict[str, tuple[tuple[type, ...], str]] = {
@@ -279,10 +278,9 @@ class Rig:
         return cls(bus, got.get("node_id"), got.get("drive", "spawn"), got.get("board_id"),
                    origin)
 
-    def run_channel(self) -> str:
-        """The SocketCAN channel a run goes on, or BusOpenError why it cannot go on this bus
-        (another interface: runs take SocketCAN until the plant loop opens any python-can
-        bus; flash, param and drives take every interface)."""
+    def run_bus(self) -> tuple[str, BusConfig | None]:
+        """Where a run goes: a SocketCAN channel (its fast paths; no BusConfig), or another
+        python-can bus (its channel's name, and the bus the plant's node and recorder open)."""
         try:
             r = self.bus.resolved()
         except can.CanInterfaceNotImplementedError:
@@ -294,13 +292,18 @@ class Rig:
                                                   "interface": "socketcan"}))
         except Exception as e:
             raise BusOpenError(f"python-can's configuration cannot be read: {e}") from e
-        iface = r.get("interface")
-        if iface not in RUN_INTERFACES:
-            raise BusOpenError(
-                f"bus {iface}:{r.get('channel')}: interface {iface!r} is not supported for runs "
-                f"yet (runs take {', '.join(RUN_INTERFACES)}; flash, param and drives take any "
-                "python-can interface)")
-        return str(r.get("channel") or DEFAULT_CHANNEL)
+        channel = str(r.get("channel") or DEFAULT_CHANNEL)
+        return (channel, None) if r.get("interface") == "socketcan" else (channel, self.bus)
+
+    def run_channel(self, what: str) -> str:
+        """The SocketCAN channel, for what spawns drives of its own (``what`` names it), or
+        BusOpenError for another interface."""
+        channel, bus = self.run_bus()
+        if bus is not None:
+            raise BusOpenError(f"bus {bus.describe()}: {what} runs on SocketCAN only (it "
+                               "starts the Linux firmware on its buses); hil run and hil "
+                               "suite take any python-can interface")
+        return channel
 
     def check(self) -> None:
         """What a run refuses before anything starts."""

@@ -123,6 +123,11 @@ class _Rig:
         """None: can_spool on the SocketCAN channel; else python-can's Bus (pylisten)."""
         return self.bus_args if self.pycan else None
 
+    def uds(self, node_id: int) -> BusOptions:
+        """The drive's UDS server on this bus (an external drive's version and board)."""
+        return BusOptions(self.cfg, node_id) if self.cfg is not None else \
+            BusOptions.socketcan(self.channel, node_id)
+
 
 def _resolved(cfg: BusConfig) -> dict[str, Any]:
     from hil.rig import BusOpenError, open_bus
@@ -145,14 +150,14 @@ def _discard_queued(bus: Bus) -> None:
         bus.sock.setblocking(True)
 
 
-def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
+def _meet_external_drive(bus: Bus, uds: BusOptions, timeout_s: float,
                          alive: Callable[[], str | None],
                          expect_board_id: int | None = None
                          ) -> tuple[dict[str, float], dict[str, str]]:
     """A drive the harness did not start: disabled and its fault cleared, it must then
     beat STATUS IDLE at the node id and tell its version and board over UDS (the board
     the rig names, if it names one). Its STATUS, and what the run's metadata records."""
-    where = f"node id {node_id} on {BusConfig('socketcan', channel).describe()}"
+    where = f"node id {uds.node_id} on {uds.bus.describe()}"
     bus.send_command(0, 0.0, clear_fault=True)  # out of FAULT, if it was
     try:
         idle = bus.wait_status(IDLE, timeout_s, alive=alive)
@@ -162,7 +167,7 @@ def _meet_external_drive(bus: Bus, channel: str, node_id: int, timeout_s: float,
         raise NoDriveError(f"no drive answers at {where}: no STATUS within {timeout_s:g} s "
                            "(powered? on this bus? this node id?)") from None
     try:
-        seen = identify(BusOptions.socketcan(channel, node_id), request_timeout_s=timeout_s)
+        seen = identify(uds, request_timeout_s=timeout_s)
     except FlashError as e:
         raise NoDriveError(f"the drive at {where} beats STATUS but does not answer over "
                            f"UDS: {e}") from e
@@ -295,7 +300,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
                 if proc is not None:
                     idle = bus.wait_status(IDLE, wait_s, alive=why_not)
                 else:
-                    idle, seen = _meet_external_drive(bus, channel, scn.node_id, wait_s,
+                    idle, seen = _meet_external_drive(bus, rig.uds(scn.node_id), wait_s,
                                                       why_not, expect_board_id)
                     metadata.update(seen)
                 metadata["firmware_version"] = (

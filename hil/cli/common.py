@@ -57,13 +57,14 @@ def rig_of(args: argparse.Namespace, scn: Scenario | None = None) -> Rig:
 
 def run_target(args: argparse.Namespace, scn: Scenario | None = None,
                mode: str = "lockstep") -> RunTarget:
-    """A RunTarget from the rig; BusOpenError (exit 30) for a bus runs cannot take yet."""
+    """A RunTarget from the rig; BusOpenError (exit 30) for a bus that cannot be named."""
     from hil.modes import RunTarget
 
     rig = rig_of(args, scn)
     if mode == "sil":  # the C core in process: no bus
         return RunTarget(mode, node_id=rig.node_id)
-    return RunTarget(mode, rig.run_channel(), rig.drive, rig.node_id,
+    channel, bus = rig.run_bus()
+    return RunTarget(mode, channel, rig.drive, rig.node_id, bus=bus,
                      expect_board_id=rig.board_id)
 
 

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError(rig.origin.get("drive", "rig"), "drive",
                             "a sweep spawns the drive of each worker on its own bus: "
                             "drive = spawn only")
-    code = run_where_vcan(args, [args.out], rig.run_channel())
+    code = run_where_vcan(args, [args.out], rig.run_channel("a sweep"))
     if code is not None:
         return code
     bar = Progress(len(sd.cases), f"sweep {args.scenario.stem}")

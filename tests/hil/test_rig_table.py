@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.cli.common import add_bus_args, rig_argv, run_target
+from hil.cli.common import add_bus_args, rig_argv, rig_of, run_target
 from hil.errors import ScenarioError
 from hil.outcome import RunOutcome
 from hil.rig import (
@@ -130,17 +130,22 @@ def test_no_bus_anywhere_is_the_harness_own_vcan0(no_can_config):
 
 
 @pytest.mark.parametrize("canrc", [None, "[default]\ninterface = slcan\nchannel = /dev/ttyX\n"])
-def test_a_bus_runs_do_not_take_yet_is_refused(no_can_config, canrc):
+def test_a_bus_off_socketcan_goes_to_the_run_as_python_can_bus(no_can_config, canrc):
     if canrc is None:
-        args = _args("-i", "virtual", "-c", "rig0")
+        args = _args("-i", "virtual", "-c", "rig0", "--drive", "external")
+        want = ("virtual", "rig0")
     else:
         (no_can_config / ".canrc").write_text(canrc)
-        args = _args()
-    with pytest.raises(BusOpenError, match=r"interface '(virtual|slcan)' is not supported "
-                       r"for runs yet") as e:
-        run_target(args)
-    assert e.value.exit_code == EXIT_BUS_OPEN
+        args = _args("--drive", "external")
+        want = ("slcan", "/dev/ttyX")
+    t = run_target(args)
+    assert t.bus is not None and t.channel == want[1]
+    assert (t.bus.resolved()["interface"], str(t.bus.resolved()["channel"])) == want
+    assert run_target(_args("-i", "socketcan", "-c", "vcan1")).bus is None  # the fast paths
     assert run_target(args, mode="sil").mode == "sil"  # no bus in SIL
+    with pytest.raises(BusOpenError, match=r"a sweep runs on SocketCAN only") as e:
+        rig_of(args).run_channel("a sweep")
+    assert e.value.exit_code == EXIT_BUS_OPEN
 
 
 def test_board_id_only_for_an_external_drive(no_can_config, tmp_path):
@@ -212,10 +217,10 @@ def test_the_commands_refuse_a_bad_rig_in_one_line(tmp_path):
         assert "Traceback" not in out.stderr
     out = _hil(["run", str(SCENARIO), "--out", str(tmp_path / "o"), "-i", "virtual", "-c",
                 "rig0"], tmp_path)
-    assert out.returncode == EXIT_BUS_OPEN, out.stdout + out.stderr
+    assert out.returncode == 2, out.stdout + out.stderr
     assert out.stderr.strip().splitlines()[-1] == (
-        "hil run: error: bus virtual:rig0: interface 'virtual' is not supported for runs yet "
-        "(runs take socketcan; flash, param and drives take any python-can interface)")
+        "hil run: error: CAN bus virtual:rig0: the harness spawns its Linux firmware on "
+        "SocketCAN only; run a drive on this bus with --drive external")
     assert not (tmp_path / "o" / "summary.json").exists()  # nothing started
 
 
@@ -227,7 +232,7 @@ def test_the_plugin_takes_the_rig_options(no_can_config, tmp_path):
     rig = rig_from_options({"rig": str(f), "channel": "vcan2", "drive": "external",
                             "board_id": "0x46480001", "bus_kwargs": "a=1 b=x",
                             "fd": "false", "bitrate": ""}.get)
-    assert (rig.run_channel(), rig.node_id, rig.drive, rig.board_id) == (
+    assert (rig.run_channel("the plugin"), rig.node_id, rig.drive, rig.board_id) == (
         "vcan2", 9, "external", 0x46480001)
     assert rig.bus.kwargs == {"a": "1", "b": "x"} and not rig.bus.fd
     with pytest.raises(pytest.UsageError, match=r"--hil-bitrate / hil_bitrate = 'fast': "):
@@ -247,6 +252,6 @@ def test_the_plugin_names_a_bus_runs_do_not_take(pytester: pytest.Pytester, no_c
     pytester.makepyfile("def test_uses_rig(hil_rig, hil_mode):\n    assert hil_mode == 'sil'\n")
     pytester.makeini("[pytest]\nhil_interface = virtual\nhil_channel = rig0\n")
     r = pytester.runpytest_subprocess()
-    r.stdout.fnmatch_lines(["forcehil rig: sil (auto: bus virtual:rig0: interface 'virtual' "
-                            "is not supported for runs yet*"])
+    r.stdout.fnmatch_lines(["forcehil rig: sil (auto: bus virtual:rig0: the pytest plugin "
+                            "runs on SocketCAN only*"])
     r.assert_outcomes(passed=1)
