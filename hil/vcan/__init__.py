@@ -10,6 +10,9 @@ Entry points:
 Environment: ``FORCEHIL_VCAN_MODE`` = ``auto`` (default), ``native`` or ``vm``;
 ``FORCEHIL_IN_VM=1`` is set inside the VM; ``FORCEHIL_VM_CACHE`` moves the kernel cache;
 ``FORCEHIL_VM_DEBUG=1`` shows the guest's console and kernel messages on stderr.
+``exec --can-controllers N`` adds N emulated SJA1000 controllers on one emulated bus (VM
+only), up as can0..can{N-1}; the command then sees ``FORCEHIL_CAN_CONTROLLERS=N`` and
+``FORCEHIL_CAN_BITRATE``.
 """
 
 from __future__ import annotations
@@ -31,7 +34,14 @@ from hil.vcan.native import (
     native_interfaces,
     native_vcan_available,
 )
-from hil.vcan.vm import last_run, missing_host_packages, prepare, run_in_vm
+from hil.vcan.vm import (
+    DEFAULT_CAN_BITRATE,
+    check_can_controllers,
+    last_run,
+    missing_host_packages,
+    prepare,
+    run_in_vm,
+)
 
 __all__ = [
     "VcanEnvironmentError",
@@ -52,6 +62,10 @@ __all__ = [
 
 MODE_ENV = "FORCEHIL_VCAN_MODE"
 IN_VM_ENV = "FORCEHIL_IN_VM"
+# set for the command when the VM was asked for emulated controllers: a test that needs
+# them fails where they were asked for and are absent
+CAN_CONTROLLERS_ENV = "FORCEHIL_CAN_CONTROLLERS"
+CAN_BITRATE_ENV = "FORCEHIL_CAN_BITRATE"
 
 _PASS_NAMES = {
     "PATH",
@@ -168,10 +182,31 @@ def exec_command(
     writable: Sequence[Path] = (),
     timeout_s: float | None = None,
     cwd: Path | None = None,
+    can_controllers: int = 0,
+    can_bitrate: int = DEFAULT_CAN_BITRATE,
 ) -> int:
-    """Run ``argv`` where vcan0..vcan{n-1} exist (natively or in the VM); return its exit code."""
+    """Run ``argv`` where vcan0..vcan{n-1} exist (natively or in the VM); return its exit code.
+
+    ``can_controllers`` > 0: in the VM always (the controllers are QEMU's), with
+    can0..can{N-1} up at ``can_bitrate`` beside the vcans.
+    """
     cwd = cwd or Path.cwd()
+    check_can_controllers(can_controllers, can_bitrate)
     mode, why = choose_mode(n_interfaces)
+    if can_controllers and mode != "none":
+        if in_vm():
+            raise VcanEnvironmentError("--can-controllers: already inside the VM")
+        if os.environ.get(MODE_ENV, "").strip().lower() == "native":
+            raise VcanEnvironmentError(
+                "--can-controllers needs the VM (its controllers are QEMU's), "
+                f"but {MODE_ENV}=native"
+            )
+        missing = missing_host_packages()
+        if missing:
+            raise VcanEnvironmentError(
+                f"--can-controllers needs the VM, which needs: {', '.join(missing)}"
+            )
+        mode = "vm"
     if mode == "none":
         raise VcanEnvironmentError(why)
     if mode == "native":
@@ -199,9 +234,15 @@ def exec_command(
         cwd=cwd,
         writable=wdirs,
         readonly=ro,
-        env=passthrough_env(),
+        env=passthrough_env(
+            {CAN_CONTROLLERS_ENV: str(can_controllers), CAN_BITRATE_ENV: str(can_bitrate)}
+            if can_controllers
+            else None
+        ),
         n_interfaces=n_interfaces,
         timeout_s=timeout_s,
+        can_controllers=can_controllers,
+        can_bitrate=can_bitrate,
     )
 
 

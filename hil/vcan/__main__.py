@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from hil.vcan import VcanEnvironmentError, choose_mode, exec_command, last_run, prepare
+from hil.vcan.vm import DEFAULT_CAN_BITRATE
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -19,6 +20,21 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="cmd", required=True)
     e = sub.add_parser("exec", help="run CMD with vcan0..vcanN-1 present; exit with its code")
     e.add_argument("--interfaces", "-n", type=int, default=4, metavar="N")
+    e.add_argument(
+        "--can-controllers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also N emulated SJA1000 controllers (QEMU's kvaser_pci) on one emulated bus, "
+        "driven by the guest's own drivers, up as can0..canN-1 (VM only)",
+    )
+    e.add_argument(
+        "--can-bitrate",
+        type=int,
+        default=DEFAULT_CAN_BITRATE,
+        metavar="BPS",
+        help=f"their bitrate (default {DEFAULT_CAN_BITRATE})",
+    )
     e.add_argument(
         "--writable",
         "-w",
@@ -74,7 +90,12 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         rc = exec_command(
-            command, n_interfaces=args.interfaces, writable=args.writable, timeout_s=args.timeout
+            command,
+            n_interfaces=args.interfaces,
+            writable=args.writable,
+            timeout_s=args.timeout,
+            can_controllers=args.can_controllers,
+            can_bitrate=args.can_bitrate,
         )
         if args.boot_time and last_run.boot_s is not None:
             print(

@@ -61,6 +61,13 @@ REQUIRED_MODULES = (
     "vcan",
 )
 OPTIONAL_MODULES = ("can_bcm", "can_isotp", "can_gw", "virtio_rng")
+# The driver of QEMU's emulated kvaser_pci (a Kvaser PCIcan-S, one SJA1000 channel): in
+# the initramfs always, loaded only when a run asks for CAN controllers, so that a VM
+# without them boots as before.
+CAN_CONTROLLER_MODULES = ("kvaser_pci",)
+CAN_CONTROLLER_DEVICE = "kvaser_pci"
+DEFAULT_CAN_BITRATE = 1_000_000
+MAX_CAN_CONTROLLERS = 8
 
 _END = b"\x01FORCEHIL-END-"
 _READY_MARK = b"FORCEHIL-READY"
@@ -252,8 +259,13 @@ class _Module:
     depends: list[str]
 
 
-def _resolve_modules(kdir: Path) -> list[_Module]:
-    """The modules to insmod, dependencies first."""
+def _resolve_modules(
+    kdir: Path,
+    required: Sequence[str] = REQUIRED_MODULES,
+    optional: Sequence[str] = OPTIONAL_MODULES,
+    loaded: Iterable[str] = (),
+) -> list[_Module]:
+    """The modules to insmod, dependencies first; those in ``loaded`` are left out."""
     index: dict[str, Path] = {}
     for ko in (kdir / "modules").rglob("*.ko*"):
         base = ko.name.split(".ko")[0]
@@ -263,7 +275,7 @@ def _resolve_modules(kdir: Path) -> list[_Module]:
         for line in (kdir / "modules.builtin").read_text().split():
             builtin.add(_modname(Path(line).name.split(".ko")[0]))
     order: list[_Module] = []
-    seen: set[str] = set()
+    seen: set[str] = set(loaded)
 
     def visit(name: str, required: bool, chain: tuple[str, ...]) -> None:
         if name in seen or name in builtin:
@@ -285,9 +297,9 @@ def _resolve_modules(kdir: Path) -> list[_Module]:
         seen.add(name)
         order.append(_Module(name, f"{name}.ko", data, deps))
 
-    for n in REQUIRED_MODULES:
+    for n in required:
         visit(n, True, ())
-    for n in OPTIONAL_MODULES:
+    for n in optional:
         visit(n, False, ())
     return order
 
@@ -345,6 +357,27 @@ while [ $i -lt "$FH_NIF" ]; do
     ip link set vcan$i up || die "cannot bring up vcan$i"
     i=$((i + 1))
 done
+if [ "$FH_NCAN" -gt 0 ]; then
+    for m in $(cat /lib/modules/order-can); do
+        insmod "/lib/modules/$m" || die "insmod $m failed"
+    done
+    # busybox's ip cannot set a bitrate: the host's iproute2, from the chrooted tree
+    IP=
+    for p in /usr/sbin/ip /sbin/ip /usr/bin/ip /bin/ip; do
+        [ -x "$R$p" ] && { IP=$p; break; }
+    done
+    [ -n "$IP" ] || die "the host has no iproute2 'ip' to set the CAN bitrate with"
+    i=0
+    while [ $i -lt "$FH_NCAN" ]; do
+        n=0
+        while [ ! -e /sys/class/net/can$i ] && [ $n -lt 50 ]; do sleep 0.1; n=$((n + 1)); done
+        [ -e /sys/class/net/can$i ] || die "the emulated controller can$i did not appear"
+        chroot $R $IP link set can$i type can bitrate "$FH_CANBR" \
+            || die "cannot set can$i to $FH_CANBR bit/s"
+        chroot $R $IP link set can$i up || die "cannot bring up can$i"
+        i=$((i + 1))
+    done
+fi
 OUT=; ERR=
 for d in /sys/class/virtio-ports/*; do
     case "$(cat "$d/name" 2>/dev/null)" in
@@ -409,11 +442,15 @@ def _cpio_newc(entries: list[tuple[str, int, bytes | str | None, int]]) -> bytes
 
 def _build_initramfs(kdir: Path, busybox: Path) -> Path:
     modules = _resolve_modules(kdir)
+    can_modules = _resolve_modules(kdir, CAN_CONTROLLER_MODULES, (), [m.name for m in modules])
     bb = busybox.read_bytes()
     h = hashlib.sha256()
     for part in (FORMAT_VERSION.encode(), INIT_SCRIPT.encode(), bb):
         h.update(hashlib.sha256(part).digest())
     for m in modules:
+        h.update(m.name.encode() + hashlib.sha256(m.data).digest())
+    h.update(b"can:")
+    for m in can_modules:
         h.update(m.name.encode() + hashlib.sha256(m.data).digest())
     target = kdir / f"initramfs-{h.hexdigest()[:16]}.cpio.gz"
     if target.exists():
@@ -442,7 +479,9 @@ def _build_initramfs(kdir: Path, busybox: Path) -> Path:
     entries.append(("init", f | 0o755, INIT_SCRIPT, 0))
     order = "".join(m.filename + "\n" for m in modules)
     entries.append(("lib/modules/order", f | 0o644, order, 0))
-    for m in modules:
+    entries.append(("lib/modules/order-can", f | 0o644,
+                    "".join(m.filename + "\n" for m in can_modules), 0))
+    for m in (*modules, *can_modules):
         entries.append((f"lib/modules/{m.filename}", f | 0o644, m.data, 0))
     data = gzip.compress(_cpio_newc(entries), compresslevel=6)
     for old in kdir.glob("initramfs-*.cpio.gz"):
@@ -506,6 +545,19 @@ def _uncompressed_kernel(kdir: Path) -> Path | None:
 
 
 # --------------------------------------------------------------------------- running
+
+
+def check_can_controllers(n: int, bitrate: int) -> None:
+    """VcanEnvironmentError naming the option when the controllers asked for cannot be had."""
+    if not 0 <= n <= MAX_CAN_CONTROLLERS:
+        raise VcanEnvironmentError(
+            f"--can-controllers must lie in [0, {MAX_CAN_CONTROLLERS}], got {n}"
+        )
+    # an SJA1000 runs classic CAN up to 1 Mbit/s; the driver refuses what its clock cannot make
+    if not 1 <= bitrate <= 1_000_000:
+        raise VcanEnvironmentError(
+            f"--can-bitrate must lie in [1, 1000000] bit/s (classic CAN), got {bitrate}"
+        )
 
 
 def _set_pdeathsig() -> None:
@@ -636,8 +688,14 @@ def run_in_vm(
     stderr: BinaryIO | None = None,
     memory_mib: int = 2048,
     cpus: int = 2,
+    can_controllers: int = 0,
+    can_bitrate: int = DEFAULT_CAN_BITRATE,
 ) -> int:
     """Run ``argv`` in a VM where vcan0..vcan{n_interfaces-1} exist; return its exit code.
+
+    ``can_controllers``: that many emulated SJA1000 controllers (QEMU's kvaser_pci) on one
+    emulated bus, driven by the guest kernel's own drivers, up as can0..can{N-1} at
+    ``can_bitrate`` bit/s.
 
     The guest sees the host's root read-only, ``writable`` directories read-write at the
     same paths, a fresh tmpfs on /tmp (host paths below /tmp are hidden unless listed in
@@ -648,6 +706,7 @@ def run_in_vm(
     """
     if not argv:
         raise ValueError("argv is empty")
+    check_can_controllers(can_controllers, can_bitrate)
     image = prepare(fetch=True)
     qemu = _which_qemu()
     assert qemu is not None
@@ -673,6 +732,7 @@ def run_in_vm(
         job.mkdir()
         (job / "config.sh").write_text(
             f"FH_NONCE={nonce}\nFH_NIF={int(n_interfaces)}\nFH_WCACHE=cache=loose\n"
+            f"FH_NCAN={int(can_controllers)}\nFH_CANBR={int(can_bitrate)}\n"
         )
         (job / "writable").write_text("".join(f"w{i} {p}\n" for i, p in enumerate(wdirs)))
         (job / "readonly").write_text("".join(f"{p}\n" for p in rdirs))
@@ -732,6 +792,10 @@ def run_in_vm(
         ]
         for i, p in enumerate(wdirs):
             cmd += ["-virtfs", f"local,path={p},mount_tag=w{i},security_model=none,multidevs=remap"]
+        if can_controllers:
+            cmd += ["-object", "can-bus,id=canbus0"]
+            for _ in range(can_controllers):
+                cmd += ["-device", f"{CAN_CONTROLLER_DEVICE},canbus=canbus0"]
         qlog = open(tmp / "qemu.log", "w+b")  # closed by the stack
         stack.callback(qlog.close)
         stack.enter_context(_TermToExit())
