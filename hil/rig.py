@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -313,3 +314,33 @@ class Rig:
             raise ScenarioError(self.origin.get("board_id", "rig"), "board_id",
                                 "only for an external drive (drive = external): the "
                                 "harness's spawned firmware has no board to check")
+
+
+def kernel_bitrate(channel: str) -> int | None:
+    """The bitrate a SocketCAN controller runs at, as its kernel driver was set
+    (``ip -details -json link show``); None for vcan, a controller without bit timing, or
+    where iproute2 or the interface is absent (the kernel says nothing then)."""
+    import json
+    import shutil
+    import subprocess
+
+    if not os.path.exists(f"/sys/class/net/{channel}/device"):  # vcan: no device behind it
+        return None
+    ip = shutil.which("ip") or next(
+        (p for p in ("/usr/sbin/ip", "/sbin/ip") if os.access(p, os.X_OK)), None)
+    if ip is None:
+        return None
+    try:
+        res = subprocess.run([ip, "-details", "-json", "link", "show", "dev", channel],
+                             capture_output=True, text=True, timeout=10, check=False)
+        links = json.loads(res.stdout) if res.returncode == 0 else []
+    except (OSError, subprocess.TimeoutExpired, json.JSONDecodeError):
+        return None
+    for link in links:
+        info = link.get("linkinfo", {})
+        if info.get("info_kind") != "can":  # vcan, vxcan: no wire, no bitrate
+            continue
+        bitrate = info.get("info_data", {}).get("bittiming", {}).get("bitrate")
+        if isinstance(bitrate, int) and bitrate > 0:
+            return bitrate
+    return None

@@ -104,6 +104,7 @@ class Scenario:
     power_cycle: bool = False
     # its [rig] table, checked (hil.rig.parse_rig_table): under the command line and --rig
     rig: dict[str, Any] = field(default_factory=dict)
+    bitrate_bps: float | None = None  # scenario.bitrate_bps: the real bus it is meant for
 
     @property
     def period_s(self) -> float:
@@ -266,16 +267,18 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _check_bitrate(path: Path, bitrate: float, firmware: dict[str, float]) -> None:
+def _check_bitrate(path: Path, bitrate: float, firmware: dict[str, float],
+                   key: str = "scenario.bitrate_bps", whose: str = "") -> None:
     """A real bus caps lockstep: every tick needs SENSOR and ACTUATION, and the drive's two
-    telemetry frames every telemetry_decimation ticks, on the wire within Ts."""
+    telemetry frames every telemetry_decimation ticks, on the wire within Ts. ``whose``
+    says where the bitrate came from when not from the scenario (a bus's kernel)."""
     period = firmware["period_s"]
     frames = 2 + 2 / firmware["telemetry_decimation"]
     need = frames * protocols.CLASSIC_FRAME_MAX_BITS / period
     if need > bitrate:
         fit = bitrate / (frames * protocols.CLASSIC_FRAME_MAX_BITS)
-        raise ScenarioError(path, "scenario.bitrate_bps", (
-            f"{bitrate:g} bit/s does not carry {frames:g} frames per tick of "
+        raise ScenarioError(path, key, (
+            f"{bitrate:g} bit/s{whose} does not carry {frames:g} frames per tick of "
             f"{period * 1e6:g} us ({need:.0f} bit/s at {protocols.CLASSIC_FRAME_MAX_BITS} "
             f"bits a frame, worst case): at most {fit:.0f} ticks/s fit; lengthen "
             "firmware.period_s or raise firmware.telemetry_decimation"))
@@ -390,9 +393,10 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
             raise ScenarioError(path, f"firmware.{g}",
                                 f"{firmware[g]:g} rad/s is too {how} for period_s {period:g} "
                                 f"(it times period_s must lie in [{lo:g}, {hi:g}))")
+    bitrate_bps = None
     if "bitrate_bps" in sc:
-        _check_bitrate(path, _num(path, "scenario.bitrate_bps", sc["bitrate_bps"],
-                                  positive=True), firmware)
+        bitrate_bps = _num(path, "scenario.bitrate_bps", sc["bitrate_bps"], positive=True)
+        _check_bitrate(path, bitrate_bps, firmware)
     if duration / period < 10:
         raise ScenarioError(path, "scenario.duration_s",
                             f"{duration:g} s is fewer than 10 ticks of {period:g} s")
@@ -459,7 +463,21 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     return Scenario(path=path, name=name, description=str(sc.get("description", "")),
                     duration_s=duration, node_id=node_id, plant=plant, firmware=firmware,
                     events=events, specs=specs, source=source, notes=notes,
-                    power_cycle=power_cycle, rig=rig)
+                    power_cycle=power_cycle, rig=rig, bitrate_bps=bitrate_bps)
+
+
+def check_bus_bitrate(scn: Scenario, channel: str, bitrate: int, *, realtime: bool) -> None:
+    """The bitrate check against the bus the run is on: ``bitrate`` is what ``channel``'s
+    kernel says it runs at. A wall-clock run (``realtime``) must fit it; a lockstep run in
+    virtual time is only slowed by a slow bus, so it is checked where the scenario names
+    a real bus (scenario.bitrate_bps), against the bus's bitrate, not the one named."""
+    if not realtime and scn.bitrate_bps is None:
+        return
+    named = "" if scn.bitrate_bps is None or scn.bitrate_bps == bitrate else (
+        f", not the {scn.bitrate_bps:g} the scenario names")
+    key = "scenario.bitrate_bps" if scn.bitrate_bps is not None else "firmware.period_s"
+    _check_bitrate(scn.path, bitrate, scn.firmware, key,
+                   f" ({channel}'s, from its kernel{named})")
 
 
 def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:

@@ -120,6 +120,19 @@ def scenario_sets(args: argparse.Namespace) -> dict[str, Any]:
     return parse_sets(getattr(args, "set", []))
 
 
+def check_bus_bitrate(scenarios: list[Any], channel: str, *, realtime: bool) -> None:
+    """The bitrate check against ``channel``'s own bitrate where its kernel has one (a real
+    controller; vcan has none): before anything is started, where the channel is."""
+    from hil.rig import kernel_bitrate
+    from hil.scenario import check_bus_bitrate as check
+
+    bitrate = kernel_bitrate(channel)
+    if bitrate is None:
+        return
+    for scn in scenarios:
+        check(scn, channel, bitrate, realtime=realtime)
+
+
 def run_where_vcan(args: argparse.Namespace, writable: list[Path], channel: str) -> int | None:
     """None where the channel exists or can be made here; else run this same command in
     the VM (runs only) and return its exit code."""

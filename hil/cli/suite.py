@@ -17,7 +17,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil.cli.common import add_bus_args, add_live_arg, live_server, run_target, run_where_vcan
+from hil.cli.common import (
+    add_bus_args,
+    add_live_arg,
+    check_bus_bitrate,
+    live_server,
+    run_target,
+    run_where_vcan,
+)
 
 if TYPE_CHECKING:
     from hil.modes import RunTarget
@@ -61,6 +68,10 @@ def run(args: argparse.Namespace) -> int:
     target = run_target(args)
     own = {scn.name: run_target(args, scn) for suite in suites for scn in suite.scenarios
            if scn.rig}
+    # where --channel is a controller here (in the VM: after the hand-over)
+    if target.bus is None:
+        check_bus_bitrate([s for suite in suites for s in suite.scenarios], target.channel,
+                          realtime=False)
     if args.live is not None:
         from hil.live import parse_address
         parse_address(args.live)

@@ -192,10 +192,10 @@ def exec_command(
     """
     cwd = cwd or Path.cwd()
     check_can_controllers(can_controllers, can_bitrate)
+    if can_controllers and in_vm():
+        raise VcanEnvironmentError("--can-controllers: already inside the VM")
     mode, why = choose_mode(n_interfaces)
     if can_controllers and mode != "none":
-        if in_vm():
-            raise VcanEnvironmentError("--can-controllers: already inside the VM")
         if os.environ.get(MODE_ENV, "").strip().lower() == "native":
             raise VcanEnvironmentError(
                 "--can-controllers needs the VM (its controllers are QEMU's), "

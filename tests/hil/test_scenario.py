@@ -94,6 +94,23 @@ def test_a_named_bitrate_must_carry_the_tick():
         load_scenario(f, {"scenario.bitrate_bps": -1})
 
 
+def test_the_bus_bitrate_check_uses_the_kernels_bitrate():
+    from hil.scenario import check_bus_bitrate
+    f = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.0.toml"
+    plain = load_scenario(f)
+    check_bus_bitrate(plain, "can1", 1_000_000, realtime=False)  # lockstep: only slowed
+    with pytest.raises(ScenarioError, match=r"firmware\.period_s: 1e\+06 bit/s \(can1's, from "
+                       r"its kernel\) does not carry 4 frames.*at most 1852 ticks/s"):
+        check_bus_bitrate(plain, "can1", 1_000_000, realtime=True)
+    named = load_scenario(f, {"scenario.bitrate_bps": 5_000_000,
+                              "firmware.telemetry_decimation": 10})
+    assert named.bitrate_bps == 5_000_000
+    check_bus_bitrate(named, "can1", 5_000_000, realtime=False)
+    with pytest.raises(ScenarioError, match=r"scenario\.bitrate_bps: 1e\+06 bit/s \(can1's, "
+                       r"from its kernel, not the 5e\+06 the scenario names\).*3367 ticks/s"):
+        check_bus_bitrate(named, "can1", 1_000_000, realtime=False)
+
+
 def test_event_kinds_and_conditions_parse(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text("""
