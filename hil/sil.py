@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from hil.columns import Columns, chunks
 from hil.errors import EnvironmentProblemError, RunError, ScenarioError
 from hil.firmware import BUILD_DIR, cmake_build
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
@@ -42,6 +43,7 @@ if TYPE_CHECKING:
 LIB_NAME = "libforcehil_sil.so"
 SIL_TARGET = "forcehil_core_shared"
 ABI_VERSION = 2
+COLUMNS_DIR = ".columns"  # in the run folder, while the run lasts
 NCOLS = 12
 POS, ENC, VEL, CUR, IREF, FTRUE, CONTACT, FHAT, DHAT, AREF, EXEC_US, STATE = range(NCOLS)
 TICK_MASK = tick_mask()
@@ -260,20 +262,25 @@ class SilResult:
     def last_state(self) -> int:
         return int(self.cols[STATE, -1]) if self.n_ticks else IDLE
 
-    def record(self) -> TickRecord:
-        """The per-tick ground truth as the lockstep loop records it (numpy columns)."""
+    def record(self, columns: Columns | None = None) -> TickRecord:
+        """The per-tick ground truth as the lockstep loop records it (numpy columns; the
+        derived ones in ``columns``, in memory by default)."""
         c = self.cols
         n = self.n_ticks
-        return TickRecord(tick=np.arange(n), pos_m=c[POS], enc_pos_m=c[ENC],  # type: ignore[arg-type]
+        cols = columns or Columns()
+        return TickRecord(tick=cols.fill(n, np.int64, lambda s: np.arange(s.start, s.stop)),  # type: ignore[arg-type]
+                          pos_m=c[POS], enc_pos_m=c[ENC],  # type: ignore[arg-type]
                           vel_m_per_s=c[VEL], current_a=c[CUR], i_ref_a=c[IREF],  # type: ignore[arg-type]
                           force_true_n=c[FTRUE], force_cmd_n=self.force_cmd_n,  # type: ignore[arg-type]
-                          mass_kg=self.mass_kg, in_contact=c[CONTACT] != 0,  # type: ignore[arg-type]
-                          latency_ns=np.zeros(n, dtype=np.int64),  # type: ignore[arg-type]
-                          drive_state=c[STATE].astype(np.int64))  # type: ignore[arg-type]
+                          mass_kg=self.mass_kg,  # type: ignore[arg-type]
+                          in_contact=cols.fill(n, bool, lambda s: c[CONTACT][s] != 0),  # type: ignore[arg-type]
+                          latency_ns=cols.zeros(n, np.int64),  # type: ignore[arg-type]
+                          drive_state=cols.fill(n, np.int64, lambda s: c[STATE][s]))  # type: ignore[arg-type]
 
 
-def simulate(scn: Scenario) -> SilResult:
-    """Run ``scn`` through the C core and the plant; no trace, no specs."""
+def simulate(scn: Scenario, columns: Columns | None = None) -> SilResult:
+    """Run ``scn`` through the C core and the plant; no trace, no specs. The per-tick
+    columns go to ``columns`` (in memory by default)."""
     lib = load_library()
     tl = scn.timeline()
     if tl.has_faults:
@@ -283,9 +290,10 @@ def simulate(scn: Scenario) -> SilResult:
     core = SilCore(scn.firmware)
     plant = Plant(scn.plant_params(), scn.period_s)
     n = scn.n_ticks
-    cols = np.zeros((NCOLS, n))
-    fcmd = np.zeros(n)
-    mass = np.zeros(n)
+    store = columns or Columns()
+    cols = store.zeros((NCOLS, n))
+    fcmd = store.zeros(n)
+    mass = store.zeros(n)
     cp = SilPlant()
     _load_plant(cp, plant)
     out_ptr = cols.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -350,8 +358,9 @@ def simulate(scn: Scenario) -> SilResult:
     wall = time.perf_counter() - t0
     _from_c(cp, plant)
     # the amplifier's clamp, counted as the Python plant counts it (u != i_ref)
-    plant.saturated_ticks = int(np.count_nonzero(np.abs(cols[IREF, :k])
-                                                 > plant.params.amp_current_limit_a))
+    plant.saturated_ticks = sum(int(np.count_nonzero(np.abs(cols[IREF, s])
+                                                     > plant.params.amp_current_limit_a))
+                                for s in chunks(k))
     error = None if np.isfinite(cp.pos_m) else f"plant state is not finite at tick {k}"
     if k < n:
         cols, fcmd, mass = cols[:, :k], fcmd[:k], mass[:k]
@@ -371,24 +380,31 @@ TELEMETRY_SIGNALS = {"force_hat_n": (FHAT, "TELEMETRY_FORCE"),
                      "exec_time_us": (EXEC_US, "TELEMETRY_CTRL")}
 
 
+def telemetry_decimation(scn: Scenario) -> int:
+    return max(1, int(scn.firmware.get("telemetry_decimation", 1)))
+
+
 def telemetry_ticks(scn: Scenario, n: int) -> np.ndarray:
-    dec = max(1, int(scn.firmware.get("telemetry_decimation", 1)))
-    return np.arange(0, n, dec)
+    return np.arange(0, n, telemetry_decimation(scn))
 
 
-def signals(scn: Scenario, res: SilResult) -> Any:
+def signals(scn: Scenario, res: SilResult, columns: Columns | None = None) -> Any:
     """hil.signals.run_signals on the SIL record, plus the telemetry as decoded."""
-    sig = run_signals(scn.period_s, res.record(), {})
-    ticks = telemetry_ticks(scn, res.n_ticks)
+    cols = columns or Columns()
+    sig = run_signals(scn.period_s, res.record(cols), {}, cols)
+    dec = telemetry_decimation(scn)  # telemetry_ticks(), made a chunk at a time
+    ticks = cols.fill(len(range(0, res.n_ticks, dec)), np.int64,
+                      lambda s: np.arange(s.start, s.stop) * dec)
     for name, (col, msg) in TELEMETRY_SIGNALS.items():
         scale = MessageCodec(msg).signal(name).scale
-        sig.put(name, ticks, _quantize(res.cols[col][ticks], scale))
+        sig.put(name, ticks, cols.fill(len(ticks), float, lambda s, col=col, scale=scale:
+                                       _quantize(res.cols[col][ticks[s]], scale)))
     return sig
 
 
-def measure(scn: Scenario, res: SilResult, prediction: dict[str, Any] | None
-            ) -> list[Measurement]:
-    return evaluate_all(scn, signals(scn, res), EvalContext(prediction=prediction))
+def measure(scn: Scenario, res: SilResult, prediction: dict[str, Any] | None,
+            columns: Columns | None = None) -> list[Measurement]:
+    return evaluate_all(scn, signals(scn, res, columns), EvalContext(prediction=prediction))
 
 
 # -- frames as the bus would have carried them ---------------------------------------
@@ -461,7 +477,7 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> FrameBlock:
                      counters_codec.encode({"late": 0, "missing": 0, "malformed": 0}), RX))
 
     sdec = max(1, int(scn.firmware.get("status_decimation", 100)))
-    tdec = max(1, int(scn.firmware.get("telemetry_decimation", 1)))
+    tdec = telemetry_decimation(scn)
     by_tick: dict[int, list[Command]] = {}
     for cmd in res.commands:
         by_tick.setdefault(cmd.tick, []).append(cmd)
@@ -535,9 +551,20 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
             prediction: dict[str, Any] | None = None,
             live: LiveServer | None = None) -> SilOutcome:
     """One SIL run: summary.json (and trace.mcap) like hil.run.run_scenario writes."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # the per-tick columns in files of the run folder, so that the run's own memory does
+    # not grow with its duration (hil.columns); removed when the run is done
+    columns = Columns(out_dir / COLUMNS_DIR)
+    try:
+        return _run_sil(scn, out_dir, columns, trace, prediction, live)
+    finally:
+        columns.remove()
+
+
+def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
+             prediction: dict[str, Any] | None, live: LiveServer | None) -> SilOutcome:
     from hil import predictions
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.monotonic()
     wall0_ns = time.time_ns()  # publish times on CLOCK_REALTIME, as a HIL run's
     lib = library_path(build=False) if _LIB is not None else library_path()
@@ -549,7 +576,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
     measurements: list[Measurement] = []
     timings: dict[str, float] = {}
     try:
-        res = simulate(scn)
+        res = simulate(scn, columns)
         timings["loop_s"] = res.loop_wall_s
         if res.error:
             error = RunError("plant", res.error, res.n_ticks * scn.period_s)
@@ -558,7 +585,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
     t1 = time.monotonic()
     if error is None and res is not None:
         pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)
-        measurements = measure(scn, res, pred)
+        measurements = measure(scn, res, pred, columns)
     timings["specs_s"] = time.monotonic() - t1
     frames: FrameBlock | None = None
     counts: dict[str, int] | None = None
@@ -571,7 +598,7 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
                           tap=None if live is None else live.tap(scn.name))
         rec.log(0.0, "info", f"sil run {scn.name}: {scn.n_ticks} ticks of "
                 f"{scn.period_s * 1e6:g} us, core {version}")
-        tr = res.record()
+        tr = res.record(columns)
         for tick, kind, label in res.fired:  # merged with the ticks by time
             rec.event(tick * scn.period_s, kind, label)
         rec.write_block(frames, tr)

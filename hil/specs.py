@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hil.columns import all_finite
 from hil.signals import SIGNALS, RunSignals, Series
 from plant_emulator.timeline import FAULT_KINDS
 from protocols import drive_states, fault_codes
@@ -103,7 +104,7 @@ def _from_s(spec: SpecDef, scn: Scenario) -> float:
 
 
 def _after(s: Series, t0: float) -> tuple[np.ndarray, np.ndarray]:
-    m = s.t_s >= t0 - 1e-12
+    m = s.span(t0, math.inf, 1e-12)
     return s.t_s[m], s.values[m]
 
 
@@ -330,7 +331,7 @@ def _stable(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -> 
     s = _series(spec, sig)
     a, b = _window(spec, scn, (scn.duration_s * 0.8, scn.duration_s))
     w = s.window(a, b)
-    if not np.all(np.isfinite(s.values)):
+    if not all_finite(s.values):
         return Result(math.inf, "%", "finite", False, "non-finite samples")
     if len(w) < 4:
         raise _UnsetError(f"too few samples in [{a:g}, {b:g}] s")
@@ -370,7 +371,7 @@ def _growth_rate(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext
     # never pulls would let go, and the loop is no longer the linear one)
     s = _series(spec, sig)
     a, b = _window(spec, scn, (0, 0))
-    m = (s.t_s >= a) & (s.t_s <= b)
+    m = s.span(a, b)
     t, y = s.t_s[m], s.values[m]
     if not len(y):
         raise _UnsetError(f"no samples in [{a:g}, {b:g}] s")
@@ -399,7 +400,7 @@ def _envelope(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -
     pt = np.asarray(p["step"]["t_s"])
     py = np.asarray(p["step"]["force_n"])
     a, b = _window(spec, scn, (0.0, scn.duration_s))
-    m = (s.t_s >= a) & (s.t_s <= b)
+    m = s.span(a, b)
     yp = np.interp(s.t_s[m], pt, py)
     dev = np.abs(s.values[m] - yp)
     fc = abs(scn.final_force_cmd_n()) or 1.0
@@ -416,7 +417,7 @@ def _estimate(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) -
     if truth is None:
         raise _UnsetError("no truth signal")
     a, b = _window(spec, scn, (0.0, scn.duration_s))
-    m = (s.t_s >= a) & (s.t_s <= b)
+    m = s.span(a, b)
     te, ye = s.t_s[m], s.values[m]
     yt = np.interp(te, truth.t_s, truth.values)
     fc = abs(scn.final_force_cmd_n()) or 1.0
