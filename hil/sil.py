@@ -12,8 +12,10 @@ with the DBC's scales, so /can/<bus>/frames and the decoded topics look the same
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -25,7 +27,7 @@ from hil.errors import EnvironmentProblemError, RunError, ScenarioError
 from hil.firmware import BUILD_DIR, cmake_build
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
 from hil.recorder import RunRecorder
-from hil.recorder.writer import FrameBlock
+from hil.recorder.writer import FrameBlock, rows_of
 from hil.scenario import Scenario
 from hil.signals import run_signals
 from hil.specs import EvalContext, Measurement, evaluate_all
@@ -44,6 +46,9 @@ LIB_NAME = "libforcehil_sil.so"
 SIL_TARGET = "forcehil_core_shared"
 ABI_VERSION = 2
 COLUMNS_DIR = ".columns"  # in the run folder, while the run lasts
+# the anonymous memory (RssAnon) a run without trace takes, whatever its duration: the
+# interpreter with numpy, scipy and the library, and a few chunks of hil.columns
+RUN_ANON_MEMORY_MB = 200  # measured: 40 MB at 10 s, 64 MB at 600 s and at 3600 s
 NCOLS = 12
 POS, ENC, VEL, CUR, IREF, FTRUE, CONTACT, FHAT, DHAT, AREF, EXEC_US, STATE = range(NCOLS)
 TICK_MASK = tick_mask()
@@ -435,8 +440,18 @@ P_CMD, P_SENSOR, P_ACT, P_FAULT, P_TF, P_TC, P_PERIODIC = range(7)
 
 
 def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> FrameBlock:
+    """The frames of the whole run in one block (synth_frame_blocks, joined)."""
+    blocks = [b for _, _, b in synth_frame_blocks(scn, res, wall0_ns)]
+    return FrameBlock(*(np.concatenate([getattr(b, f.name) for b in blocks])
+                        for f in dataclasses.fields(FrameBlock)))
+
+
+def synth_frame_blocks(scn: Scenario, res: SilResult, wall0_ns: int
+                       ) -> Iterator[tuple[int, int, FrameBlock]]:
     """SENSOR, ACTUATION, TELEMETRY_*, STATUS(_COUNTERS) and COMMAND frames, per tick in
     the order a lockstep run sees them; wall time is virtual time from the run's start.
+    A block (a, b, frames) per chunk of ticks [a, b) (hil.columns), so that a long run's
+    frames are never all in memory; the last block holds the run's end at tick n.
 
     The per-tick frames are columns; the rare ones (commands, STATUS) are made one by one
     and merged in by (tick, place in the tick)."""
@@ -445,81 +460,97 @@ def synth_frames(scn: Scenario, res: SilResult, wall0_ns: int) -> FrameBlock:
     ids = {m: frame_id(m, node) for m in ("COMMAND", "SENSOR", "ACTUATION", "STATUS",
                                          "STATUS_COUNTERS", "TELEMETRY_FORCE",
                                          "TELEMETRY_CTRL")}
-    ticks = np.arange(n)
     c = res.cols
-    pos_raw_m = np.rint(c[ENC] / 1e-11) * 1e-11
     s_codec, a_codec = MessageCodec("SENSOR", node), MessageCodec("ACTUATION", node)
-    sensor = _pack(s_codec, {"tick": ticks & TICK_MASK, "pos_m": pos_raw_m})
-    state = c[STATE].astype(np.int64)  # as each ACTUATION carried it
-    act = _pack(a_codec, {
-        "tick": ticks & TICK_MASK, "i_ref_a": c[IREF],
-        "saturated": (np.abs(c[IREF]) >= float(scn.firmware["i_max_a"]) - 1e-7)
-        & (state == ENABLED), "state": state})
-    tt = telemetry_ticks(scn, n)
-    tf = _pack(MessageCodec("TELEMETRY_FORCE"), {
-        "tick_lo": tt & 0xFFFF, "force_hat_n": c[FHAT][tt], "dist_hat_n": c[DHAT][tt]})
-    tc = _pack(MessageCodec("TELEMETRY_CTRL"), {
-        "tick_lo": tt & 0xFFFF, "acc_ref_m_per_s2": c[AREF][tt],
-        "exec_time_us": np.clip(c[EXEC_US][tt], 0, 655.35)})
+    tf_codec, tc_codec = MessageCodec("TELEMETRY_FORCE"), MessageCodec("TELEMETRY_CTRL")
     status_codec, counters_codec = MessageCodec("STATUS"), MessageCodec("STATUS_COUNTERS")
+    i_sat = float(scn.firmware["i_max_a"]) - 1e-7
     version = _fw_version()
     heartbeat = [0]
-    rare: list[tuple[int, int, int, bytes, int]] = []  # tick, place, id, data, direction
-
-    def status(st: int, tick: int, k: int, place: int) -> None:
-        d = status_codec.encode({"state": st, "fault_code": 0x20 if st == FAULT else 0,
-                                 "fw_major": version[0], "fw_minor": version[1],
-                                 "fw_patch": version[2], "heartbeat": heartbeat[0] & 0xFF,
-                                 "tick_lo": tick & 0xFFFF})
-        heartbeat[0] += 1
-        rare.append((k, place, ids["STATUS"], d, RX))
-        rare.append((k, place, ids["STATUS_COUNTERS"],
-                     counters_codec.encode({"late": 0, "missing": 0, "malformed": 0}), RX))
-
     sdec = max(1, int(scn.firmware.get("status_decimation", 100)))
     tdec = telemetry_decimation(scn)
     by_tick: dict[int, list[Command]] = {}
     for cmd in res.commands:
         by_tick.setdefault(cmd.tick, []).append(cmd)
-    # after every tick the last state told is that tick's state, so only ticks with a
-    # command, a change of state or a periodic STATUS make rare frames
-    changed = np.flatnonzero(state != np.concatenate([[IDLE], state[:-1]])[:n])
-    busy = sorted({*by_tick, *changed.tolist(), *range(0, n, sdec)})
-    last_state = IDLE
-    for k in busy:
-        if k > 0:
-            last_state = int(state[k - 1])
-        for cmd in by_tick.get(k, ()):
-            rare.append((k, P_CMD, ids["COMMAND"], cmd.data, TX))
-            if cmd.state_after != last_state:
-                status(cmd.state_after, k - 1, k, P_CMD)
-            last_state = cmd.state_after
-        if state[k] != last_state:  # a fault inside the tick: the drive says so at once
-            status(int(state[k]), k, k, P_FAULT)
-        if k % sdec == 0:
-            status(int(state[k]), k, k, P_PERIODIC)
-    last_state = int(state[-1]) if n else IDLE
-    # the end of a run: the host disables, the drive reports IDLE
-    rare.append((n, P_CMD, ids["COMMAND"], MessageCodec("COMMAND", node).encode(
-        {"mode": 0, "clear_fault": 0, "seq": (len(res.commands) + 1) & 0xFF,
-         "force_cmd_n": 0.0}), TX))
-    if last_state == ENABLED:
-        status(IDLE, n - 1, n, P_CMD)
-    tel = ticks[ticks % tdec == 0]
-    parts = [(ticks, P_SENSOR, s_codec.can_id, sensor, TX), (ticks, P_ACT, a_codec.can_id, act, RX),
-             (tel, P_TF, ids["TELEMETRY_FORCE"], tf[:len(tel)], RX),
-             (tel, P_TC, ids["TELEMETRY_CTRL"], tc[:len(tel)], RX)]
-    k_all = np.concatenate([p[0] for p in parts] + [np.array([r[0] for r in rare])])
+    spans = chunks(n) or [slice(0, 0)]
+    for span in spans:
+        a, b = span.start, span.stop
+        rare: list[tuple[int, int, int, bytes, int]] = []  # tick, place, id, data, direction
+
+        def status(st: int, tick: int, k: int, place: int,
+                   rare: list[tuple[int, int, int, bytes, int]] = rare) -> None:
+            d = status_codec.encode({"state": st, "fault_code": 0x20 if st == FAULT else 0,
+                                     "fw_major": version[0], "fw_minor": version[1],
+                                     "fw_patch": version[2], "heartbeat": heartbeat[0] & 0xFF,
+                                     "tick_lo": tick & 0xFFFF})
+            heartbeat[0] += 1
+            rare.append((k, place, ids["STATUS"], d, RX))
+            rare.append((k, place, ids["STATUS_COUNTERS"],
+                         counters_codec.encode({"late": 0, "missing": 0, "malformed": 0}), RX))
+
+        ticks = np.arange(a, b)
+        pos_raw_m = np.rint(c[ENC, a:b] / 1e-11) * 1e-11
+        sensor = _pack(s_codec, {"tick": ticks & TICK_MASK, "pos_m": pos_raw_m})
+        state = c[STATE, a:b].astype(np.int64)  # as each ACTUATION carried it
+        i_ref = c[IREF, a:b]
+        act = _pack(a_codec, {
+            "tick": ticks & TICK_MASK, "i_ref_a": i_ref,
+            "saturated": (np.abs(i_ref) >= i_sat) & (state == ENABLED), "state": state})
+        tel = np.arange(-(-a // tdec) * tdec, b, tdec)
+        tf = _pack(tf_codec, {"tick_lo": tel & 0xFFFF, "force_hat_n": c[FHAT][tel],
+                              "dist_hat_n": c[DHAT][tel]})
+        tc = _pack(tc_codec, {"tick_lo": tel & 0xFFFF, "acc_ref_m_per_s2": c[AREF][tel],
+                              "exec_time_us": np.clip(c[EXEC_US][tel], 0, 655.35)})
+        # after every tick the last state told is that tick's state, so only ticks with
+        # a command, a change of state or a periodic STATUS make rare frames
+        before = int(c[STATE, a - 1]) if a > 0 else IDLE
+        changed = a + np.flatnonzero(state != np.concatenate([[before], state[:-1]]))
+        busy = sorted({*(k for k in by_tick if a <= k < b or k == b == n), *changed.tolist(),
+                       *range(-(-a // sdec) * sdec, b, sdec)})
+        last_state = IDLE
+        for k in busy:
+            if k > 0:
+                last_state = int(c[STATE, k - 1])
+            for cmd in by_tick.get(k, ()):
+                rare.append((k, P_CMD, ids["COMMAND"], cmd.data, TX))
+                if cmd.state_after != last_state:
+                    status(cmd.state_after, k - 1, k, P_CMD)
+                last_state = cmd.state_after
+            st_k = int(state[k - a])
+            if st_k != last_state:  # a fault inside the tick: the drive says so at once
+                status(st_k, k, k, P_FAULT)
+            if k % sdec == 0:
+                status(st_k, k, k, P_PERIODIC)
+        if b == n:  # the end of a run: the host disables, the drive reports IDLE
+            last_state = int(c[STATE, n - 1]) if n else IDLE
+            rare.append((n, P_CMD, ids["COMMAND"], MessageCodec("COMMAND", node).encode(
+                {"mode": 0, "clear_fault": 0, "seq": (len(res.commands) + 1) & 0xFF,
+                 "force_cmd_n": 0.0}), TX))
+            if last_state == ENABLED:
+                status(IDLE, n - 1, n, P_CMD)
+        yield a, b, _merge_frames(scn, wall0_ns, rare, [
+            (ticks, P_SENSOR, s_codec.can_id, sensor, TX),
+            (ticks, P_ACT, a_codec.can_id, act, RX),
+            (tel, P_TF, ids["TELEMETRY_FORCE"], tf, RX),
+            (tel, P_TC, ids["TELEMETRY_CTRL"], tc, RX)])
+
+
+def _merge_frames(scn: Scenario, wall0_ns: int, rare: list[tuple[int, int, int, bytes, int]],
+                  parts: list[tuple[np.ndarray, int, int, np.ndarray, int]]) -> FrameBlock:
+    """The per-tick columns and the rare frames in one block, by (tick, place)."""
+    k_all = np.concatenate([p[0] for p in parts] + [np.array([r[0] for r in rare],
+                                                             dtype=np.int64)])
     place = np.concatenate([np.full(len(p[0]), p[1]) for p in parts]
-                           + [np.array([r[1] for r in rare])])
+                           + [np.array([r[1] for r in rare], dtype=np.int64)])
     cid = np.concatenate([np.full(len(p[0]), p[2]) for p in parts]
-                         + [np.array([r[2] for r in rare])])
+                         + [np.array([r[2] for r in rare], dtype=np.int64)])
     data = np.concatenate([p[3] for p in parts] + [np.frombuffer(
         b"".join(r[3].ljust(8, b"\0") for r in rare), np.uint8).reshape(-1, 8)])
     dlc = np.concatenate([np.full(len(p[0]), 8) for p in parts]
-                         + [np.array([len(r[3]) for r in rare])])
+                         + [np.array([len(r[3]) for r in rare], dtype=np.int64)])
     direction = np.concatenate([np.full(len(p[0]), p[4]) for p in parts]
-                               + [np.array([r[4] for r in rare])]).astype(np.uint8)
+                               + [np.array([r[4] for r in rare], dtype=np.int64)]
+                               ).astype(np.uint8)
     order = np.lexsort((place, k_all))  # stable: the rare ones of one place keep their order
     k_all = k_all[order]
     wall = wall0_ns + np.rint(k_all * (scn.period_s * 1e9)).astype(np.int64)
@@ -587,11 +618,10 @@ def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
         pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)
         measurements = measure(scn, res, pred, columns)
     timings["specs_s"] = time.monotonic() - t1
-    frames: FrameBlock | None = None
+    n_dir = {TX: 0, RX: 0}  # the frames written, by direction
     counts: dict[str, int] | None = None
     if trace and res is not None:
         t2 = time.monotonic()
-        frames = synth_frames(scn, res, wall0_ns)
         rec = RunRecorder(out_dir / "trace.mcap", bus="sil", node_id=scn.node_id,
                           period_s=scn.period_s, metadata=metadata, origin_ns=wall0_ns,
                           attachments={scn.path.name: scn.source},
@@ -601,7 +631,10 @@ def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
         tr = res.record(columns)
         for tick, kind, label in res.fired:  # merged with the ticks by time
             rec.event(tick * scn.period_s, kind, label)
-        rec.write_block(frames, tr)
+        for a, b, frames in synth_frame_blocks(scn, res, wall0_ns):
+            rec.write_block(frames, rows_of(tr, a, b))
+            for d in n_dir:
+                n_dir[d] += int(np.count_nonzero(frames.direction == d))
         for w in scn.notes + plant_warnings(res.plant):
             rec.log(scn.duration_s, "warning", w)
         if res.ended:
@@ -628,8 +661,8 @@ def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
         else n_done * scn.period_s / (time.monotonic() - t_wall0),
         "loop_realtime_factor": None if res is None or res.loop_wall_s <= 0
         else n_done * scn.period_s / res.loop_wall_s,
-        "frames_tx": 0 if frames is None else int(np.count_nonzero(frames.direction == TX)),
-        "frames_rx": 0 if frames is None else int(np.count_nonzero(frames.direction == RX)),
+        "frames_tx": n_dir[TX],
+        "frames_rx": n_dir[RX],
         "stale_actuations": 0,
         "drive_counters": {"late": 0, "missing": 0, "malformed": 0},
         "drive_last_state": "FAULT" if res is not None and res.last_state == FAULT
