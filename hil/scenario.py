@@ -285,9 +285,14 @@ def _check_bitrate(path: Path, bitrate: float, firmware: dict[str, float],
 
 
 MAX_DURATION_ENV = "FORCEHIL_MAX_DURATION_S"
-MAX_DURATION_S = 600.0  # 6 M ticks at 10 kHz: the per-tick record of a run fits in memory
+# 6 M ticks at 10 kHz: a lockstep run's per-tick record (TickRecord) fits in memory; a SIL
+# run keeps its columns on disk (hil.columns) and takes a bounded memory at any duration
+MAX_DURATION_S = 600.0
 # a trace's size per tick, measured on the paper suites' traces (250-290 B)
 TRACE_BYTES_PER_TICK = 300
+# a SIL run's per-tick columns in its run folder while it runs (hil.columns; 201 B a
+# tick measured at telemetry_decimation 1), removed when it is done
+COLUMN_BYTES_PER_TICK = 210
 
 
 def max_duration_s() -> float:
@@ -305,9 +310,12 @@ def max_duration_s() -> float:
     return v
 
 
-def check_disk(scenarios: list[Scenario], out_dir: Path) -> None:
-    """Refuse up front runs whose traces would not fit the free disk at ``out_dir``."""
+def check_disk(scenarios: list[Scenario], out_dir: Path, columns: bool = False) -> None:
+    """Refuse up front runs whose traces would not fit the free disk at ``out_dir``;
+    ``columns``: SIL runs, one at a time, each with its columns there too."""
     need = sum(s.n_ticks for s in scenarios) * TRACE_BYTES_PER_TICK
+    if columns and scenarios:
+        need += max(s.n_ticks for s in scenarios) * COLUMN_BYTES_PER_TICK
     d = out_dir
     while not d.exists() and d != d.parent:
         d = d.parent
@@ -316,7 +324,9 @@ def check_disk(scenarios: list[Scenario], out_dir: Path) -> None:
         biggest = max(scenarios, key=lambda s: s.n_ticks)
         raise ScenarioError(biggest.path, "scenario.duration_s",
                             f"the traces would take about {need / 1e9:.3g} GB "
-                            f"({TRACE_BYTES_PER_TICK} B a tick), {free / 1e9:.3g} GB are "
+                            f"({TRACE_BYTES_PER_TICK} B a tick"
+                            + (f", {COLUMN_BYTES_PER_TICK} B more while a SIL run lasts"
+                               if columns else "") + f"), {free / 1e9:.3g} GB are "
                             f"free at {out_dir}")
 
 
@@ -335,8 +345,8 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
     limit = max_duration_s()
     if duration > limit:
         raise ScenarioError(path, "scenario.duration_s", f"{duration:g} s is longer than the "
-                            f"{limit:g} s a run may last here (a run keeps its ticks in "
-                            f"memory); raise the bound with {MAX_DURATION_ENV}=SECONDS")
+                            f"{limit:g} s a run may last here (a lockstep run keeps its "
+                            f"ticks in memory); raise the bound with {MAX_DURATION_ENV}=SECONDS")
     name = sc.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise ScenarioError(path, "scenario.name", "must be a non-empty string")

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     target = run_target(args, scn, getattr(args, "mode", "lockstep"))  # bad rig: nothing started
     if target.mode != "sil" and target.bus is None:  # a SocketCAN controller's own bitrate
         check_bus_bitrate([scn], target.channel, realtime=target.mode == "wallclock")
-    check_disk([scn], args.out)
+    check_disk([scn], args.out, columns=target.mode == "sil")
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
     if target.mode != "sil":  # SIL runs in process: no CAN, no VM

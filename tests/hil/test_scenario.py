@@ -194,6 +194,6 @@ def test_a_raised_bound_still_refuses_a_trace_the_disk_cannot_hold(tmp_path):
     out = _cli("run", str(f), "--out", str(tmp_path / "o"), "--mode", "sil",
                env={"FORCEHIL_MAX_DURATION_S": "1e12"})
     assert out.returncode == 2 and "the traces would take about" in out.stderr, out
-    assert "GB are free at" in out.stderr
+    assert "GB are free at" in out.stderr and "B more while a SIL run lasts" in out.stderr
     bad = _cli("validate", str(f), env={"FORCEHIL_MAX_DURATION_S": "soon"})
     assert bad.returncode == 2 and "FORCEHIL_MAX_DURATION_S: must be a positive" in bad.stderr
