@@ -17,10 +17,14 @@ import numpy as np
 
 # 1 Mi ticks (100 s at 10 kHz) a chunk: 8 MiB for a float64 column
 CHUNK_TICKS = 1 << 20
+# the trace writer holds some 2 kB a tick of a block while it writes it: 64 Ki ticks
+TRACE_CHUNK_TICKS = 1 << 16
 
 
-def chunks(n: int) -> list[slice]:
-    return [slice(a, min(a + CHUNK_TICKS, n)) for a in range(0, n, CHUNK_TICKS)]
+def chunks(n: int, trace: bool = False) -> list[slice]:
+    """[0, n) in slices of CHUNK_TICKS, or TRACE_CHUNK_TICKS for the trace's blocks."""
+    step = TRACE_CHUNK_TICKS if trace else CHUNK_TICKS
+    return [slice(a, min(a + step, n)) for a in range(0, n, step)]
 
 
 class Columns:

@@ -450,7 +450,7 @@ def synth_frame_blocks(scn: Scenario, res: SilResult, wall0_ns: int
                        ) -> Iterator[tuple[int, int, FrameBlock]]:
     """SENSOR, ACTUATION, TELEMETRY_*, STATUS(_COUNTERS) and COMMAND frames, per tick in
     the order a lockstep run sees them; wall time is virtual time from the run's start.
-    A block (a, b, frames) per chunk of ticks [a, b) (hil.columns), so that a long run's
+    A block (a, b, frames) per chunk of ticks [a, b) (TRACE_CHUNK_TICKS), so that a long run's
     frames are never all in memory; the last block holds the run's end at tick n.
 
     The per-tick frames are columns; the rare ones (commands, STATUS) are made one by one
@@ -472,7 +472,7 @@ def synth_frame_blocks(scn: Scenario, res: SilResult, wall0_ns: int
     by_tick: dict[int, list[Command]] = {}
     for cmd in res.commands:
         by_tick.setdefault(cmd.tick, []).append(cmd)
-    spans = chunks(n) or [slice(0, 0)]
+    spans = chunks(n, trace=True) or [slice(0, 0)]
     for span in spans:
         a, b = span.start, span.stop
         rare: list[tuple[int, int, int, bytes, int]] = []  # tick, place, id, data, direction

@@ -44,8 +44,10 @@ def test_frames_made_a_chunk_at_a_time_are_those_of_the_whole_run(
     scn = load_scenario(TABLE1, {"firmware.telemetry_decimation": 3,
                                  "firmware.status_decimation": 7})
     res = sil.simulate(scn)
+    monkeypatch.setattr(columns, "TRACE_CHUNK_TICKS", res.n_ticks)
+    assert len(list(sil.synth_frame_blocks(scn, res, 10**18))) == 1
     whole = sil.synth_frames(scn, res, 10**18)
-    monkeypatch.setattr(columns, "CHUNK_TICKS", CHUNK)
+    monkeypatch.setattr(columns, "TRACE_CHUNK_TICKS", CHUNK)
     blocks = list(sil.synth_frame_blocks(scn, res, 10**18))
     assert len(blocks) == -(-res.n_ticks // CHUNK)
     assert [(a, b) for a, b, _ in blocks][-1][1] == res.n_ticks
@@ -58,6 +60,7 @@ def test_a_trace_written_a_chunk_at_a_time_verifies(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(columns, "CHUNK_TICKS", CHUNK)
+    monkeypatch.setattr(columns, "TRACE_CHUNK_TICKS", CHUNK)
     scn = load_scenario(TABLE1)
     out = sil.run_sil(scn, tmp_path / "run").outcome
     assert out.verdict == "PASS"
