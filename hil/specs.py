@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hil.columns import all_finite
+from hil.columns import all_finite, chunks
 from hil.signals import SIGNALS, RunSignals, Series
 from plant_emulator.timeline import FAULT_KINDS
 from protocols import drive_states, fault_codes
@@ -139,22 +139,69 @@ def fit_residuals(x: np.ndarray, y: np.ndarray, lags: np.ndarray) -> np.ndarray:
     return np.where(ok, np.maximum(sse, 0.0) / n, 0.0)
 
 
+def _first(n: int, cond: Callable[[slice], np.ndarray]) -> int | None:
+    """The first index i < n where cond holds (cond(s): its values on slice s), a chunk
+    at a time: no temporary as long as the series."""
+    for s in chunks(n):
+        hit = np.flatnonzero(cond(s))
+        if len(hit):
+            return s.start + int(hit[0])
+    return None
+
+
+def _last(n: int, cond: Callable[[slice], np.ndarray]) -> int | None:
+    for s in reversed(chunks(n)):
+        hit = np.flatnonzero(cond(s))
+        if len(hit):
+            return s.start + int(hit[-1])
+    return None
+
+
+def _arg_extreme(y: np.ndarray, largest: bool) -> int:
+    """np.argmax (argmin) a chunk at a time: the first extreme, or the first NaN."""
+    if not len(y):  # np.argmax's own error
+        return int(np.argmax(y) if largest else np.argmin(y))
+    best, at = None, 0
+    for s in chunks(len(y)):
+        i = int(np.argmax(y[s]) if largest else np.argmin(y[s]))
+        v = float(y[s.start + i])
+        if math.isnan(v):
+            return s.start + i
+        if best is None or (v > best if largest else v < best):
+            best, at = v, s.start + i
+    return at
+
+
+def extreme(y: np.ndarray, largest: bool) -> float:
+    """np.max (min) a chunk at a time (NaN if any is)."""
+    parts = [np.max(y[s]) if largest else np.min(y[s]) for s in chunks(len(y))]
+    return float(np.max(parts) if largest else np.min(parts))
+
+
 def step_time(kind: str, t: np.ndarray, y: np.ndarray, ref: float, t0: float,
               band_pct: float) -> float:
-    """Settling (last exit from the band), rise (10 % to 90 %) or peak time, from t0."""
+    """Settling (last exit from the band), rise (10 % to 90 %) or peak time, from t0.
+    A chunk at a time (hil.columns): the series may be a long run's, on disk."""
+    n = len(y)
     if kind == "settling_time":
-        outside = np.nonzero(np.abs(y - ref) > band_pct / 100 * abs(ref))[0]
-        if len(outside) and outside[-1] == len(y) - 1:
+        band = band_pct / 100 * abs(ref)
+        last = _last(n, lambda s: np.abs(y[s] - ref) > band)
+        if last is not None and last == n - 1:
             raise _UnsetError(f"still outside the ±{band_pct:g} % band of {_fmt(ref)} at the end")
-        return 0.0 if not len(outside) else float(t[outside[-1] + 1] - t0)
+        return 0.0 if last is None else float(t[last + 1] - t0)
     if kind == "rise_time":
-        frac = (y - y[0]) / (ref - y[0]) if ref != y[0] else np.zeros_like(y)
-        i10, i90 = np.argmax(frac >= 0.1), np.argmax(frac >= 0.9)
-        if frac[i90] < 0.9:
+        y0 = y[0]
+
+        def frac(s: slice) -> np.ndarray:
+            return (y[s] - y0) / (ref - y0) if ref != y0 else np.zeros_like(y[s])
+
+        i10 = _first(n, lambda s: frac(s) >= 0.1) or 0
+        i90 = _first(n, lambda s: frac(s) >= 0.9) or 0
+        if frac(slice(i90, i90 + 1))[0] < 0.9:
             raise _UnsetError("never reached 90 % of the reference")
         return float(t[i90] - t[i10])
     if kind == "peak_time":
-        i = int(np.argmax(y) if ref > 0 else np.argmin(y))
+        i = _arg_extreme(y, ref > 0)
         return float(t[i] - t0)
     raise AssertionError(kind)
 
@@ -321,7 +368,7 @@ def _overshoot(spec: SpecDef, scn: Scenario, sig: RunSignals, ctx: EvalContext) 
     if ref == 0:
         raise _UnsetError("reference value is zero")
     _, y = _after(s, _from_s(spec, scn))
-    peak = float(np.max(y) if ref > 0 else np.min(y))
+    peak = extreme(y, ref > 0)
     ov = max(0.0, (peak - ref) / ref * 100)
     return _checked(spec, ctx, ov, "%", f"peak {_fmt(peak)} {SIGNALS[spec.signal][1]}",
                     "min_pct", "max_pct")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from hil import columns, sil
 from hil.cli import main as hil_main
 from hil.scenario import load_scenario
 from hil.signals import Series
+from hil.specs import extreme, step_time
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE1 = ROOT / "scenarios" / "paper" / "table1" / "ktn1.0_mn1.2.toml"
@@ -92,3 +94,22 @@ def test_an_hour_of_sil_runs_in_bounded_memory() -> None:
     assert hour["rss_anon_peak_mb"] <= sil.RUN_ANON_MEMORY_MB, hour
     # the columns alone would be 36 M x 14 x 8 B = 4 GB in memory
     assert hour["rss_anon_peak_mb"] < short["rss_anon_peak_mb"] + 100, (short, hour)
+
+
+@pytest.mark.parametrize("kind", ["settling_time", "rise_time", "peak_time"])
+def test_step_times_a_chunk_at_a_time_are_the_whole_series(
+        kind: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    t = np.arange(20000) * 1e-4
+    y = 1.0 - np.exp(-t / 0.01) * np.cos(t * 300.0)
+    y[7000] = y[9000] = y.max()  # a tie: the first one counts
+    if kind == "settling_time":  # the whole-array forms, as the oracle
+        want = float(t[np.nonzero(np.abs(y - 1.0) > 0.02)[0][-1] + 1])
+    elif kind == "rise_time":
+        want = float(t[np.argmax(y >= 0.9)] - t[np.argmax(y >= 0.1)])
+    else:
+        want = float(t[np.argmax(y)])
+    monkeypatch.setattr(columns, "CHUNK_TICKS", CHUNK)
+    assert step_time(kind, t, y, 1.0, 0.0, 2.0) == want
+    assert extreme(y, True) == float(np.max(y)) and extreme(y, False) == float(np.min(y))
+    y[12345] = np.nan
+    assert math.isnan(extreme(y, True))
