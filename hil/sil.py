@@ -625,7 +625,8 @@ def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
         rec = RunRecorder(out_dir / "trace.mcap", bus="sil", node_id=scn.node_id,
                           period_s=scn.period_s, metadata=metadata, origin_ns=wall0_ns,
                           attachments={scn.path.name: scn.source},
-                          tap=None if live is None else live.tap(scn.name))
+                          tap=None if live is None else live.tap(scn.name),
+                          keep_telemetry=False)
         rec.log(0.0, "info", f"sil run {scn.name}: {scn.n_ticks} ticks of "
                 f"{scn.period_s * 1e6:g} us, core {version}")
         tr = res.record(columns)

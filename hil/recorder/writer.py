@@ -158,12 +158,16 @@ class _Payloads(Sequence[bytes]):
 
 class RunRecorder:
     """The trace of one run. ``tap`` (None, or an object with ``channel`` and ``messages``)
-    sees every channel as it is registered and every message as it leaves for the file."""
+    sees every channel as it is registered and every message as it leaves for the file.
+    ``keep_telemetry`` False: the decoded telemetry is written but not kept for result()
+    (40 B a tick; a SIL run's specs take it from its own columns)."""
 
     def __init__(self, path: Path, *, bus: str, node_id: int, period_s: float,
                  metadata: dict[str, str], attachments: dict[str, bytes],
-                 origin_ns: int | None = None, tap: Any = None) -> None:
+                 origin_ns: int | None = None, tap: Any = None,
+                 keep_telemetry: bool = True) -> None:
         self.path = path
+        self.keep_telemetry = keep_telemetry
         self.bus_name = bus
         self.period_ns = period_s * 1e9
         self.period_s = period_s
@@ -510,7 +514,8 @@ class RunRecorder:
             self._tel[int(fs[j])] = {f: float(cols[f][i]) for f in TELEMETRY_FIELDS
                                      if not np.isnan(cols[f][i])}
         if len(done_ticks):
-            self._tel_blocks.append((done_ticks, vals[emit]))
+            if self.keep_telemetry:
+                self._tel_blocks.append((done_ticks, vals[emit]))
             self._tel_done_until = max(self._tel_done_until, int(done_ticks.max()))
         return done_at[emit].astype(np.float64), done_ticks, vals[emit]
 

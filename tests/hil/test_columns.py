@@ -113,3 +113,18 @@ def test_step_times_a_chunk_at_a_time_are_the_whole_series(
     assert extreme(y, True) == float(np.max(y)) and extreme(y, False) == float(np.min(y))
     y[12345] = np.nan
     assert math.isnan(extreme(y, True))
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_a_recorder_that_keeps_no_telemetry_still_writes_it(tmp_path: Path, keep: bool) -> None:
+    from hil.recorder import RunRecorder
+
+    scn = load_scenario(TABLE1)
+    res = sil.simulate(scn)
+    rec = RunRecorder(tmp_path / "t.mcap", bus="sil", node_id=scn.node_id,
+                      period_s=scn.period_s, metadata={}, attachments={},
+                      origin_ns=10**18, keep_telemetry=keep)
+    rec.write_block(sil.synth_frames(scn, res, 10**18), res.record())
+    out = rec.finish()
+    assert out.counts["/drive/telemetry"] == res.n_ticks
+    assert len(out.telemetry) == (res.n_ticks if keep else 0)
