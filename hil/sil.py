@@ -262,6 +262,7 @@ class SilResult:
     error: str | None = None
     plant: Plant | None = None  # at the end: stroke_hits, saturated_ticks as in lockstep
     ended: bool = False  # an `end` event stopped the run before n_ticks_planned
+    _records: dict[Columns, TickRecord] = field(default_factory=dict, repr=False)
 
     @property
     def last_state(self) -> int:
@@ -270,17 +271,22 @@ class SilResult:
     def record(self, columns: Columns | None = None) -> TickRecord:
         """The per-tick ground truth as the lockstep loop records it (numpy columns; the
         derived ones in ``columns``, in memory by default)."""
+        if columns is not None and columns in self._records:  # made once in files
+            return self._records[columns]
         c = self.cols
         n = self.n_ticks
         cols = columns or Columns()
-        return TickRecord(tick=cols.fill(n, np.int64, lambda s: np.arange(s.start, s.stop)),  # type: ignore[arg-type]
-                          pos_m=c[POS], enc_pos_m=c[ENC],  # type: ignore[arg-type]
-                          vel_m_per_s=c[VEL], current_a=c[CUR], i_ref_a=c[IREF],  # type: ignore[arg-type]
-                          force_true_n=c[FTRUE], force_cmd_n=self.force_cmd_n,  # type: ignore[arg-type]
-                          mass_kg=self.mass_kg,  # type: ignore[arg-type]
-                          in_contact=cols.fill(n, bool, lambda s: c[CONTACT][s] != 0),  # type: ignore[arg-type]
-                          latency_ns=cols.zeros(n, np.int64),  # type: ignore[arg-type]
-                          drive_state=cols.fill(n, np.int64, lambda s: c[STATE][s]))  # type: ignore[arg-type]
+        rec = TickRecord(tick=cols.fill(n, np.int64, lambda s: np.arange(s.start, s.stop)),  # type: ignore[arg-type]
+                         pos_m=c[POS], enc_pos_m=c[ENC],  # type: ignore[arg-type]
+                         vel_m_per_s=c[VEL], current_a=c[CUR], i_ref_a=c[IREF],  # type: ignore[arg-type]
+                         force_true_n=c[FTRUE], force_cmd_n=self.force_cmd_n,  # type: ignore[arg-type]
+                         mass_kg=self.mass_kg,  # type: ignore[arg-type]
+                         in_contact=cols.fill(n, bool, lambda s: c[CONTACT][s] != 0),  # type: ignore[arg-type]
+                         latency_ns=cols.zeros(n, np.int64),  # type: ignore[arg-type]
+                         drive_state=cols.fill(n, np.int64, lambda s: c[STATE][s]))  # type: ignore[arg-type]
+        if columns is not None:
+            self._records[columns] = rec
+        return rec
 
 
 def simulate(scn: Scenario, columns: Columns | None = None) -> SilResult:
