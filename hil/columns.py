@@ -27,6 +27,16 @@ def chunks(n: int, trace: bool = False) -> list[slice]:
     return [slice(a, min(a + step, n)) for a in range(0, n, step)]
 
 
+# a run of at most this many ticks (13 s at 10 kHz) keeps its columns in memory: some 250 B
+# a tick, 30 MiB at most; files would cost it more than it saves (~10 ms a run)
+IN_MEMORY_TICKS = 1 << 17
+
+
+def for_run(folder: Path, n_ticks: int) -> Columns:
+    """The columns of a run of n_ticks: in files in ``folder`` if it is long."""
+    return Columns(folder if n_ticks > IN_MEMORY_TICKS else None)
+
+
 class Columns:
     """Where a run's columns live: ``folder`` None keeps them in memory."""
 

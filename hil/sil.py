@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from hil.columns import Columns, chunks
+from hil.columns import Columns, chunks, for_run
 from hil.errors import EnvironmentProblemError, RunError, ScenarioError
 from hil.firmware import BUILD_DIR, cmake_build
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
@@ -589,9 +589,9 @@ def run_sil(scn: Scenario, out_dir: Path, *, trace: bool = True,
             live: LiveServer | None = None) -> SilOutcome:
     """One SIL run: summary.json (and trace.mcap) like hil.run.run_scenario writes."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    # the per-tick columns in files of the run folder, so that the run's own memory does
-    # not grow with its duration (hil.columns); removed when the run is done
-    columns = Columns(out_dir / COLUMNS_DIR)
+    # a long run's per-tick columns in files of the run folder, so that the run's own
+    # memory does not grow with its duration (hil.columns); removed when the run is done
+    columns = for_run(out_dir / COLUMNS_DIR, scn.n_ticks)
     try:
         return _run_sil(scn, out_dir, columns, trace, prediction, live)
     finally:

@@ -63,8 +63,18 @@ def test_a_trace_written_a_chunk_at_a_time_verifies(tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(columns, "CHUNK_TICKS", CHUNK)
     monkeypatch.setattr(columns, "TRACE_CHUNK_TICKS", CHUNK)
+    monkeypatch.setattr(columns, "IN_MEMORY_TICKS", 0)  # its columns in files
+    made: list[Path] = []
+    remove = columns.Columns.remove
+
+    def seen_then_removed(self: columns.Columns) -> None:
+        made.extend(self.folder.iterdir() if self.folder else [])
+        remove(self)
+
+    monkeypatch.setattr(columns.Columns, "remove", seen_then_removed)
     scn = load_scenario(TABLE1)
     out = sil.run_sil(scn, tmp_path / "run").outcome
+    assert len(made) > 10 and all(f.suffix == ".npy" for f in made)
     assert out.verdict == "PASS"
     assert not (tmp_path / "run" / sil.COLUMNS_DIR).exists()
     m = json.loads((tmp_path / "run" / "summary.json").read_text())["metrics"]
