@@ -97,7 +97,8 @@ def add_bus_arguments(p: argparse.ArgumentParser) -> None:
     can.cli.add_bus_arguments(p, group_title="bus (python-can; unset: its configuration)")
 
 
-def _cause(e: BaseException) -> str:
+def describe_error(e: BaseException) -> str:
+    """Why a bus did not open, in the words a user can act on."""
     if isinstance(e, OSError) and e.errno == errno.EAFNOSUPPORT:
         return ("this kernel has no SocketCAN (CAN_RAW): use a machine with CAN, or the "
                 "harness's VM (`python -m hil.vcan exec -- ...`)")
@@ -127,7 +128,7 @@ def open_bus(cfg: BusConfig, **extra: Any) -> can.BusABC:
     try:
         return can.Bus(**args, **extra)
     except Exception as e:  # every backend has its own: missing library, device, permission
-        raise BusOpenError(f"cannot open CAN bus {cfg.describe()}: {_cause(e)}") from e
+        raise BusOpenError(f"cannot open CAN bus {cfg.describe()}: {describe_error(e)}") from e
 
 
 # --- the rig: the bus, the node id and whose drive ------------------------------------------

@@ -18,6 +18,10 @@ def add_uds_bus_args(p: argparse.ArgumentParser, node_id: bool = True) -> None:
                        help="drive node id 1..15 (default: the rig's, else 1)")
     p.add_argument("--timeout-s", type=float, default=5.0,
                    help="per-request timeout (default 5 s; raise it on a slow machine)")
+    p.add_argument("--isotp", choices=("auto", "kernel", "user"), default=None,
+                   help="ISO-TP stack: the kernel's CAN_ISOTP (SocketCAN only), can-isotp over "
+                        "python-can (user), or auto: the kernel's where it has one (default "
+                        "$FORCEHIL_ISOTP, else auto)")
 
 
 def rig_bus(args: argparse.Namespace):  # -> hil.rig.Rig (imported lazily)
@@ -29,7 +33,8 @@ def rig_bus(args: argparse.Namespace):  # -> hil.rig.Rig (imported lazily)
 def bus_options(args: argparse.Namespace):  # -> BusOptions (imported lazily)
     from hil.flash.uds import BusOptions
     rig = rig_bus(args)
-    return BusOptions(rig.bus, 1 if rig.node_id is None else rig.node_id)
+    return BusOptions(rig.bus, 1 if rig.node_id is None else rig.node_id,
+                      getattr(args, "isotp", None))
 
 
 def report_flash_error(cmd: str, e: Exception) -> int:

@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         cfg = rig_bus(args).bus
-        drives = list_drives(cfg, args.listen_s, args.timeout_s)
+        drives = list_drives(cfg, args.listen_s, args.timeout_s, args.isotp)
     except HilError as e:
         return report_flash_error("drives", e)
     if not drives:

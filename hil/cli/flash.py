@@ -41,5 +41,5 @@ def run(args: argparse.Namespace) -> int:
         return report_flash_error("flash", e)
     print(f"flashed {args.image}: {rep.old.version} -> {rep.new.version} (slot "
           f"{'-AB'[rep.new.running_slot]}), {rep.image_bytes} bytes in {rep.blocks} blocks, "
-          f"transfer {rep.transfer_s:.2f} s, total {rep.total_s:.2f} s")
+          f"transfer {rep.transfer_s:.2f} s, total {rep.total_s:.2f} s; ISO-TP: {rep.transport}")
     return 0

@@ -26,7 +26,7 @@ import protocols
 from hil import image as img_mod
 from hil.flash import errors as fe
 from hil.flash import security
-from hil.flash.uds import BusOptions, security_key, uds_client
+from hil.flash.uds import BusOptions, Transport, choose_transport, security_key, uds_client
 
 Progress = Callable[[int, int, int, int], None]   # (block, blocks, bytes, total)
 
@@ -109,6 +109,7 @@ class FlashReport:
     transfer_s: float
     total_s: float
     steps_s: dict[str, float] = field(default_factory=dict)
+    transport: str = ""    # the ISO-TP stack and why (hil.flash.uds.Transport.describe)
 
 
 def verdict_error(name: str, where: str) -> fe.FlashError:
@@ -196,13 +197,14 @@ def _drive_verdict(client: udsoncan.client.Client) -> str:
 
 
 def wait_for_version(opts: BusOptions, version: str, timeout_s: float,
-                     request_timeout_s: float) -> DriveInfo:
+                     request_timeout_s: float, transport: Transport | None = None) -> DriveInfo:
     deadline = time.monotonic() + timeout_s
     last: DriveInfo | None = None
     err: Exception | None = None
     while time.monotonic() < deadline:
         try:
-            with uds_client(opts, request_timeout_s=request_timeout_s) as c:
+            with uds_client(opts, request_timeout_s=request_timeout_s,
+                            transport=transport) as c:
                 last = read_info(c)
                 if last.version == version:
                     return last
@@ -257,7 +259,8 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
     t0 = time.monotonic()
     steps: dict[str, float] = {}
     data = image.to_bytes()
-    with uds_client(opts, secret, request_timeout_s) as c:
+    transport = choose_transport(opts)
+    with uds_client(opts, secret, request_timeout_s, transport) as c:
         old = read_info(c, with_keys=local_checks)
         if local_checks:
             check_header(image, old)
@@ -319,17 +322,18 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
             raise verdict_error(VERDICTS.get(status, str(status)), "checkDependencies (drive)")
         if not reset:
             return FlashReport(old, old, len(data), blocks, block_len, transfer_s,
-                               time.monotonic() - t0, steps)
+                               time.monotonic() - t0, steps, transport.describe())
         try:
             c.ecu_reset(1)
         except Exception as e:
             _fail("ECUReset", e)
     ts = time.monotonic()
     time.sleep(0.5)   # let the boot stage verify and exec before the first request
-    new = wait_for_version(opts, image.header.version, boot_timeout_s, request_timeout_s)
+    new = wait_for_version(opts, image.header.version, boot_timeout_s, request_timeout_s,
+                           transport)
     steps["reboot_s"] = time.monotonic() - ts
     return FlashReport(old, new, len(data), blocks, block_len, transfer_s,
-                       time.monotonic() - t0, steps)
+                       time.monotonic() - t0, steps, transport.describe())
 
 
 def text_progress(stream=sys.stderr) -> Progress:

@@ -14,7 +14,7 @@ from udsoncan.client import Client
 import protocols
 from hil import rig
 from hil.flash import errors as fe
-from hil.flash.uds import BusOptions, uds_client, uds_ids
+from hil.flash.uds import BusOptions, IsotpChoice, uds_client, uds_ids
 
 UDS = protocols.load_uds()
 FUNCTIONAL_ID = int(UDS["addressing"]["functional_request"])
@@ -78,6 +78,7 @@ def identify(opts: BusOptions, request_timeout_s: float = 5.0) -> DriveSeen:
 
 
 def list_drives(bus_cfg: rig.BusConfig, listen_s: float = 0.5,
-                request_timeout_s: float = 5.0) -> list[DriveSeen]:
-    return [identify(BusOptions(bus_cfg, node), request_timeout_s)
+                request_timeout_s: float = 5.0, isotp: IsotpChoice | None = None
+                ) -> list[DriveSeen]:
+    return [identify(BusOptions(bus_cfg, node, isotp), request_timeout_s)
             for node in answering_nodes(bus_cfg, listen_s)]

@@ -1,4 +1,5 @@
-"""A UDS client on a python-can bus: can-isotp for ISO-TP, udsoncan for the services.
+"""A UDS client (udsoncan) on ISO-TP: the kernel's CAN_ISOTP socket where the bus is
+SocketCAN and the kernel has it, else can-isotp's user-space stack over python-can.
 
 The same code talks to the emulated drive on vcan and to a real drive on can0, PCAN,
 Kvaser or slcan: only the python-can interface, channel and bitrate change.
@@ -9,16 +10,18 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import socket
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Literal
 
 import can
 import isotp
 import udsoncan
 import udsoncan.configs
 from udsoncan.client import Client
-from udsoncan.connections import PythonIsoTpConnection
+from udsoncan.connections import BaseConnection, IsoTPSocketConnection, PythonIsoTpConnection
 
 import protocols
 from hil import rig
@@ -29,14 +32,25 @@ from hil.rig import BusConfig
 # (hil.flash.security); a production build has no fallback.
 TEST_SECURITY_SECRET = b"forcehil-TEST-ONLY-security-secret"
 SECRET_ENV = "FORCEHIL_SECURITY_SECRET"
+# auto (default): the kernel's CAN_ISOTP where it can be used; kernel: that or an error;
+# user: can-isotp over python-can even on SocketCAN (benchmarks, tests, a kernel bug).
+ISOTP_ENV = "FORCEHIL_ISOTP"
+IsotpChoice = Literal["auto", "kernel", "user"]
+ISOTP_CHOICES: tuple[IsotpChoice, ...] = ("auto", "kernel", "user")
+KERNEL = "kernel CAN_ISOTP"
+USER = "can-isotp over python-can"
+# linux/can/isotp.h: 0 asks for the default 50 us gap, this for none at all.
+CAN_ISOTP_FRAME_TXTIME_ZERO = 0xFFFFFFFF
 
 
 @dataclass(frozen=True)
 class BusOptions:
-    """The bus (python-can's terms, hil.rig) and the drive's node id on it."""
+    """The bus (python-can's terms, hil.rig), the drive's node id on it, and which ISO-TP
+    stack to use (None: $FORCEHIL_ISOTP, else auto)."""
 
     bus: BusConfig
     node_id: int = 1
+    isotp: IsotpChoice | None = None
 
     @classmethod
     def socketcan(cls, channel: str, node_id: int = 1) -> BusOptions:
@@ -159,6 +173,82 @@ def isotp_params() -> dict:
     }
 
 
+@dataclass(frozen=True)
+class Transport:
+    """The ISO-TP stack a connection uses, and why (shown in the flash report)."""
+
+    name: str              # KERNEL or USER
+    channel: str | None    # the SocketCAN interface, for KERNEL
+    why: str
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.why})"
+
+
+def isotp_choice(opts: BusOptions) -> IsotpChoice:
+    choice = opts.isotp or os.environ.get(ISOTP_ENV) or "auto"
+    if choice not in ISOTP_CHOICES:
+        raise rig.BusOpenError(f"{ISOTP_ENV}={choice!r}: not one of {', '.join(ISOTP_CHOICES)}")
+    return choice  # type: ignore[return-value]
+
+
+def _kernel_socket(node_id: int) -> isotp.socket:
+    """An unbound CAN_ISOTP socket with our options; OSError if the kernel lacks it.
+
+    Padding to 8 bytes with the protocol's byte (the drive counts a short frame as
+    malformed). No gap between consecutive frames (frame_txtime zero): the default 50 us
+    is a fixed pause per frame that a virtual bus turns into most of the transfer time,
+    while on a real controller the kernel (>= 6.0) sends a CF only after the previous
+    one's echo, so the bus paces them. As receiver, BS 0 and STmin 0: the drive's
+    answers are short, and a host reads as fast as the bus delivers.
+    """
+    s = isotp.socket(timeout=0.1)
+    try:
+        s.set_opts(txpad=int(protocols.load_uds()["addressing"]["padding"]),
+                   frame_txtime=CAN_ISOTP_FRAME_TXTIME_ZERO)
+        s.set_fc_opts(bs=0, stmin=0)
+    except BaseException:
+        s.close()
+        raise
+    return s
+
+
+def _address(node_id: int) -> isotp.Address:
+    req, resp = uds_ids(node_id)
+    return isotp.Address(isotp.AddressingMode.Normal_11bits, txid=req, rxid=resp)
+
+
+def choose_transport(opts: BusOptions) -> Transport:
+    """KERNEL for a classic SocketCAN bus whose kernel has CAN_ISOTP (probed by opening
+    and binding one), unless forced to USER; USER otherwise. BusOpenError if KERNEL was
+    forced and cannot be had."""
+    choice = isotp_choice(opts)
+    if choice == "user":
+        return Transport(USER, None, f"{ISOTP_ENV} or --isotp asked for it")
+    try:
+        r = opts.bus.resolved()
+    except Exception:   # unreadable configuration: rig.open_bus says what is wrong
+        r = {}
+    channel = r.get("channel")
+    if r.get("interface") != "socketcan" or not isinstance(channel, str) or r.get("fd"):
+        why = f"the bus is {opts.bus.describe()}, not classic SocketCAN"
+    elif not hasattr(socket, "CAN_ISOTP"):
+        why = "this Python has no socket.CAN_ISOTP"
+    else:
+        try:
+            s = _kernel_socket(opts.node_id)
+            try:
+                s.bind(channel, _address(opts.node_id))
+            finally:
+                s.close()
+            return Transport(KERNEL, channel, f"on {channel}")
+        except OSError as e:
+            why = f"no CAN_ISOTP socket on {channel}: {rig.describe_error(e)}"
+    if choice == "kernel":
+        raise rig.BusOpenError(f"kernel CAN_ISOTP asked for, but {why}")
+    return Transport(USER, None, why)
+
+
 def open_bus(opts: BusOptions) -> can.BusABC:
     """The bus, taking in only the drive's UDS responses (hil.rig.BusOpenError if it
     cannot be opened)."""
@@ -168,26 +258,51 @@ def open_bus(opts: BusOptions) -> can.BusABC:
 
 
 @contextlib.contextmanager
-def uds_client(opts: BusOptions, secret: bytes | None = None,
-               request_timeout_s: float = 5.0) -> Iterator[Client]:
-    """An open udsoncan Client to the drive of opts.node_id."""
-    req, resp = uds_ids(opts.node_id)
+def _connection(opts: BusOptions, transport: Transport) -> Iterator[BaseConnection]:
+    addr = _address(opts.node_id)
+    if transport.name == KERNEL and transport.channel is not None:
+        try:
+            sock = _kernel_socket(opts.node_id)
+        except OSError as e:
+            raise rig.BusOpenError(f"cannot open CAN bus {opts.bus.describe()} (CAN_ISOTP): "
+                                   f"{rig.describe_error(e)}") from e
+        conn = IsoTPSocketConnection(transport.channel, addr, tpsock=sock)
+        try:
+            conn.open()   # binds here, where a failure gets its message; Client finds it open
+        except OSError as e:
+            sock.close()
+            raise rig.BusOpenError(f"cannot open CAN bus {opts.bus.describe()} (CAN_ISOTP): "
+                                   f"{rig.describe_error(e)}") from e
+        try:
+            yield conn
+        finally:
+            conn.close()
+        return
     bus = open_bus(opts)
     try:
         notifier = can.Notifier(bus, [], timeout=0.1)
         try:
-            addr = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=req, rxid=resp)
             stack = isotp.NotifierBasedCanStack(bus, notifier, address=addr,
                                                 params=isotp_params())
-            conn = PythonIsoTpConnection(stack)
-            cfg = client_config(secret if secret is not None else security_secret(),
-                                request_timeout_s)
-            with Client(conn, config=cfg) as client:
-                yield client
+            yield PythonIsoTpConnection(stack)
         finally:
             notifier.stop()
     finally:
         bus.shutdown()
+
+
+@contextlib.contextmanager
+def uds_client(opts: BusOptions, secret: bytes | None = None,
+               request_timeout_s: float = 5.0,
+               transport: Transport | None = None) -> Iterator[Client]:
+    """An open udsoncan Client to the drive of opts.node_id, over transport (default:
+    choose_transport(opts))."""
+    t = transport if transport is not None else choose_transport(opts)
+    with _connection(opts, t) as conn:
+        cfg = client_config(secret if secret is not None else security_secret(),
+                            request_timeout_s)
+        with Client(conn, config=cfg) as client:
+            yield client
 
 
 def f32(value: float) -> float:
