@@ -1,42 +1,59 @@
-"""Flash benchmark: a 256 KiB image over vcan, frames counted on the bus, compared with
-the minimum ISO-TP needs and with what a 500 kbit/s and a 1 Mbit/s classic bus allow.
+"""Flash benchmark: a 256 KiB image over vcan through both ISO-TP stacks of the client,
+beside two of the kernel's own CAN_ISOTP sockets moving the same bytes in the same
+blocks (the link's ceiling on this machine), with the frames counted on the bus against
+the ISO-TP minimum for what was moved, and the time those frames take on a real bus.
 
-    python -m hil.vcan exec -- .venv/bin/python bench/flash_bench.py [--channel vcan0]
+    python -m hil.vcan exec -- .venv/bin/python -m bench.flash_bench [--channel vcan0]
 
 Needs vcan (natively, or the VM: then the time is TCG's, 15-30x slower than native;
-the frame counts and the bus figures do not depend on it).
+the frame counts and the bus figures do not depend on it, and the ratios compare runs
+of the same boot). Exit 1 with --check if the kernel-socket client is below half the
+pair's rate (frame_txtime zero, the client's options) or its frames exceed the minimum
+by more than 0.2 %.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import can  # noqa: E402
+import isotp  # noqa: E402
 
 import protocols  # noqa: E402
 from hil import image as img_mod  # noqa: E402
-from hil.flash.client import flash_image  # noqa: E402
+from hil.flash.client import FlashReport, flash_image  # noqa: E402
 from hil.flash.fwbuild import build_version  # noqa: E402
-from hil.flash.uds import BusOptions  # noqa: E402
+from hil.flash.uds import (  # noqa: E402
+    CAN_ISOTP_FRAME_TXTIME_ZERO,
+    BusOptions,
+    IsotpChoice,
+    uds_ids,
+)
+from hil.rig import BusConfig  # noqa: E402
 
 IMAGE_BYTES = 256 * 1024
 # Classic CAN, 11-bit id, 8 data bytes: 108 bits + 3 bits interframe space; bit stuffing
 # adds at most 24 bits (one per 4 of the 98 stuffable bits after the first).
 BITS_NOMINAL = 111
 BITS_WORST = 135
+PAIR_NODE = 15          # the kernel pair talks on the UDS ids of a node that is not there
+SO_RXQ_OVFL = 40        # linux/socket.h: a frame count of drops in each datagram's cmsg
+FRAME = struct.Struct("=IB3x8s")
+SID_TRANSFER = 0x36
+MAX_EXCESS = 0.002
 
 
 def isotp_frames(pdu_len: int) -> int:
@@ -55,67 +72,185 @@ def minimum_frames(image_bytes: int, block_data: int, fc_per_pdu: int = 1) -> in
     return frames + n_blocks * (fc_per_pdu + 1)
 
 
+def pdu_starts(frames: list[bytes]) -> list[tuple[int, int]]:
+    """(length, SID) of every PDU that begins in frames (single and first frames)."""
+    out = []
+    for d in frames:
+        pci = d[0] >> 4
+        if pci == 0:
+            out.append((d[0] & 0xF, d[1]))
+        elif pci == 1:
+            out.append((((d[0] & 0xF) << 8) | d[1], d[2]))
+    return out
+
+
+def session_minimum(frames: list[bytes], image_bytes: int, block_data: int) -> int:
+    """The floor for the session the frames carry: the image in TransferData blocks
+    (minimum_frames), and every other request and response at its ISO-TP minimum (FF +
+    CFs + one FC when segmented). A repeated block or an extra flow control is excess."""
+    n = minimum_frames(image_bytes, block_data)
+    for length, sid in pdu_starts(frames):
+        if sid not in (SID_TRANSFER, SID_TRANSFER | 0x40):
+            n += isotp_frames(length) + (length > 7)
+    return n
+
+
+class RawListener:
+    """A CAN_RAW socket taking the drive's UDS ids into a large buffer, read after the run
+    so that counting costs the transfer nothing; SO_RXQ_OVFL tells if any were dropped."""
+
+    def __init__(self, channel: str, ids: tuple[int, ...]) -> None:
+        self.s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        self.s.setsockopt(socket.SOL_CAN_RAW, socket.CAN_RAW_FILTER,
+                          b"".join(struct.pack("=II", i, 0x7FF) for i in ids))
+        try:
+            self.s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUFFORCE, 256 << 20)
+        except OSError:   # not root: the largest the sysctl allows
+            self.s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 256 << 20)
+        self.s.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+        self.s.bind((channel,))
+
+    def drain(self) -> tuple[list[bytes], int]:
+        """The frames' data so far (padded to their DLC) and the kernel's drop count."""
+        self.s.setblocking(False)
+        out: list[bytes] = []
+        dropped = 0
+        while True:
+            try:
+                raw, anc, _, _ = self.s.recvmsg(FRAME.size, socket.CMSG_SPACE(4))
+            except BlockingIOError:
+                return out, dropped
+            _, dlc, data = FRAME.unpack(raw)
+            out.append(data[:dlc])
+            for level, kind, val in anc:
+                if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL:
+                    dropped = struct.unpack("=I", val[:4])[0]
+
+    def close(self) -> None:
+        self.s.close()
+
+
+def kernel_pair(channel: str, block_data: int, total: int, txtime_zero: bool) -> float:
+    """Seconds two CAN_ISOTP sockets take to move total bytes as TransferData-sized PDUs,
+    each answered by a 2-byte single frame (the drive's positive response)."""
+    a, b = uds_ids(PAIR_NODE)
+    tx, rx = isotp.socket(timeout=30), isotp.socket(timeout=30)
+    if txtime_zero:
+        for s in (tx, rx):
+            s.set_opts(frame_txtime=CAN_ISOTP_FRAME_TXTIME_ZERO)
+    tx.bind(channel, isotp.Address(isotp.AddressingMode.Normal_11bits, txid=a, rxid=b))
+    rx.bind(channel, isotp.Address(isotp.AddressingMode.Normal_11bits, txid=b, rxid=a))
+    n = math.ceil(total / block_data)
+    pdu = bytes([SID_TRANSFER, 1]) + os.urandom(block_data)
+    errors: list[BaseException] = []
+
+    def answer() -> None:
+        try:
+            for _ in range(n):
+                if rx.recv() is None:
+                    raise TimeoutError("kernel pair: no PDU within 30 s")
+                rx.send(bytes([SID_TRANSFER | 0x40, 1]))
+        except BaseException as e:
+            errors.append(e)
+
+    th = threading.Thread(target=answer, daemon=True)
+    th.start()
+    try:
+        t0 = time.monotonic()
+        for _ in range(n):
+            tx.send(pdu)
+            if tx.recv() is None:
+                raise TimeoutError(f"kernel pair: no answer within 30 s {errors}")
+        dt = time.monotonic() - t0
+    finally:
+        th.join(35)
+        tx.close()
+        rx.close()
+    if errors:
+        raise errors[0]
+    return dt
+
+
+@dataclass
+class ClientRun:
+    rep: FlashReport
+    frames: int
+    minimum: int
+    dropped: int
+
+
+def client_run(channel: str, node_id: int, image: img_mod.Image, stack: IsotpChoice) -> ClientRun:
+    """Flash image into a fresh drive (v1.0.0, its own flash file) with the given stack."""
+    req, resp = uds_ids(node_id)
+    with tempfile.TemporaryDirectory() as tmp:
+        fw = subprocess.Popen([str(build_version("1.0.0")), "--channel", channel,
+                               "--node-id", str(node_id), "--flash", f"{tmp}/flash.bin"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        listener = RawListener(channel, (req, resp))
+        try:
+            time.sleep(1.0)
+            rep = flash_image(BusOptions(BusConfig("socketcan", channel), node_id, stack),
+                              image, request_timeout_s=10.0, reset=False)
+            time.sleep(0.3)
+            frames, dropped = listener.drain()
+        finally:
+            listener.close()
+            fw.terminate()
+            fw.wait(10)
+    return ClientRun(rep, len(frames), session_minimum(frames, rep.image_bytes, rep.block_len),
+                     dropped)
+
+
+def rate(nbytes: int, seconds: float) -> str:
+    return f"{nbytes / seconds / 1024:7.1f} KiB/s ({seconds:6.2f} s)"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--channel", default="vcan0")
     ap.add_argument("--node-id", type=int, default=1)
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 if the kernel-socket client is below half the pair's rate "
+                         "or its frames exceed the ISO-TP minimum by more than 0.2 %%")
     args = ap.parse_args(argv)
+    if not hasattr(socket, "CAN_ISOTP"):
+        print("flash_bench: error: this Python has no socket.CAN_ISOTP", file=sys.stderr)
+        return 2
     key = img_mod.load_signing_key(ROOT / "tests" / "data" / "keys" / "TEST_ONLY_ed25519.key")
-    payload = os.urandom(IMAGE_BYTES - img_mod.header_size())
-    image = img_mod.build(payload, "9.9.9", key)
-    req, resp = (protocols.frame_id("UDS_REQUEST", args.node_id),
-                 protocols.frame_id("UDS_RESPONSE", args.node_id))
-    counts = {req: 0, resp: 0}
-    stop = threading.Event()
-
-    def monitor() -> None:
-        with can.Bus(interface="socketcan", channel=args.channel,
-                     can_filters=[{"can_id": req, "can_mask": 0x7FF},
-                                  {"can_id": resp, "can_mask": 0x7FF}]) as bus:
-            with contextlib.suppress(OSError, AttributeError):   # count every frame, even slow
-                bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUFFORCE, 16 << 20)
-            while not stop.is_set():
-                m = bus.recv(0.1)
-                if m is not None:
-                    counts[m.arbitration_id] = counts.get(m.arbitration_id, 0) + 1
-
-    with tempfile.TemporaryDirectory() as tmp:
-        fw = subprocess.Popen([str(build_version("1.0.0")), "--channel", args.channel,
-                               "--node-id", str(args.node_id), "--flash", f"{tmp}/flash.bin"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        th = threading.Thread(target=monitor, daemon=True)
-        th.start()
-        try:
-            time.sleep(1.0)
-            rep = flash_image(BusOptions.socketcan(args.channel, args.node_id), image,
-                              request_timeout_s=10.0, reset=False)
-        finally:
-            time.sleep(0.3)
-            stop.set()
-            th.join()
-            fw.terminate()
-            fw.wait(10)
-    frames = counts[req] + counts[resp]
-    block = rep.block_len
-    min_ours = minimum_frames(rep.image_bytes, block)
-    min_max = minimum_frames(rep.image_bytes, 4095 - 2)
-    raw = math.ceil(rep.image_bytes / 7)
-    print(f"image                 {rep.image_bytes} bytes ({rep.image_bytes // 1024} KiB), "
-          f"{rep.blocks} TransferData blocks of {block} bytes")
-    print(f"time (this machine)   total {rep.total_s:.2f} s, transfer {rep.transfer_s:.2f} s "
-          f"({rep.image_bytes / rep.transfer_s / 1024:.1f} KiB/s); "
-          + ", ".join(f"{k} {v:.2f}" for k, v in rep.steps_s.items()))
-    print(f"frames on the bus     {frames} (tester {counts[req]}, drive {counts[resp]}), "
-          "whole session")
-    print(f"minimum for ISO-TP    {min_ours} with {block}-byte blocks (FF + CFs, 1 FC, 1 "
-          f"response per block); {min_max} with 4093-byte blocks; {raw} = bytes / 7 (no "
-          "protocol at all)")
-    for rate in (500_000, 1_000_000):
-        t_nom = frames * BITS_NOMINAL / rate
-        t_worst = frames * BITS_WORST / rate
-        print(f"on {rate // 1000:4d} kbit/s         {t_nom:.2f} s ({t_worst:.2f} s with worst-case "
-              f"bit stuffing) for the {frames} frames, bus-limited")
-    return 0
+    image = img_mod.build(os.urandom(IMAGE_BYTES - img_mod.header_size()), "9.9.9", key)
+    nbytes = len(image.to_bytes())
+    block_data = int(protocols.load_uds()["transfer"]["max_block_len"]) - 2
+    print(f"image                           {nbytes} bytes ({nbytes // 1024} KiB), "
+          f"TransferData blocks of {block_data} bytes", flush=True)
+    try:
+        pair_default = kernel_pair(args.channel, block_data, nbytes, txtime_zero=False)
+        print(f"kernel pair, default options    {rate(nbytes, pair_default)}", flush=True)
+        pair_zero = kernel_pair(args.channel, block_data, nbytes, txtime_zero=True)
+        print(f"kernel pair, frame_txtime zero  {rate(nbytes, pair_zero)}", flush=True)
+    except OSError as e:
+        print(f"flash_bench: error: kernel CAN_ISOTP on {args.channel}: {e}", file=sys.stderr)
+        return 2
+    ok = True
+    for stack in ("kernel", "user"):
+        r = client_run(args.channel, args.node_id, image, stack)
+        share = pair_zero / r.rep.transfer_s
+        excess = r.frames / r.minimum - 1
+        print(f"client, {stack:<6} ({r.rep.transport})")
+        print(f"  transfer                      {rate(nbytes, r.rep.transfer_s)}, "
+              f"{share:.2f} x the pair (frame_txtime zero), "
+              f"{pair_default / r.rep.transfer_s:.2f} x the pair (default)")
+        print(f"  session                       total {r.rep.total_s:.2f} s; "
+              + ", ".join(f"{k} {v:.2f}" for k, v in r.rep.steps_s.items()))
+        print(f"  frames on the bus             {r.frames}, ISO-TP minimum {r.minimum} "
+              f"({100 * excess:+.3f} %), dropped by the listener {r.dropped}")
+        for bps in (500_000, 1_000_000):
+            t_nom = r.frames * BITS_NOMINAL / bps
+            print(f"  on {bps // 1000:4d} kbit/s               {t_nom:.2f} s "
+                  f"({r.frames * BITS_WORST / bps:.2f} s with worst-case bit stuffing), "
+                  "bus-limited", flush=True)
+        if stack == "kernel":
+            ok = share >= 0.5 and excess <= MAX_EXCESS and r.dropped == 0
+    return 1 if args.check and not ok else 0
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Drives the harness did not start, reached through python-can: `hil drives` on a bus with
 two of them, a python-can configuration file alone choosing the bus, an slcan adapter (a
-serial line) instead of SocketCAN, and the failures a user meets on a bench."""
+serial line) instead of SocketCAN, a v2 image flashed through that adapter, and the
+failures a user meets on a bench."""
 
 from __future__ import annotations
 
@@ -75,6 +76,45 @@ def test_slcan_adapter_reaches_the_drive(two_drives, tmp_path):
         out = _hil(["drives", "-i", "slcan", "-c", pty.path, "--timeout-s", "30"], tmp_path)
         assert out.returncode == 0, out.stdout + out.stderr
         assert [int(line.split()[0]) for line in out.stdout.splitlines()[1:]] == list(NODES)
+
+
+FLASH_NODE = 7   # a drive of its own: flashing it leaves the two above at 1.0.0
+
+
+def test_slcan_adapter_flashes_a_v2_image(two_drives, tmp_path):
+    import protocols
+    from hil import image as img_mod
+    from hil.flash.fwbuild import build_version
+    from hil.flash.uds import BusOptions, uds_client
+
+    did = protocols.load_uds()["dids"]
+    key = img_mod.load_signing_key(ROOT / "tests" / "data" / "keys" / "TEST_ONLY_ed25519.key")
+    image = tmp_path / "v2.fhimg"
+    image.write_bytes(img_mod.build(build_version("2.0.0").read_bytes(), "2.0.0", key,
+                                    rollback_counter=1).to_bytes())
+    drive = subprocess.Popen([str(build_version("1.0.0")), "--channel", CHANNEL, "--node-id",
+                              str(FLASH_NODE), "--flash", str(tmp_path / "drive.flash"),
+                              "--watchdog-timeout-ms", "600000"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)
+        with SlcanPty(CHANNEL, accept=(0x780, 0x7F0)) as pty:
+            out = _hil(["flash", str(image), "-i", "slcan", "-c", pty.path, "-b", "1000000",
+                        "--node-id", str(FLASH_NODE), "--timeout-s", "30", "--boot-timeout-s",
+                        "120", "--no-progress"], tmp_path, timeout_s=900.0)
+            assert out.returncode == 0, out.stdout + out.stderr
+            assert "1.0.0 -> 2.0.0 (slot A)" in out.stdout
+            assert "ISO-TP: can-isotp over python-can (the bus is slcan:" in out.stdout
+            sent = pty.frames_to_bus
+        assert sent > len(image.read_bytes()) / 7   # the image went through the adapter
+        # Seen from the bus itself, not the adapter: the drive process now runs v2.
+        with uds_client(BusOptions.socketcan(CHANNEL, FLASH_NODE), request_timeout_s=20) as c:
+            assert c.read_data_by_identifier_first(did["sw_version"]) == "2.0.0"
+            assert c.read_data_by_identifier_first(did["running_slot"]) == 1   # slot A
+        assert drive.poll() is None
+    finally:
+        drive.terminate()
+        drive.wait(timeout=10)
 
 
 def test_bench_failures_name_the_bus_or_drive(two_drives, tmp_path):

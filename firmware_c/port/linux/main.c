@@ -300,6 +300,10 @@ int main(int argc, char **argv)
     const struct isotp_config link = {
         .rx_id = FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + (uint32_t)node_id,
         .tx_id = FORCEHIL_CAN_UDS_RESPONSE_FRAME_ID - 1u + (uint32_t)node_id,
+        /* BS 0, STmin 0: a tester sends a whole TransferData block (293 CFs) at the bus's
+         * speed without waiting for us. Nothing is lost: the socket's receive buffer
+         * (SOCK_BUF_BYTES) holds several blocks, and a CF costs one copy per loop pass,
+         * so the watchdog and the control tick are still served between frames. */
         .padding = UDS_PADDING, .block_size = 0u, .st_min = 0u,
     };
     if (uds_server_init(&uds, &link, &can, &boot_uds_ops, &bu, now) == FH_OK) {
