@@ -1,0 +1,47 @@
+"""Which ISO-TP stack the UDS client takes, and the flash bench's frame floor (no bus)."""
+
+from __future__ import annotations
+
+import pytest
+
+from bench.flash_bench import isotp_frames, session_minimum
+from hil.flash import uds
+from hil.rig import BusConfig, BusOpenError
+
+
+def test_forced_user_space_stack_is_taken_and_said(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(uds.ISOTP_ENV, "user")
+    t = uds.choose_transport(uds.BusOptions.socketcan("vcan0"))
+    assert t.name == uds.USER and uds.ISOTP_ENV in t.why
+
+
+def test_serial_adapter_gets_the_user_space_stack(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(uds.ISOTP_ENV, raising=False)
+    t = uds.choose_transport(uds.BusOptions(BusConfig("slcan", "/dev/ttyACM0")))
+    assert t.name == uds.USER and "slcan:/dev/ttyACM0, not classic SocketCAN" in t.why
+    with pytest.raises(BusOpenError, match="kernel CAN_ISOTP asked for, but the bus is slcan"):
+        uds.choose_transport(uds.BusOptions(BusConfig("slcan", "/dev/ttyACM0"), isotp="kernel"))
+
+
+def test_bad_stack_name_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(uds.ISOTP_ENV, "fast")
+    with pytest.raises(BusOpenError, match=r"FORCEHIL_ISOTP='fast': not one of auto, kernel, user"):
+        uds.choose_transport(uds.BusOptions.socketcan("vcan0"))
+
+
+def _transfer(block: int) -> list[bytes]:
+    """The frames of one TransferData exchange at the floor: FF, FC, CFs, response."""
+    n = block + 2
+    frames = [bytes([0x10 | n >> 8, n & 0xFF, 0x36, 1, 0, 0, 0, 0]), bytes([0x30, 0, 0])]
+    frames += [bytes([0x20 | (i & 0xF)]) + bytes(7) for i in range(1, isotp_frames(n))]
+    return [*frames, bytes([0x02, 0x76, 1])]
+
+
+def test_session_floor_counts_other_pdus_and_flags_a_repeated_block() -> None:
+    block = 2048
+    frames = [bytes([0x03, 0x22, 0xF1, 0x89]), bytes([0x06, 0x62, 0xF1, 0x89, 0x31, 0x2E, 0x30]),
+              *_transfer(block), *_transfer(block)]
+    assert session_minimum(frames, 2 * block, block) == len(frames)
+    # A block sent twice (a lost response) is excess over the floor for the same bytes.
+    again = frames + _transfer(block)
+    assert session_minimum(again, 2 * block, block) == len(frames)
