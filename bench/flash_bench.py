@@ -50,7 +50,9 @@ IMAGE_BYTES = 256 * 1024
 BITS_NOMINAL = 111
 BITS_WORST = 135
 PAIR_NODE = 15          # the kernel pair talks on the UDS ids of a node that is not there
-SO_RXQ_OVFL = 40        # linux/socket.h: a frame count of drops in each datagram's cmsg
+# asm-generic/socket.h values Python's socket module does not export
+SO_RCVBUFFORCE = 33     # a receive buffer above the sysctl's cap (root)
+SO_RXQ_OVFL = 40        # the count of drops, in each datagram's cmsg
 FRAME = struct.Struct("=IB3x8s")
 SID_TRANSFER = 0x36
 MAX_EXCESS = 0.002
@@ -104,7 +106,7 @@ class RawListener:
         self.s.setsockopt(socket.SOL_CAN_RAW, socket.CAN_RAW_FILTER,
                           b"".join(struct.pack("=II", i, 0x7FF) for i in ids))
         try:
-            self.s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUFFORCE, 256 << 20)
+            self.s.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, 256 << 20)
         except OSError:   # not root: the largest the sysctl allows
             self.s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 256 << 20)
         self.s.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
