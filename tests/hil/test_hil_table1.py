@@ -29,11 +29,19 @@ def table1(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> tupl
 
 
 def test_suite_passes_and_prints_verdict_table(table1):
-    code, _, stdout = table1
+    code, out, stdout = table1
     assert code == 0, stdout
     assert "suite table1: PASS" in stdout
     assert "settling_shortens_as_mn_rfob_grows_ktn1.0" in stdout
     assert "trace.mcap" in stdout
+    # the bus load per tick: SENSOR, ACTUATION and two telemetry frames a tick (decimation
+    # 1), a few STATUS and UDS frames more; the worst-case bits as the bitrate check counts
+    line = next(x for x in stdout.splitlines() if x.startswith("bus load table1_ktn1.0_mn1.0:"))
+    s = json.loads((out / "table1_ktn1.0_mn1.0" / "summary.json").read_text())
+    per_tick = s["bus"]["frames_recorded"] / s["metrics"]["ticks"]
+    assert 4.0 <= per_tick < 4.1
+    assert f"{per_tick:.2f} frames a tick, at most {per_tick * 135:.0f} bits: " \
+        f"{per_tick * 135 / 1e-4 / 1e6:.2f} Mbit/s at 100 us a tick" in line
 
 
 @pytest.mark.parametrize("name,expected_n", [("table1_ktn1.0_mn1.0", 0.1),

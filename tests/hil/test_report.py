@@ -260,3 +260,18 @@ def test_progress_details_of_a_run_come_every_few_seconds_in_a_log(monkeypatch) 
     lines = buf.getvalue().splitlines()
     # 24.9 s of ticks: a line every 5 s, not one per block
     assert lines == [f"table1 [0/2] run: tick {k}" for k in (40000, 80000, 120000, 160000)]
+
+
+def test_the_verdict_table_prints_the_bus_load_per_tick() -> None:
+    from hil.outcome import RunOutcome
+    from hil.report.tables import verdict_table
+
+    # a HIL run's summary as the recorder writes it: 40,300 frames over 10,000 ticks of 100 us
+    hil = {"bus": {"frames_recorded": 40300}, "metrics": {"ticks": 10000},
+           "parameters": {"firmware": {"period_s": 1e-4}}}
+    text = verdict_table([RunOutcome("t1", Path("."), "PASS", summary=hil),
+                          RunOutcome("sil", Path("."), "PASS", summary={"metrics": {"ticks": 9}})])
+    # 4.03 frames x 135 bits (a classic frame at worst-case stuffing) = 544 bits a tick
+    assert "bus load t1: 4.03 frames a tick, at most 544 bits: 5.44 Mbit/s at 100 us a tick" \
+        in text.splitlines()
+    assert "bus load sil" not in text  # no bus in SIL
