@@ -122,8 +122,20 @@ def test_table1_across_two_emulated_controllers_as_on_vcan(controllers, drive_on
         summaries[channel] = s
     # the frames went over the emulated bus: the drive's controller sent what the harness's got
     assert _ip_link("can0")["stats64"]["tx"]["packets"] >= 20000
-    # lockstep is in virtual time: the same result to the bit on either bus
-    assert _results(summaries["can1"]) == _results(summaries["vcan1"])
+    # lockstep is in virtual time: the same result to the bit on either bus, but for what
+    # the recorder lost: the emulated SJA1000's 64-byte receive FIFO overruns when the
+    # machine is loaded, as a real one does when its host is late, and the kernel counts it
+    a, b = _results(summaries["can1"]), _results(summaries["vcan1"])
+    assert summaries["vcan1"]["trace_counts"]["/drive/telemetry"] == 20000
+    if summaries["can1"]["trace_counts"]["/drive/telemetry"] < 20000:
+        rx = _ip_link("can1")["stats64"]["rx"]
+        seen = rx.get("over_errors", 0) + rx.get("dropped", 0) + rx.get("missed", 0) \
+            + summaries["can1"]["bus"]["kernel_drops"]
+        assert seen > 0, f"telemetry lost on can1 and nothing counted it: {rx}"
+        for telemetry_based in ("rfob_bias", "rfob_lag"):  # the drive's estimate, recorded
+            a.pop(telemetry_based)
+            b.pop(telemetry_based)
+    assert a == b
     rates = {c: s["metrics"]["ticks_per_s"] for c, s in summaries.items()}
     print(f"\nlockstep rate, same VM: can1 (emulated SJA1000) {rates['can1']:.0f} ticks/s, "
           f"vcan1 {rates['vcan1']:.0f} ticks/s")
