@@ -12,14 +12,16 @@ PyCanSocket, the subset of the socket the loop uses, so the same loop runs on bo
 from __future__ import annotations
 
 import errno
+import functools
 import math
 import os
 import socket
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, ParamSpec, TypeVar
 
 import can
 
@@ -304,6 +306,51 @@ def _c_block(sock: socket.socket, sensor_id: int, act_id: int) -> CBlock | None:
     return None if lib is None else CBlock(lib, sock.fileno(), sensor_id, act_id)
 
 
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _current_cpu() -> int | None:
+    try:  # field 39 of /proc/self/stat, after the command's parenthesis
+        return int(open("/proc/thread-self/stat").read().rsplit(")", 1)[1].split()[36])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+@contextmanager
+def sends_on_one_cpu() -> Iterator[int | None]:
+    """The calling thread on the CPU it is on, until the block ends; the CPU, or None
+    where the kernel refuses (the loop runs as before).
+
+    vcan hands a frame to its receivers through the backlog queue of the CPU that sent it
+    (netif_rx): two frames of one tick sent from two CPUs can reach the drive swapped when
+    the first CPU's softirq runs late. Measured in the VM on a loaded machine: an eq. (13)
+    probe's COMMAND of tick 445 reached the drive after that tick's SENSOR, and the run
+    went on from another current reference. A real controller sends from one queue."""
+    cpu = _current_cpu()
+    try:
+        before = os.sched_getaffinity(0)
+        if cpu is None or cpu not in before:
+            raise OSError("the current CPU is unknown")
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError):
+        yield None
+        return
+    try:
+        yield cpu
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def _on_one_cpu(fn: Callable[_P, _R]) -> Callable[_P, _R]:
+    @functools.wraps(fn)
+    def pinned(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with sends_on_one_cpu():
+            return fn(*args, **kwargs)
+    return pinned
+
+
+@_on_one_cpu
 def run_lockstep(
     bus: Bus,
     plant: Plant,

@@ -76,3 +76,17 @@ def test_block_callback_runs_every_block():
     res = run_lockstep(bus, Plant(PlantParams(), TS), 500, Timeline([], TS), TickRecord(), [],  # type: ignore[arg-type]
                        on_block=seen.append, block_ticks=200)
     assert res.error is None and seen == [200, 400]
+
+
+def test_the_loop_sends_from_one_cpu_and_gives_the_others_back() -> None:
+    """vcan orders one sender's frames only within a CPU (plant_emulator.lockstep
+    sends_on_one_cpu): the loop's thread stays on one CPU while it runs."""
+    import os
+
+    from plant_emulator.lockstep import sends_on_one_cpu
+
+    before = os.sched_getaffinity(0)
+    with sends_on_one_cpu() as cpu:
+        assert cpu is not None and os.sched_getaffinity(0) == {cpu}
+        assert cpu in before
+    assert os.sched_getaffinity(0) == before
