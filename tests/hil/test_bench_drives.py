@@ -81,7 +81,10 @@ def test_slcan_adapter_reaches_the_drive(two_drives, tmp_path):
 FLASH_NODE = 7   # a drive of its own: flashing it leaves the two above at 1.0.0
 
 
-def test_slcan_adapter_flashes_a_v2_image(two_drives, tmp_path):
+def _flash_v2(tmp_path: Path, bus: list[str], transport: str,
+              via_slcan: bool = False) -> None:
+    """A v2 image flashed to a drive of its own (v1, with a boot stage) over ``bus``, the
+    client's report naming ``transport``; then, seen from the bus itself, it runs v2."""
     import protocols
     from hil import image as img_mod
     from hil.flash.fwbuild import build_version
@@ -98,15 +101,20 @@ def test_slcan_adapter_flashes_a_v2_image(two_drives, tmp_path):
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         time.sleep(1.0)
-        with SlcanPty(CHANNEL, accept=(0x780, 0x7F0)) as pty:
-            out = _hil(["flash", str(image), "-i", "slcan", "-c", pty.path, "-b", "1000000",
-                        "--node-id", str(FLASH_NODE), "--timeout-s", "30", "--boot-timeout-s",
-                        "120", "--no-progress"], tmp_path, timeout_s=900.0)
-            assert out.returncode == 0, out.stdout + out.stderr
-            assert "1.0.0 -> 2.0.0 (slot A)" in out.stdout
-            assert "ISO-TP: can-isotp over python-can (the bus is slcan:" in out.stdout
-            sent = pty.frames_to_bus
-        assert sent > len(image.read_bytes()) / 7   # the image went through the adapter
+        args = ["flash", str(image), "--node-id", str(FLASH_NODE), "--timeout-s", "30",
+                "--boot-timeout-s", "120", "--no-progress"]
+        if via_slcan:
+            with SlcanPty(CHANNEL, accept=(0x780, 0x7F0)) as pty:
+                out = _hil([*args, "-i", "slcan", "-c", pty.path, "-b", "1000000"], tmp_path,
+                           timeout_s=900.0)
+                sent = pty.frames_to_bus
+        else:
+            out = _hil([*args, *bus], tmp_path, timeout_s=900.0)
+        assert out.returncode == 0, out.stdout + out.stderr
+        assert "1.0.0 -> 2.0.0 (slot A)" in out.stdout
+        assert f"ISO-TP: {transport}" in out.stdout, out.stdout
+        if via_slcan:
+            assert sent > len(image.read_bytes()) / 7   # the image went through the adapter
         # Seen from the bus itself, not the adapter: the drive process now runs v2.
         with uds_client(BusOptions.socketcan(CHANNEL, FLASH_NODE), request_timeout_s=20) as c:
             assert c.read_data_by_identifier_first(did["sw_version"]) == "2.0.0"
@@ -115,6 +123,15 @@ def test_slcan_adapter_flashes_a_v2_image(two_drives, tmp_path):
     finally:
         drive.terminate()
         drive.wait(timeout=10)
+
+
+def test_slcan_adapter_flashes_a_v2_image(two_drives, tmp_path):
+    _flash_v2(tmp_path, [], "can-isotp over python-can (the bus is slcan:", via_slcan=True)
+
+
+def test_a_configuration_file_alone_selects_the_bus_to_flash(two_drives, tmp_path):
+    (tmp_path / ".canrc").write_text(f"[default]\ninterface = socketcan\nchannel = {CHANNEL}\n")
+    _flash_v2(tmp_path, [], "kernel CAN_ISOTP")
 
 
 def test_bench_failures_name_the_bus_or_drive(two_drives, tmp_path):
