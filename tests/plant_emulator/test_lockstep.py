@@ -1,6 +1,7 @@
 """The lockstep loop against MockDrive over a socketpair (no CAN needed)."""
 
 import socket
+from typing import Any
 
 import pytest
 
@@ -16,8 +17,9 @@ TS = 1e-4
 class _PairBus:
     """Just enough of lockstep.Bus for run_lockstep, on one end of a socketpair."""
 
-    def __init__(self, sock: socket.socket) -> None:
+    def __init__(self, sock: Any, channel: str = "pair") -> None:
         self.sock = sock
+        self.channel = channel  # what a BusStateError or BusGoneError names
         self.node_id = 1
         self.ids = {m: frame_id(m, 1) for m in ("SENSOR", "ACTUATION", "COMMAND")}
         from protocols.codec import MessageCodec

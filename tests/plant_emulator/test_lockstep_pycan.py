@@ -24,29 +24,12 @@ from plant_emulator.lockstep import (
 from plant_emulator.physics import Plant, PlantParams
 from plant_emulator.timeline import Timeline, TimelineEvent
 from protocols import frame_id
-from protocols.codec import MessageCodec
 from protocols.errframes import EFF_MASK, ERR_FLAG
 from tests.plant_emulator.mock_drive import MockDrive
+from tests.plant_emulator.test_lockstep import _PairBus
 
 TS = 1e-4
 SENSOR = frame_id("SENSOR", 1)
-
-
-class _Node:
-    """lockstep.Bus's part that run_lockstep uses, over ``sock``."""
-
-    def __init__(self, sock: socket.socket | PyCanSocket, channel: str) -> None:
-        self.sock = sock
-        self.channel = channel
-        self.node_id = 1
-        self.ids = {m: frame_id(m, 1) for m in ("SENSOR", "ACTUATION", "COMMAND")}
-        self._cmd = MessageCodec("COMMAND")
-
-    def send_command(self, mode: int, force_cmd_n: float, clear_fault: bool = False) -> bytes:
-        data = self._cmd.encode({"mode": mode, "clear_fault": int(clear_fault), "seq": 1,
-                                 "force_cmd_n": force_cmd_n})
-        self.sock.send(CAN_FRAME.pack(self.ids["COMMAND"], 8, data))
-        return data
 
 
 def _drive(sock: socket.socket) -> MockDrive:
@@ -104,7 +87,7 @@ def _run_pycan(n: int, on_sensor=None, **kw):
     ch = f"pycan-{uuid.uuid4().hex}"
     bridge = _Bridge(ch, on_sensor)
     plant_bus = can.Bus(interface="virtual", channel=ch)
-    node = _Node(PyCanSocket(plant_bus), ch)
+    node = _PairBus(PyCanSocket(plant_bus), ch)
     rec = TickRecord()
     try:
         res = run_lockstep(node, Plant(PlantParams(), TS), n, _timeline(), rec, [],  # type: ignore[arg-type]
@@ -119,7 +102,7 @@ def test_python_can_path_runs_the_same_ticks_as_the_raw_socket():
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     _drive(b)
     raw = TickRecord()
-    r0 = run_lockstep(_Node(a, "pair"), Plant(PlantParams(), TS), 3000, _timeline(), raw, [])  # type: ignore[arg-type]
+    r0 = run_lockstep(_PairBus(a, "pair"), Plant(PlantParams(), TS), 3000, _timeline(), raw, [])  # type: ignore[arg-type]
     r1, rec = _run_pycan(3000)
     assert r0.error is None and r1.error is None
     assert r1.c_ticks == 0 and r1.ticks_done == 3000
@@ -176,7 +159,7 @@ def test_an_adapter_that_goes_away_ends_the_loop_naming_the_bus():
     closing.append(plant_bus)
     rec = TickRecord()
     try:
-        res = run_lockstep(_Node(PyCanSocket(plant_bus), ch), Plant(PlantParams(), TS), 1000,  # type: ignore[arg-type]
+        res = run_lockstep(_PairBus(PyCanSocket(plant_bus), ch), Plant(PlantParams(), TS), 1000,  # type: ignore[arg-type]
                            _timeline(), rec, [], ack_timeout_s=2.0)
     finally:
         bridge.close()
