@@ -588,6 +588,13 @@ int uds_server_poll(struct uds_server *s, uint64_t now_ns)
             (void)send_nrc(s, s->pending_sid, UDS_NRC_RESPONSE_PENDING, now_ns);
         }
     }
+    if (s->link.rx_state == ISOTP_RX_BUSY || isotp_tx_busy(&s->link)) {
+        /* ISO 14229-2: S3 stands still while a request is being received or a response
+         * sent, and starts again when that ends; a long TransferData on a busy bus took
+         * more than 5 s and lost the programming session halfway through. N_Cr / N_Bs
+         * end a stalled transfer. */
+        s->last_request_ns = now_ns;
+    }
     if (s->session != UDS_SESSION_DEFAULT && !s->pending &&
         now_ns - s->last_request_ns >= UDS_S3_MS * MS_NS) {
         /* S3 expired without TesterPresent: back to default, relocked. */

@@ -216,6 +216,49 @@ static void test_sessions_and_lengths(void)
     NRC(0x7F, 0x2E, 0x12, 0x34, 0x00, 0x01);
 }
 
+/* One frame to the server, then its poll; the flow control it answered the frame before
+ * with is dropped (the test sends the consecutive frames itself). */
+static void to_server(const uint8_t *d)
+{
+    struct fh_can_frame f;
+    while (can_fake_take(&srv_fake, &f) == 0) {
+        CHECK_EQ_INT(f.data[0] >> 4, 3);
+    }
+    f = (struct fh_can_frame){ .id = REQ_ID, .dlc = 8 };
+    memcpy(f.data, d, 8);
+    (void)uds_server_on_frame(&srv, &f, now_ns);
+    (void)uds_server_poll(&srv, now_ns);
+}
+
+/* S3 stands still while a multi-frame request is arriving: a WriteDataByIdentifier of 20
+ * bytes that begins 4.6 s after the last request and ends 5.6 s after it is answered in
+ * the extended session (0x13, the length the application refuses), not refused as
+ * outside it (0x7F) because the session ran out halfway. */
+static void test_s3_waits_for_a_request_being_received(void)
+{
+    setup();
+    POS(0x10, 0x03);
+    now_ns += 4600 * MS;
+    (void)uds_server_poll(&srv, now_ns);
+    const uint8_t ff[8] = { 0x10, 20, 0x2E, 0x12, 0x34, 1, 2, 3 };
+    const uint8_t cf1[8] = { 0x21, 4, 5, 6, 7, 8, 9, 10 };
+    const uint8_t cf2[8] = { 0x22, 11, 12, 13, 14, 15, 16, 17 };
+    to_server(ff);
+    now_ns += 600 * MS;   /* 5.2 s: S3 would have run out here */
+    to_server(cf1);
+    now_ns += 400 * MS;
+    to_server(cf2);
+    uint8_t o[16];
+    CHECK_EQ_INT(response(o), 3);
+    CHECK_EQ_INT(o[0], 0x7F);
+    CHECK_EQ_INT(o[1], 0x2E);
+    CHECK_EQ_INT(o[2], 0x13);
+    /* and it runs again from the answer: 5 s of silence still ends the session */
+    now_ns += 5000 * MS;
+    pump();
+    NRC(0x7F, 0x2E, 0x12, 0x34, 0x00, 0x01);
+}
+
 static void test_security(void)
 {
     setup();
@@ -488,6 +531,7 @@ static void test_brute_force(void)
 int main(void)
 {
     test_sessions_and_lengths();
+    test_s3_waits_for_a_request_being_received();
     test_security();
     test_brute_force();
     test_download();
