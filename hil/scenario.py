@@ -476,18 +476,20 @@ def parse_scenario(path: Path, raw: dict[str, Any], source: bytes = b"") -> Scen
                     power_cycle=power_cycle, rig=rig, bitrate_bps=bitrate_bps)
 
 
-def check_bus_bitrate(scn: Scenario, channel: str, bitrate: int, *, realtime: bool) -> None:
-    """The bitrate check against the bus the run is on: ``bitrate`` is what ``channel``'s
-    kernel says it runs at. A wall-clock run (``realtime``) must fit it; a lockstep run in
-    virtual time is only slowed by a slow bus, so it is checked where the scenario names
-    a real bus (scenario.bitrate_bps), against the bus's bitrate, not the one named."""
+def check_bus_bitrate(scn: Scenario, channel: str, bitrate: int, *, realtime: bool,
+                      source: str = "from its kernel") -> None:
+    """The bitrate check against the bus the run is on: ``bitrate`` is what ``channel``
+    runs at (``source``: its kernel, or the rig's configuration). A wall-clock run
+    (``realtime``) must fit it; a lockstep run in virtual time is only slowed by a slow
+    bus, so it is checked where the scenario names a real bus (scenario.bitrate_bps),
+    against the bus's bitrate, not the one named."""
     if not realtime and scn.bitrate_bps is None:
         return
     named = "" if scn.bitrate_bps is None or scn.bitrate_bps == bitrate else (
         f", not the {scn.bitrate_bps:g} the scenario names")
     key = "scenario.bitrate_bps" if scn.bitrate_bps is not None else "firmware.period_s"
     _check_bitrate(scn.path, bitrate, scn.firmware, key,
-                   f" ({channel}'s, from its kernel{named})")
+                   f" ({channel}'s, {source}{named})")
 
 
 def _parse_event(path: Path, key: str, e: Any, duration: float) -> Event:

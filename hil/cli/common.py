@@ -120,17 +120,28 @@ def scenario_sets(args: argparse.Namespace) -> dict[str, Any]:
     return parse_sets(getattr(args, "set", []))
 
 
-def check_bus_bitrate(scenarios: list[Any], channel: str, *, realtime: bool) -> None:
-    """The bitrate check against ``channel``'s own bitrate where its kernel has one (a real
-    controller; vcan has none): before anything is started, where the channel is."""
+def check_bus_bitrate(scenarios: list[Any], target: Any, *, realtime: bool) -> None:
+    """The bitrate check against the bus ``target`` (a RunTarget) runs on, before anything
+    is started: a SocketCAN controller's own bitrate from its kernel (vcan has none), or
+    the bitrate another python-can interface is opened at (the rig's, or python-can's
+    configuration's; none given: the adapter's own, which cannot be read, so unchecked)."""
     from hil.rig import kernel_bitrate
     from hil.scenario import check_bus_bitrate as check
 
-    bitrate = kernel_bitrate(channel)
-    if bitrate is None:
+    if target.bus is None:
+        channel, bitrate, source = target.channel, kernel_bitrate(target.channel), \
+            "from its kernel"
+    else:
+        try:
+            r = target.bus.resolved()
+        except Exception:  # refused with its own message where the bus is opened
+            return
+        channel, bitrate, source = str(r.get("channel", target.channel)), r.get("bitrate"), \
+            "as the rig opens it"
+    if not isinstance(bitrate, int) or bitrate <= 0:
         return
     for scn in scenarios:
-        check(scn, channel, bitrate, realtime=realtime)
+        check(scn, channel, bitrate, realtime=realtime, source=source)
 
 
 def run_where_vcan(args: argparse.Namespace, writable: list[Path], channel: str) -> int | None:

@@ -43,8 +43,8 @@ def run(args: argparse.Namespace) -> int:
         from hil.live import parse_address
         parse_address(args.live)
     target = run_target(args, scn, getattr(args, "mode", "lockstep"))  # bad rig: nothing started
-    if target.mode != "sil" and target.bus is None:  # a SocketCAN controller's own bitrate
-        check_bus_bitrate([scn], target.channel, realtime=target.mode == "wallclock")
+    if target.mode != "sil":
+        check_bus_bitrate([scn], target, realtime=target.mode == "wallclock")
     check_disk([scn], args.out, columns=target.mode == "sil")
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM

@@ -69,9 +69,8 @@ def run(args: argparse.Namespace) -> int:
     own = {scn.name: run_target(args, scn) for suite in suites for scn in suite.scenarios
            if scn.rig}
     # where --channel is a controller here (in the VM: after the hand-over)
-    if target.bus is None:
-        check_bus_bitrate([s for suite in suites for s in suite.scenarios], target.channel,
-                          realtime=False)
+    for s in (s for suite in suites for s in suite.scenarios):
+        check_bus_bitrate([s], own.get(s.name, target), realtime=False)
     if args.live is not None:
         from hil.live import parse_address
         parse_address(args.live)

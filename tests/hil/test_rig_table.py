@@ -255,3 +255,23 @@ def test_the_plugin_names_a_bus_runs_do_not_take(pytester: pytest.Pytester, no_c
     r.stdout.fnmatch_lines(["forcehil rig: sil (auto: bus virtual:rig0: the pytest plugin "
                             "runs on SocketCAN only*"])
     r.assert_outcomes(passed=1)
+
+
+def test_the_bitrate_check_takes_the_bitrate_a_python_can_bus_is_opened_at(tmp_path):
+    """Off SocketCAN there is no kernel to ask: the bitrate the rig opens the adapter at is
+    the bus's, from the command line or python-can's configuration alone."""
+    out = tmp_path / "o"
+    slow = _hil(["run", str(SCENARIO), "--out", str(out), "--mode", "wallclock",
+                 "-i", "virtual", "-c", "bench", "-b", "500000"], tmp_path)
+    assert slow.returncode == 2, slow.stdout + slow.stderr
+    assert "firmware.period_s: 500000 bit/s (bench's, as the rig opens it) does not carry" \
+        in slow.stderr and "Traceback" not in slow.stderr
+    (tmp_path / ".canrc").write_text("[default]\ninterface = virtual\nchannel = bench\n"
+                                     "bitrate = 1000000\n")
+    named = _hil(["run", str(SCENARIO), "--out", str(out), "--set",
+                  "scenario.bitrate_bps=5000000", "--set", "firmware.telemetry_decimation=10"],
+                 tmp_path)
+    assert named.returncode == 2, named.stdout + named.stderr
+    assert "scenario.bitrate_bps: 1e+06 bit/s (bench's, as the rig opens it, not the 5e+06 " \
+        "the scenario names)" in named.stderr
+    assert not (out / "summary.json").exists()   # refused before anything started
