@@ -8,6 +8,7 @@ many run at once; what parallel runs change is only the wall time.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
 import time
 from collections.abc import Callable
@@ -23,7 +24,10 @@ from hil.scenario import Scenario
 TICK_REPORT_S = 1.0  # how often a worker passes its run's tick count on
 
 
-def _worker(target: RunTarget, out: str, jobs: Any, results: Any) -> None:
+def _worker(target: RunTarget, out: str, jobs: Any, results: Any, index: int) -> None:
+    from plant_emulator.lockstep import LOOP_CPU_ENV
+
+    os.environ[LOOP_CPU_ENV] = str(index)  # each worker's tick loop on a CPU of its own
     while (scn := jobs.get()) is not None:
         last = [0.0]
 
@@ -50,8 +54,8 @@ def run_parallel(scenarios: list[Scenario], out: Path, targets: list[RunTarget],
         jobs.put(scn)
     for _ in targets:
         jobs.put(None)
-    procs = [ctx.Process(target=_worker, args=(t, str(out), jobs, results),
-                         name=f"run-{t.channel}") for t in targets]
+    procs = [ctx.Process(target=_worker, args=(t, str(out), jobs, results, i),
+                         name=f"run-{t.channel}") for i, t in enumerate(targets)]
     for p in procs:
         p.start()
     got: dict[str, RunOutcome] = {}

@@ -317,6 +317,9 @@ def _current_cpu() -> int | None:
         return None
 
 
+LOOP_CPU_ENV = "FORCEHIL_LOOP_CPU"
+
+
 @contextmanager
 def sends_on_one_cpu() -> Iterator[int | None]:
     """The calling thread on the CPU it is on, until the block ends; the CPU, or None
@@ -326,10 +329,15 @@ def sends_on_one_cpu() -> Iterator[int | None]:
     (netif_rx): two frames of one tick sent from two CPUs can reach the drive swapped when
     the first CPU's softirq runs late. Measured in the VM on a loaded machine: an eq. (13)
     probe's COMMAND of tick 445 reached the drive after that tick's SENSOR, and the run
-    went on from another current reference. A real controller sends from one queue."""
-    cpu = _current_cpu()
+    went on from another current reference. A real controller sends from one queue.
+
+    $FORCEHIL_LOOP_CPU (a suite's parallel workers set it: 0, 1, ...) picks the CPU among
+    those allowed, so that two workers' loops do not share the CPU the first happened to
+    be on."""
     try:
         before = os.sched_getaffinity(0)
+        want = os.environ.get(LOOP_CPU_ENV, "")
+        cpu = sorted(before)[int(want) % len(before)] if want.isdigit() else _current_cpu()
         if cpu is None or cpu not in before:
             raise OSError("the current CPU is unknown")
         os.sched_setaffinity(0, {cpu})

@@ -92,3 +92,19 @@ def test_the_loop_sends_from_one_cpu_and_gives_the_others_back() -> None:
         assert cpu is not None and os.sched_getaffinity(0) == {cpu}
         assert cpu in before
     assert os.sched_getaffinity(0) == before
+
+
+def test_a_parallel_worker_names_the_cpu_its_loop_takes(monkeypatch) -> None:
+    """A suite's workers set FORCEHIL_LOOP_CPU to their index: worker i's loop takes the
+    i-th allowed CPU (modulo their count), not whichever CPU it happened to be on."""
+    import os
+
+    from plant_emulator.lockstep import LOOP_CPU_ENV, sends_on_one_cpu
+
+    allowed = sorted(os.sched_getaffinity(0))
+    for index in range(len(allowed) + 1):
+        monkeypatch.setenv(LOOP_CPU_ENV, str(index))
+        with sends_on_one_cpu() as cpu:
+            assert cpu == allowed[index % len(allowed)]
+            assert os.sched_getaffinity(0) == {cpu}
+    assert sorted(os.sched_getaffinity(0)) == allowed
