@@ -35,7 +35,7 @@ import protocols
 from hil import image as img_mod
 from hil.flash import errors as fe
 from hil.flash import security
-from hil.flash.client import flash_image, push_key_update, read_keys
+from hil.flash.client import VERDICTS, flash_image, push_key_update, read_keys
 from hil.flash.fwbuild import build_version
 from hil.flash.uds import TEST_SECURITY_SECRET, BusOptions, security_key, uds_client
 from hil.image import keyupdate, signers
@@ -202,7 +202,9 @@ class Recorder:
 
     def stop(self) -> list[bytes]:
         self.proc.terminate()
-        self.proc.wait(30)
+        tail, _ = self.proc.communicate(timeout=30)
+        assert tail.split() == [b"dropped", b"0"], \
+            f"the request recorder lost frames to its receive buffer: {tail!r}"
         return [bytes.fromhex(ln) for ln in self.out.read_text().split()]
 
 
@@ -311,7 +313,9 @@ def _erase_routine(header: bytes, master: bytes) -> bytes:
             c.start_routine(protocols.load_uds()["routines"]["erase"], header)
             return b"\x71"
         except uexc.NegativeResponseException as e:
-            return bytes([0x7F, 0x31, e.response.code])
+            # the verdict the header check gave, for the assertion's message
+            verdict = c.read_data_by_identifier_first(protocols.load_uds()["dids"]["last_verdict"])
+            return bytes([0x7F, 0x31, e.response.code, int(verdict)])
 
 
 def test_image_signed_by_a_revoked_key_is_refused(drive: Drive, master: bytes, work: Path,
@@ -323,7 +327,8 @@ def test_image_signed_by_a_revoked_key_is_refused(drive: Drive, master: bytes, w
     v3 = img_mod.build(fw["3.0.0"].read_bytes(), "3.0.0", second, rollback_counter=1)
     header = v3.to_bytes()[:img_mod.header_size()]
     # before: the drive trusts the second key (its erase routine takes the header)
-    assert _erase_routine(header, master) == b"\x71"
+    got = _erase_routine(header, master)
+    assert got == b"\x71", (got.hex(), VERDICTS.get(got[-1]))
     upd = keyupdate.make(BOARD, 1, [img_mod.key_id(second.public_key())], root)
     (work / "revoke1.bin").write_bytes(upd)
     out = work / "push.txt"
