@@ -1,6 +1,6 @@
-"""`hil run --drive external`: a drive the harness did not start (the Linux firmware with a
-boot stage, started here on its own at another node id) runs Table 1 through the rig, twice
-(the second time on the bus python-can's configuration file alone names), and is left
+"""`--drive external`: a drive the harness did not start (the Linux firmware with a boot
+stage, started here on its own at another node id) runs the Table 1 suite through a rig file,
+and a Table 1 run on the bus python-can's configuration file alone names, and is left
 disabled; its version and board are in summary.json. The start-up failures have their own
 exit codes: no drive at the node id (31), another board than the rig names (32)."""
 
@@ -62,23 +62,47 @@ def drive(firmware_exe: Path, tmp_path_factory: pytest.TempPathFactory) -> Itera
             fw.wait(timeout=10)
 
 
-def test_table1_on_a_drive_the_harness_did_not_start(drive, tmp_path):
+def _check_run(summary: dict, drive: subprocess.Popen[bytes]) -> None:
+    assert summary["verdict"] == "PASS"
+    assert summary["metadata"]["channel"] == CHANNEL
+    assert summary["metadata"]["drive_version"] == "1.0.0"
+    assert summary["metadata"]["drive_board_id"] == f"0x{BOARDS['linux']:08X}"
+    assert summary["metrics"]["drive_last_state"] == "IDLE"  # left disabled
+    assert summary["metrics"]["drive_counters"]["late"] == 0
+    assert drive.poll() is None  # and still running: the harness does not own it
+
+
+def test_table1_suite_through_a_rig_file_on_a_drive_the_harness_did_not_start(drive,
+                                                                              tmp_path):
+    """Every Table 1 scenario, one after another on the one drive the rig names; each run
+    is a new session for it (ticks from 0 again)."""
+    rig = tmp_path / "bench.toml"
+    rig.write_text(f'[rig]\ninterface = "socketcan"\nchannel = "{CHANNEL}"\nnode_id = {NODE}\n'
+                   'drive = "external"\n')
+    out = tmp_path / "suite"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("CAN_")}
+    env["HOME"] = str(tmp_path)
+    with (tmp_path / "suite.log").open("w") as f:
+        p = subprocess.run([sys.executable, "-m", "hil.cli", "suite", "paper/table1", "--out",
+                            str(out), "--rig", str(rig), "--no-report"], cwd=ROOT, env=env,
+                           stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                           timeout=3600)
+    log = (tmp_path / "suite.log").read_text()
+    assert p.returncode == 0, log
+    assert "suite table1: PASS" in log
+    runs = sorted(out.rglob("summary.json"))
+    assert len(runs) == len(sorted((SCENARIO.parent).glob("ktn*.toml"))) == 9, runs
+    for f in runs:
+        _check_run(json.loads(f.read_text()), drive)
+
+
+def test_table1_run_on_the_bus_the_configuration_file_names(drive, tmp_path):
     canrc = tmp_path / "canrc"
     canrc.mkdir()
     (canrc / ".canrc").write_text(f"[default]\ninterface = socketcan\nchannel = {CHANNEL}\n")
-    # twice: the second run's ticks start at 0 again, a new session for the drive; the
-    # second on the bus python-can's configuration names, no bus option given
-    for name, home, rig in (("run", tmp_path, ("-c", CHANNEL)), ("again", canrc, ())):
-        out = _run(tmp_path / name, home, *rig, "--node-id", str(NODE))
-        assert out.returncode == 0, out.stdout + out.stderr
-        summary = json.loads((tmp_path / name / "summary.json").read_text())
-        assert summary["verdict"] == "PASS"
-        assert summary["metadata"]["channel"] == CHANNEL
-        assert summary["metadata"]["drive_version"] == "1.0.0"
-        assert summary["metadata"]["drive_board_id"] == f"0x{BOARDS['linux']:08X}"
-        assert summary["metrics"]["drive_last_state"] == "IDLE"  # left disabled
-        assert summary["metrics"]["drive_counters"]["late"] == 0
-        assert drive.poll() is None  # and still running: the harness does not own it
+    out = _run(tmp_path / "again", canrc, "--node-id", str(NODE))  # no bus option given
+    assert out.returncode == 0, out.stdout + out.stderr
+    _check_run(json.loads((tmp_path / "again" / "summary.json").read_text()), drive)
 
 
 def test_param_dump_on_the_bus_the_configuration_file_names(drive, tmp_path):
