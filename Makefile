@@ -110,13 +110,13 @@ test-lab: venv firmware
 	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -rs -m lab -p no:cacheprovider tests
 
-# HIL tests run in the VM (where the kernel has vcan too: the two emulated SJA1000 controllers,
+# HIL tests run in the VM, their 20 slowest printed at the end (where the kernel has vcan too: the two emulated SJA1000 controllers,
 # can0 and can1 beside the vcans, are QEMU's; tests/hil/test_emulated_controllers.py).
 test-hil: venv firmware
 	$(PY) -m hil.vcan prepare
 	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.flash.fwbuild 1.0.0 2.0.0 3.0.0 >/dev/null  # flash test images, built here, not under TCG
-	$(PY) -m hil.vcan exec --interfaces 4 --can-controllers 2 -- $(PY) -m pytest -q -rs -m "hil and not lab" -p no:cacheprovider tests
+	$(PY) -m hil.vcan exec --interfaces 4 --can-controllers 2 -- $(PY) -m pytest -q -rs --durations 20 -m "hil and not lab" -p no:cacheprovider tests
 
 # The performance figures (bench/): prints them, writes bench/results.json. `firmware`
 # builds what they run: the firmware, the SIL and lockstep libraries, lockstep_peer.
