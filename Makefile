@@ -110,8 +110,9 @@ test-lab: venv firmware
 	$(PY) -m hil.predictions scenarios
 	$(PY) -m hil.vcan exec --interfaces 4 -- $(PY) -m pytest -q -rs -m lab -p no:cacheprovider tests
 
-# HIL tests run in the VM, their 20 slowest printed at the end (where the kernel has vcan too: the two emulated SJA1000 controllers,
-# can0 and can1 beside the vcans, are QEMU's; tests/hil/test_emulated_controllers.py).
+# HIL tests run in the VM (where the kernel has vcan too: the two emulated SJA1000 controllers,
+# can0 and can1 beside the vcans, are QEMU's; tests/hil/test_emulated_controllers.py); the 20
+# slowest are printed at the end, so that CI's log says where its time went.
 test-hil: venv firmware
 	$(PY) -m hil.vcan prepare
 	$(PY) -m hil.predictions scenarios
