@@ -139,6 +139,10 @@ endif()
 add_executable(can_spool tools/can_spool.c)
 target_link_libraries(can_spool PRIVATE fh_proto)
 
+# the trace writer's per-message work (hil/trace/mcapwrite.py, ctypes); a host tool
+add_library(forcehil_mcapblock SHARED tools/mcap_block.c)
+target_include_directories(forcehil_mcapblock PRIVATE tools)
+
 # tests: not in a production build (they link test keys and test hooks)
 if(FORCEHIL_PRODUCTION)
   return()
@@ -168,6 +172,9 @@ target_compile_definitions(test_drive PRIVATE
 
 fh_test(test_isotp proto/test/test_isotp.c fh_proto fh_port_fake)
 fh_test(test_uds_server proto/test/test_uds_server.c fh_proto fh_port_fake)
+add_library(fh_mcap_block STATIC tools/mcap_block.c)  # the library's code, for its test
+target_include_directories(fh_mcap_block PUBLIC tools)
+fh_test(test_mcap_block tools/test/test_mcap_block.c fh_mcap_block)
 fh_test(test_boot boot/test/test_boot.c fh_boot fh_port_fake fh_port_linux_boot)
 target_compile_definitions(test_boot PRIVATE
   SECURITY_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/../protocols/vectors/security.txt"

@@ -15,7 +15,6 @@ from typing import IO, Any, overload
 
 import numpy as np
 from mcap.opcode import Opcode
-from numpy.lib.stride_tricks import as_strided
 
 from hil.trace.format import (
     BUS_META_NAME,
@@ -52,7 +51,18 @@ from hil.trace.format import (
     frames_topic,
     stamp,
 )
-from hil.trace.mcapwrite import MSG_HEADER, MSG_HEADER_SIZE, McapBlockWriter, record_dtype
+from hil.trace.mcapwrite import (
+    MSG_HEADER,
+    MSG_HEADER_SIZE,
+    MSG_LOG_TIME_AT,
+    MSG_PUBLISH_TIME_AT,
+    FixedPart,
+    McapBlockWriter,
+    Part,
+    SerializedPart,
+    merge_parts,
+    record_dtype,
+)
 from hil.trace.ros1 import (
     FRAME_SCHEMA_TEXT,
     TELEMETRY_DTYPE,
@@ -352,21 +362,20 @@ class RunRecorder:
                                                         / 4))
             self._single(key, at, max(log_ns, f0), None, msg)
 
-        # the records
+        # the records, each built once where it goes
         ch_f, ch_t, ch_tel = self._ch["frames"], self._ch["truth"], self._ch["telemetry"]
-        recs = [self._frame_records(fb, t_f, ch_f), self._truth_records(r, ticks, t_t, ch_t),
-                self._telemetry_records(tel_ticks, tel_vals, t_f, tel_pos, ch_tel)]
-        poss = [pos_f, pos_t, tel_pos + 0.5]
-        parts = [(rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize), chan, times, pos)
-                 for (rec, chan, times), pos in zip(recs, poss, strict=True)]
+        parts: list[Part] = [self._frame_part(fb, t_f, pos_f, ch_f),
+                             self._truth_part(r, ticks, t_t, pos_t, ch_t),
+                             self._telemetry_part(tel_ticks, tel_vals, t_f, tel_pos, ch_tel)]
         if singles:  # of two at one place, the one made first goes first
             singles.sort(key=lambda x: x[0])  # stable; sequences then follow file order
             recs_s = [MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), chan,
                                       self._next_seq(chan), log, pub) + data
                       for _pos, chan, log, pub, data in singles]
-            parts.append((recs_s, np.array([x[1] for x in singles]),
-                          np.array([x[2] for x in singles], np.int64),
-                          np.array([x[0] for x in singles])))
+            parts.append(SerializedPart(b"".join(recs_s), np.array([x[0] for x in singles]),
+                                        np.array([x[1] for x in singles], np.int64),
+                                        np.array([x[2] for x in singles], np.int64),
+                                        np.array([len(b) for b in recs_s], np.int64)))
         self._merge(parts)
         self._block_singles = []
         self._frontier = max(f0, int(bulk_t.max()))
@@ -387,79 +396,53 @@ class RunRecorder:
                                     json.dumps(msg, separators=(",", ":")).encode()))
         self.counts[self._topics[key]] += 1
 
-    def _merge(self, parts: list[tuple[Any, Any, np.ndarray, np.ndarray]]) -> None:
-        """Records of several kinds into one buffer, ordered by place (stable): each part is
-        (records as an (n, width) uint8 array, or a list of bytes; channel(s); log times;
-        places)."""
-        pos = np.concatenate([p[3] for p in parts])
-        size = np.concatenate([np.full(len(p[0]), p[0].shape[1], np.int64)
-                               if isinstance(p[0], np.ndarray) else
-                               np.array([len(b) for b in p[0]], np.int64) for p in parts])
-        chans = np.concatenate([np.broadcast_to(p[1], len(p[0])) for p in parts])
-        times = np.concatenate([p[2] for p in parts])
-        order = np.argsort(pos, kind="stable")
-        size_s = size[order]
-        ends = np.cumsum(size_s)
-        dest = np.empty(len(order), np.int64)
-        dest[order] = ends - size_s  # where each message goes
-        out = np.empty(int(ends[-1]), np.uint8)
-        base = 0
-        for rec, *_ in parts:
-            n = len(rec)
-            if isinstance(rec, np.ndarray):
-                _scatter(out, dest[base:base + n], rec)
-            else:  # the few single messages: grouped by size
-                by_w: dict[int, list[int]] = {}
-                for k, b in enumerate(rec):
-                    by_w.setdefault(len(b), []).append(k)
-                for w, ks in by_w.items():
-                    _scatter(out, dest[base + np.array(ks)], np.frombuffer(
-                        b"".join(rec[k] for k in ks), np.uint8).reshape(len(ks), w))
-            base += n
-        self._emit_block(out, chans[order].astype(np.int64), times[order], size_s)
+    def _merge(self, parts: list[Part]) -> None:
+        """The parts' messages in the file by place (stable); merged in one buffer first
+        only for a tap, which is handed each channel's payloads of the block."""
+        if self.tap is None:
+            self._w.add_parts(parts)
+        else:
+            self._emit_block(*merge_parts(parts))
 
-    def _frame_records(self, fb: FrameBlock, t_f: np.ndarray, ch: int
-                       ) -> tuple[np.ndarray, int, np.ndarray]:
+    def _frame_part(self, fb: FrameBlock, t_f: np.ndarray, pos: np.ndarray, ch: int
+                    ) -> FixedPart:
         n = len(fb)
-        dt = self._frame_dtype
-        rec = np.zeros(n, dtype=record_dtype(dt))
-        h, p = rec["h"], rec["p"]
-        _header(h, ch, dt.itemsize, self._next_seq(ch, n), t_f, fb.wall_ns)
-        p["sec"], p["nsec"] = t_f // 1_000_000_000, t_f % 1_000_000_000
-        p["frame_id_len"], p["frame_id"] = dt["frame_id"].itemsize, self.bus_name.encode()
+        sec, nsec = np.divmod(t_f, 1_000_000_000)
         cid = fb.can_id
-        p["id"] = cid & EFF_MASK
-        p["is_extended"] = (cid & EFF_FLAG) != 0
-        p["is_rtr"] = (cid & RTR_FLAG) != 0
-        p["is_error"] = (cid & ERR_FLAG) != 0
-        p["dlc"], p["data"] = fb.dlc, fb.data
-        return rec, ch, t_f
+        return _fixed_part(record_dtype(self._frame_dtype), ch, self._next_seq(ch, n), pos,
+                           t_f, fb.wall_ns,
+                           {"frame_id_len": len(self.bus_name.encode()),
+                            "frame_id": self.bus_name.encode()},
+                           {"sec": sec, "nsec": nsec, "id": cid & EFF_MASK,
+                            "is_rtr": (cid & RTR_FLAG) != 0,
+                            "is_extended": (cid & EFF_FLAG) != 0,
+                            "is_error": (cid & ERR_FLAG) != 0,
+                            "dlc": fb.dlc, "data": fb.data})
 
-    def _truth_records(self, r: TickRecord, ticks: np.ndarray, t_t: np.ndarray, ch: int
-                       ) -> tuple[np.ndarray, int, np.ndarray]:
+    def _truth_part(self, r: TickRecord, ticks: np.ndarray, t_t: np.ndarray, pos: np.ndarray,
+                    ch: int) -> FixedPart:
         n = len(ticks)
-        rec = np.zeros(n, dtype=record_dtype(TRUTH_DTYPE))
-        h, p = rec["h"], rec["p"]
-        _header(h, ch, TRUTH_DTYPE.itemsize, self._next_seq(ch, n), t_t, t_t)
-        p["tick"], p["t_s"] = ticks, ticks * self.period_s
+        cols: dict[str, np.ndarray] = {"tick": ticks, "t_s": ticks * self.period_s}
         for f in TRUTH_FIELDS:
-            p[f] = np.asarray(getattr(r, f), dtype=np.float64)
-        p["in_contact"] = np.asarray(r.in_contact, dtype=bool)
-        states = r.drive_state if len(r.drive_state) == n else None
-        p["drive_state"] = DRIVE_STATE_UNKNOWN if states is None else np.asarray(states)
-        return rec, ch, t_t
+            cols[f] = np.asarray(getattr(r, f), dtype=np.float64)
+        cols["in_contact"] = np.asarray(r.in_contact, dtype=bool)
+        consts: dict[str, Any] = {}
+        if len(r.drive_state) == n:
+            cols["drive_state"] = np.asarray(r.drive_state)
+        else:
+            consts["drive_state"] = DRIVE_STATE_UNKNOWN
+        return _fixed_part(record_dtype(TRUTH_DTYPE), ch, self._next_seq(ch, n), pos, t_t,
+                           t_t, consts, cols)
 
-    def _telemetry_records(self, ticks: np.ndarray, vals: np.ndarray, t_f: np.ndarray,
-                           at: np.ndarray, ch: int) -> tuple[np.ndarray, int, np.ndarray]:
+    def _telemetry_part(self, ticks: np.ndarray, vals: np.ndarray, t_f: np.ndarray,
+                        at: np.ndarray, ch: int) -> FixedPart:
         n = len(ticks)
-        rec = np.zeros(n, dtype=record_dtype(TELEMETRY_DTYPE))
         times = t_f[at.astype(np.int64)] if n else np.zeros(0, np.int64)
-        h, p = rec["h"], rec["p"]
-        _header(h, ch, TELEMETRY_DTYPE.itemsize, self._next_seq(ch, n), times, times)
-        p["tick"], p["t_s"] = ticks, ticks * self.period_s
+        cols = {"tick": ticks, "t_s": ticks * self.period_s}
         for k, f in enumerate(TELEMETRY_FIELDS):
-            p[f] = vals[:, k]
-        return rec, ch, times
+            cols[f] = vals[:, k]
+        return _fixed_part(record_dtype(TELEMETRY_DTYPE), ch, self._next_seq(ch, n), at + 0.5,
+                           times, times, {}, cols)
 
     def _telemetry(self, fb: FrameBlock, t_f: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -608,18 +591,6 @@ class RunRecorder:
                               self.counters, self.bus)
 
 
-def _scatter(out: np.ndarray, dest: np.ndarray, rec: np.ndarray) -> None:
-    """Row i of ``rec`` (n, w) to out[dest[i]:dest[i] + w]: out seen as overlapping w-byte
-    records, one at every byte, so a record lands at any offset by one fancy index per
-    message (not one per byte)."""
-    n, w = rec.shape
-    if n == 0:
-        return
-    at = as_strided(out, shape=(len(out) - w + 1, w), strides=(1, 1),
-                    writeable=True).view(f"V{w}")[:, 0]
-    at[dest] = np.ascontiguousarray(rec).view(f"V{w}")[:, 0]
-
-
 def _counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The distinct values of ``a`` and how often each occurs (sorting: numpy's hashing
     unique is slower on a million ids)."""
@@ -630,11 +601,23 @@ def _counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return s[start], np.diff(np.append(start, len(s)))
 
 
-def _header(h: np.ndarray, ch: int, payload: int, seq0: int, log: np.ndarray,
-            pub: np.ndarray) -> None:
-    h["op"], h["len"], h["channel_id"] = Opcode.MESSAGE, 22 + payload, ch
-    h["sequence"] = seq0 + np.arange(len(h))
-    h["log_time"], h["publish_time"] = log, pub
+def _fixed_part(rdt: np.dtype, ch: int, seq0: int, pos: np.ndarray, log: np.ndarray,
+                pub: np.ndarray, consts: dict[str, Any], cols: dict[str, np.ndarray]
+                ) -> FixedPart:
+    """Message records of layout ``rdt`` (record_dtype): the payload fields in ``consts``
+    the same for all, those in ``cols`` one value per message (cast to the field's type)."""
+    tmpl = np.zeros(1, rdt)
+    payload = rdt["p"]
+    h = tmpl["h"]
+    h["op"], h["len"], h["channel_id"] = Opcode.MESSAGE, 22 + payload.itemsize, ch
+    for k, v in consts.items():
+        tmpl["p"][k] = v
+    fields = [(MSG_LOG_TIME_AT, np.ascontiguousarray(log, "<u8")),
+              (MSG_PUBLISH_TIME_AT, np.ascontiguousarray(pub, "<u8"))]
+    for k, v in cols.items():
+        fdt, off = payload.fields[k][:2]
+        fields.append((MSG_HEADER_SIZE + off, np.ascontiguousarray(v, fdt.base)))
+    return FixedPart(tmpl.tobytes(), fields, pos, ch, log, seq0)
 
 
 def rows_of(r: TickRecord, a: int, b: int) -> TickRecord:

@@ -12,10 +12,17 @@ keeps them, as `hil trace recover` needs.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
 import struct
+import sys
 import zlib
-from collections import defaultdict
-from typing import IO
+from collections import defaultdict, deque
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, ClassVar
 
 import numpy as np
 from mcap.data_stream import RecordBuilder
@@ -34,15 +41,20 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from numpy.lib.stride_tricks import as_strided
 
 MAGIC = b"\x89MCAP0\r\n"
 MSG_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 MSG_HEADER_SIZE = MSG_HEADER.size  # 31
+MSG_LOG_TIME_AT, MSG_PUBLISH_TIME_AT = 15, 23  # offsets in the header
 # the same header as a numpy record, to serialize a block of messages in one go
 MSG_HEADER_DTYPE = np.dtype([("op", "u1"), ("len", "<u8"), ("channel_id", "<u2"),
                              ("sequence", "<u4"), ("log_time", "<u8"),
                              ("publish_time", "<u8")])
 assert MSG_HEADER_DTYPE.itemsize == MSG_HEADER_SIZE
+# chunks waiting for the writer's thread, at most (some 1 MiB each, held until written)
+MAX_PENDING_CHUNKS = 8
+CHUNK_SLACK = 64 * 1024  # room past chunk_size: the message that reaches it goes in whole
 _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 
 
@@ -53,15 +65,177 @@ def record_dtype(payload: np.dtype) -> np.dtype:
                      "itemsize": MSG_HEADER_SIZE + payload.itemsize})
 
 
-class McapBlockWriter:
-    """Writes one MCAP file; ``chunk_size`` bounds a chunk's uncompressed bytes."""
+@dataclass
+class FixedPart:
+    """Messages of one channel and one fixed layout, built as they are written: the
+    template record (header and payload: the constant fields), and per message the fields
+    that vary as ``fields`` (offset in the record, contiguous column of the field's
+    type). Message i's sequence is ``seq0`` + i; ``pos``, its place, does not decrease."""
 
-    def __init__(self, f: IO[bytes], *, library: str, chunk_size: int, zstd_level: int) -> None:
+    template: bytes
+    fields: list[tuple[int, np.ndarray]]
+    pos: np.ndarray
+    channel: int
+    log_time: np.ndarray
+    seq0: int
+
+    def __len__(self) -> int:
+        return len(self.pos)
+
+    def records(self) -> np.ndarray:
+        """The records as rows of bytes (the writer without its library builds them so)."""
+        n, w = len(self.pos), len(self.template)
+        rec = np.empty((n, w), np.uint8)
+        rec[:] = np.frombuffer(self.template, np.uint8)
+        rec[:, 11:15] = (self.seq0 + np.arange(n, dtype=np.uint32)).view(np.uint8).reshape(n, 4)
+        for off, col in self.fields:
+            b = col.view(np.uint8).reshape(n, -1)
+            rec[:, off:off + b.shape[1]] = b
+        return rec
+
+
+@dataclass
+class SerializedPart:
+    """Message records already serialized (``records``, back to back), in place order."""
+
+    records: bytes
+    pos: np.ndarray
+    channels: np.ndarray
+    log_time: np.ndarray
+    sizes: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.pos)
+
+
+Part = FixedPart | SerializedPart
+
+
+def merge_parts(parts: list[Part]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The parts' records merged by place (stable: a tie goes to the earlier part) into
+    one buffer: (buffer, channel, log time and size per message), in numpy."""
+    parts = [p for p in parts if len(p)]
+    pos = np.concatenate([p.pos for p in parts])
+    size = np.concatenate([np.full(len(p), len(p.template), np.int64)
+                           if isinstance(p, FixedPart) else p.sizes for p in parts])
+    chans = np.concatenate([np.full(len(p), p.channel, np.int64) if isinstance(p, FixedPart)
+                            else p.channels for p in parts])
+    times = np.concatenate([p.log_time for p in parts]).astype(np.int64)
+    order = np.argsort(pos, kind="stable")
+    size_s = size[order]
+    ends = np.cumsum(size_s)
+    dest = np.empty(len(order), np.int64)
+    dest[order] = ends - size_s  # where each message goes
+    out = np.empty(int(ends[-1]) if len(ends) else 0, np.uint8)
+    base = 0
+    for p in parts:
+        n = len(p)
+        if isinstance(p, FixedPart):
+            _scatter(out, dest[base:base + n], p.records())
+        else:  # the few serialized ones: grouped by size
+            starts = np.cumsum(p.sizes) - p.sizes
+            buf = np.frombuffer(p.records, np.uint8)
+            for w in np.unique(p.sizes).tolist():
+                ks = np.flatnonzero(p.sizes == w)
+                rows = as_strided(buf, shape=(len(buf) - w + 1, w), strides=(1, 1))[starts[ks]]
+                _scatter(out, dest[base + ks], rows)
+        base += n
+    return out, chans[order], times[order], size_s
+
+
+def _scatter(out: np.ndarray, dest: np.ndarray, rec: np.ndarray) -> None:
+    """Row i of ``rec`` (n, w) to out[dest[i]:dest[i] + w]: out seen as overlapping w-byte
+    records, one at every byte, so a record lands at any offset by one fancy index per
+    message (not one per byte)."""
+    n, w = rec.shape
+    if n == 0:
+        return
+    at = as_strided(out, shape=(len(out) - w + 1, w), strides=(1, 1),
+                    writeable=True).view(f"V{w}")[:, 0]
+    at[dest] = np.ascontiguousarray(rec).view(f"V{w}")[:, 0]
+
+
+# -- the library (firmware_c/tools/mcap_block.c) ------------------------------------------
+LIB_ENV = "FORCEHIL_MCAPBLOCK_LIB"
+LIB_NAME = "libforcehil_mcapblock.so"
+LIB_TARGET = "forcehil_mcapblock"
+ABI_VERSION = 1
+MB_DONE, MB_FULL, MB_NO_ROOM, MB_BAD_RECORD = range(4)
+_u32, _u64, _vp = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_void_p
+
+
+class _Field(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [("src", _vp), ("width", _u32),
+                                                 ("offset", _u32)]
+
+
+class _Part(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [
+        ("records", _vp), ("tmpl", _vp), ("fields", ctypes.POINTER(_Field)), ("pos", _vp),
+        ("n", _u64), ("next", _u64), ("at", _u64), ("nbytes", _u64), ("size", _u32),
+        ("n_fields", _u32), ("seq0", _u32), ("pad_", _u32)]
+
+
+class _Chunk(ctypes.Structure):
+    _fields_: ClassVar[list[tuple[str, Any]]] = [
+        ("buf", _vp), ("cap", _u64), ("used", _u64), ("target", _u64),
+        ("entry_channel", _vp), ("entry_time", _vp), ("entry_offset", _vp),
+        ("entries_cap", _u64), ("n_entries", _u64)]
+
+
+_LIB: list[ctypes.CDLL | None] = []  # [] until looked for, then [the library or None]
+
+
+def native_library() -> ctypes.CDLL | None:
+    """The library, built with the firmware (and by a SIL run); None where it is not
+    built and cannot be: the writer then builds the records with numpy."""
+    if _LIB:
+        return _LIB[0]
+    lib = None
+    env = os.environ.get(LIB_ENV)
+    if sys.byteorder == "little":  # the library writes its fields as the host stores them
+        from hil.errors import EnvironmentProblemError
+        from hil.firmware import BUILD_DIR, cmake_build
+
+        path = Path(env) if env else BUILD_DIR / LIB_NAME
+        if not env and not path.is_file() and os.environ.get("FORCEHIL_IN_VM") != "1":
+            with contextlib.suppress(EnvironmentProblemError):
+                cmake_build(BUILD_DIR, LIB_TARGET, what="trace writer library")
+        if path.is_file():
+            lib = ctypes.CDLL(str(path))
+            sizes = [ctypes.sizeof(t) for t in (_Field, _Part, _Chunk)]
+            if lib.mb_abi_version() != ABI_VERSION or [lib.mb_sizes(i)
+                                                       for i in range(3)] != sizes:
+                raise EnvironmentProblemError(f"{path}: ABI mismatch with "
+                                              "hil/trace/mcapwrite.py (rebuild: `make firmware`)")
+            lib.mb_fill.argtypes = [ctypes.POINTER(_Part), _u32, ctypes.POINTER(_Chunk)]
+            lib.mb_fill.restype = ctypes.c_int32
+    _LIB.append(lib)
+    return lib
+
+
+def _addr(a: np.ndarray | bytes) -> int:
+    if isinstance(a, bytes):
+        return ctypes.cast(ctypes.c_char_p(a), ctypes.c_void_p).value or 0
+    assert a.flags.c_contiguous
+    return int(a.ctypes.data)
+
+
+class McapBlockWriter:
+    """Writes one MCAP file; ``chunk_size`` bounds a chunk's uncompressed bytes (a chunk is
+    cut after the message that reaches it). ``native`` False: without the C library."""
+
+    def __init__(self, f: IO[bytes], *, library: str, chunk_size: int, zstd_level: int,
+                 threaded: bool = True, native: bool = True) -> None:
         import zstandard
 
         self._f = f
         self.chunk_size = chunk_size
-        self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+        self._compression = "zstd"
+        self._compress = zstandard.ZstdCompressor(level=zstd_level).compress
+        self._pool = ThreadPoolExecutor(1, "mcap-chunks") if threaded else None
+        self._pending: deque[Future[None]] = deque()
+        self._lib = native_library() if native else None
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._counts: dict[int, int] = defaultdict(int)
@@ -71,16 +245,23 @@ class McapBlockWriter:
         self._n_messages = 0
         self._t0: int | None = None
         self._t1 = 0
-        self._pieces: list[bytes | np.ndarray] = []
-        self._size = 0
-        self._idx_cid: list[np.ndarray] = []
-        self._idx_time: list[np.ndarray] = []
-        self._idx_off: list[np.ndarray] = []
-        self._single: list[tuple[int, int, int]] = []  # channel, log time, offset
+        # the chunk being filled: its bytes, and per message its index entry
+        self._buf = np.empty(0, np.uint8)
+        self._used = 0
+        self._e_chan = np.empty(0, np.uint16)
+        self._e_time = np.empty(0, np.uint64)
+        self._e_off = np.empty(0, np.uint64)
+        self._n_ent = 0
+        self._new_chunk(chunk_size + CHUNK_SLACK)
         f.write(MAGIC)
         self._write(Header(profile="", library=library))
 
+    @property
+    def native(self) -> bool:
+        return self._lib is not None
+
     def _write(self, rec: object) -> int:
+        self._drain()
         b = RecordBuilder()
         rec.write(b)  # type: ignore[attr-defined]
         data = b.end()
@@ -115,18 +296,54 @@ class McapBlockWriter:
         self._t0 = t0 if self._t0 is None else min(self._t0, t0)
         self._t1 = max(self._t1, t1)
 
+    def _new_chunk(self, cap: int) -> None:
+        """An empty chunk buffer (the last one went to the writer's thread), or a larger
+        one holding what the chunk has so far."""
+        buf = np.empty(cap, np.uint8)
+        buf[:self._used] = self._buf[:self._used]
+        self._buf = buf
+        n_ent = cap // MSG_HEADER_SIZE + 1  # a record is at least a header
+        for name in ("_e_chan", "_e_time", "_e_off"):
+            old = getattr(self, name)
+            new = np.empty(n_ent, old.dtype)
+            new[:self._n_ent] = old[:self._n_ent]
+            setattr(self, name, new)
+
+    def _room(self, size: int) -> None:
+        if self._used + size > len(self._buf):
+            self._new_chunk(max(2 * len(self._buf), self._used + size))
+
+    def _put(self, data: np.ndarray | bytes, chans: np.ndarray | int,
+             times: np.ndarray | int, offs: np.ndarray | int) -> None:
+        """Records (data) into the chunk; their channels, log times and offsets in data."""
+        n = len(data)
+        self._room(n)
+        self._buf[self._used:self._used + n] = np.frombuffer(data, np.uint8) \
+            if isinstance(data, bytes) else data
+        k = self._n_ent
+        m = 1 if isinstance(offs, int) else len(offs)
+        self._e_chan[k:k + m], self._e_time[k:k + m] = chans, times
+        self._e_off[k:k + m] = np.asarray(offs) + self._used
+        self._n_ent += m
+        self._used += n
+
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int) -> None:
         rec = MSG_HEADER.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time,
                               publish_time) + data
-        self._single.append((channel_id, log_time, self._size))
-        self._pieces.append(rec)
-        self._size += len(rec)
+        self._put(rec, channel_id, log_time, 0)
         self._counts[channel_id] += 1
         self._n_messages += 1
         self._times(log_time, log_time)
-        if self._size >= self.chunk_size:
+        if self._used >= self.chunk_size:
             self._flush_chunk()
+
+    def _account(self, channel_ids: np.ndarray, t0: int, t1: int) -> None:
+        for c, k in enumerate(np.bincount(channel_ids).tolist()):
+            if k:
+                self._counts[c] += k
+        self._n_messages += len(channel_ids)
+        self._times(t0, t1)
 
     def add_records(self, buf: np.ndarray, channel_ids: np.ndarray, log_times: np.ndarray,
                     sizes: np.ndarray) -> None:
@@ -137,80 +354,149 @@ class McapBlockWriter:
             return
         ends = np.cumsum(sizes, dtype=np.int64)
         starts = ends - sizes
-        for c, k in enumerate(np.bincount(channel_ids).tolist()):
-            if k:
-                self._counts[c] += k
-        self._n_messages += n
-        self._times(int(log_times.min()), int(log_times.max()))
+        self._account(channel_ids, int(log_times.min()), int(log_times.max()))
         i = 0
         while i < n:
-            room = self.chunk_size - self._size
+            room = self.chunk_size - self._used
             # messages i..j-1 fill the chunk in progress (at least one message)
             j = int(np.searchsorted(ends, starts[i] + room, side="right"))
             j = max(j, i + 1)
             a, b = int(starts[i]), int(ends[j - 1])
-            self._pieces.append(buf[a:b])
-            self._idx_cid.append(channel_ids[i:j])
-            self._idx_time.append(log_times[i:j])
-            self._idx_off.append(starts[i:j] - a + self._size)
-            self._size += b - a
+            self._put(buf[a:b], channel_ids[i:j], log_times[i:j], starts[i:j] - a)
             i = j
-            if self._size >= self.chunk_size:
+            if self._used >= self.chunk_size:
                 self._flush_chunk()
 
-    def _flush_chunk(self) -> None:
-        if not self._pieces:
+    def add_parts(self, parts: list[Part]) -> None:
+        """The messages of ``parts`` merged by place (a tie goes to the earlier part), each
+        record built once, in the chunk (by the library, or merge_parts and add_records)."""
+        parts = [p for p in parts if len(p)]
+        if not parts:
             return
-        if self._single:
-            s = np.array(self._single, dtype=np.int64).reshape(-1, 3)
-            self._idx_cid.append(s[:, 0])
-            self._idx_time.append(s[:, 1])
-            self._idx_off.append(s[:, 2])
-        cids = np.concatenate(self._idx_cid).astype(np.int64)
-        times = np.concatenate(self._idx_time).astype(np.int64)
-        offs = np.concatenate(self._idx_off).astype(np.int64)
-        order = np.argsort(offs, kind="stable")  # file order (singles were appended last)
-        cids, times, offs = cids[order], times[order], offs[order]
-        p0 = self._pieces[0]
-        # a chunk cut from one block is a slice of it: compress and check it in place
-        data: bytes | memoryview = (memoryview(p0) if len(self._pieces) == 1
-                                    and isinstance(p0, np.ndarray) else
-                                    b"".join(p if isinstance(p, bytes) else p.tobytes()
-                                             for p in self._pieces))
-        packed = self._zstd.compress(data)
-        t0, t1 = int(times.min()), int(times.max())
-        start = self._f.tell()
-        head = struct.pack("<QQQI", t0, t1, len(data), zlib.crc32(data)) + \
-            struct.pack("<I", 4) + b"zstd" + struct.pack("<Q", len(packed))
-        self._f.write(struct.pack("<BQ", Opcode.CHUNK, len(head) + len(packed)))
-        self._f.write(head)
-        self._f.write(packed)
-        chunk_len = self._f.tell() - start
-        index_start = self._f.tell()
-        offsets: dict[int, int] = {}
+        for p in parts:
+            if len(p) > 1 and not bool(np.all(p.pos[1:] >= p.pos[:-1])):
+                raise ValueError("a part's places decrease")
+        lib = self._lib
+        if lib is None:
+            self.add_records(*merge_parts(parts))
+            return
+        self._account(np.concatenate([np.full(len(p), p.channel) if isinstance(p, FixedPart)
+                                      else p.channels for p in parts]),
+                      min(int(p.log_time.min()) for p in parts),
+                      max(int(p.log_time.max()) for p in parts))
+        keep: list[object] = []  # what the structures point into, alive while they are used
+        cparts = (_Part * len(parts))()
+        for cp, p in zip(cparts, parts, strict=True):
+            pos = np.ascontiguousarray(p.pos, np.float64)
+            keep.append(pos)
+            cp.pos, cp.n = _addr(pos), len(p)
+            if isinstance(p, FixedPart):
+                fields = (_Field * len(p.fields))()
+                for cf, (off, col) in zip(fields, p.fields, strict=True):
+                    col = np.ascontiguousarray(col)
+                    keep.append(col)
+                    cf.src, cf.width, cf.offset = _addr(col), col.nbytes // len(col), off
+                keep += [fields, p.template]
+                cp.tmpl, cp.size, cp.seq0 = _addr(p.template), len(p.template), p.seq0
+                cp.fields, cp.n_fields = fields, len(p.fields)
+            else:
+                keep.append(p.records)
+                cp.records, cp.nbytes = _addr(p.records), len(p.records)
+        c = _Chunk(target=self.chunk_size)
+        while True:
+            c.buf, c.cap, c.used = _addr(self._buf), len(self._buf), self._used
+            c.entry_channel, c.entry_time = _addr(self._e_chan), _addr(self._e_time)
+            c.entry_offset, c.entries_cap = _addr(self._e_off), len(self._e_off)
+            c.n_entries = self._n_ent
+            status = lib.mb_fill(cparts, len(parts), ctypes.byref(c))
+            self._used, self._n_ent = int(c.used), int(c.n_entries)
+            if status == MB_DONE:
+                break
+            if status == MB_FULL:
+                self._flush_chunk()
+            elif status == MB_NO_ROOM:
+                self._new_chunk(2 * len(self._buf))
+            else:
+                raise ValueError(f"mb_fill: a serialized record is malformed ({status})")
+        del keep
+
+    def _flush_chunk(self) -> None:
+        if not self._used:
+            return
+        n = self._n_ent
+        cids, times, offs = self._e_chan[:n], self._e_time[:n], self._e_off[:n]
+        data = self._buf[:self._used]
+        # the message indexes, one per channel in channel order: one stable (radix) sort
         by_channel = np.argsort(cids, kind="stable")
-        uniq, first = np.unique(cids[by_channel], return_index=True)
-        bounds = [*first.tolist(), len(cids)]
-        for u, a, b in zip(uniq.tolist(), bounds[:-1], bounds[1:], strict=True):
-            sel = by_channel[a:b]
-            entries = np.empty(len(sel), dtype=_INDEX_ENTRY)
-            entries["log_time"], entries["offset"] = times[sel], offs[sel]
-            body = entries.tobytes()
-            offsets[u] = self._f.tell()
-            self._f.write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), u,
-                                      len(body)))
-            self._f.write(body)
+        entries = np.empty(n, dtype=_INDEX_ENTRY)
+        entries["log_time"], entries["offset"] = times[by_channel], offs[by_channel]
+        counts = np.bincount(cids)
+        index: list[tuple[int, bytes]] = []
+        a = 0
+        for u in np.flatnonzero(counts).tolist():
+            b = a + int(counts[u])
+            index.append((u, entries[a:b].tobytes()))
+            a = b
+        t0, t1 = int(times.min()), int(times.max())
+        self._used = self._n_ent = 0
+        self._new_chunk(self.chunk_size + CHUNK_SLACK)  # data is the writer thread's now
+        self._submit(data, t0, t1, index)
+
+    def _submit(self, data: bytes | np.ndarray, t0: int, t1: int,
+                index: list[tuple[int, bytes]]) -> None:
+        """The chunk's checksum, compression and writing go to the writer's thread (zstd
+        and zlib release the GIL), so that they run beside the next block's records."""
+        if self._pool is None:
+            self._write_chunk(data, t0, t1, index)
+            return
+        while len(self._pending) >= MAX_PENDING_CHUNKS:  # bounds the memory held
+            self._pending.popleft().result()
+        self._pending.append(self._pool.submit(self._write_chunk, data, t0, t1, index))
+
+    def _drain(self) -> None:
+        """Every chunk submitted is in the file (before any other record is written)."""
+        while self._pending:
+            self._pending.popleft().result()
+
+    def _write_chunk(self, data: bytes | np.ndarray, t0: int, t1: int,
+                     index: list[tuple[int, bytes]]) -> None:
+        packed = self._compress(data)
+        size = len(data) if isinstance(data, bytes) else data.nbytes
+        f = self._f
+        start = f.tell()
+        head = struct.pack("<QQQI", t0, t1, size, zlib.crc32(data)) + \
+            struct.pack("<I", len(self._compression)) + self._compression.encode() + \
+            struct.pack("<Q", len(packed))
+        f.write(struct.pack("<BQ", Opcode.CHUNK, len(head) + len(packed)))
+        f.write(head)
+        f.write(packed)
+        chunk_len = f.tell() - start
+        index_start = f.tell()
+        offsets: dict[int, int] = {}
+        for u, body in index:
+            offsets[u] = f.tell()
+            f.write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), u, len(body)))
+            f.write(body)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=start,
             chunk_length=chunk_len, message_index_offsets=offsets,
-            message_index_length=self._f.tell() - index_start, compression="zstd",
-            compressed_size=len(packed), uncompressed_size=len(data)))
-        self._pieces, self._size, self._single = [], 0, []
-        self._idx_cid, self._idx_time, self._idx_off = [], [], []
+            message_index_length=f.tell() - index_start, compression=self._compression,
+            compressed_size=len(packed), uncompressed_size=size))
 
     def flush(self) -> None:
         self._flush_chunk()
+        self._drain()
         self._f.flush()
+
+    def close(self) -> None:
+        """The chunks submitted written, the writer's thread ended (finish() does it; call it
+        when a run ends without finish)."""
+        try:
+            self._drain()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown()
+                self._pool = None
 
     # -- the rest ----------------------------------------------------------------------
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -218,6 +504,7 @@ class McapBlockWriter:
         b = RecordBuilder()
         Metadata(name=name, metadata=data).write(b)
         rec = b.end()
+        self._drain()
         self._metadata_indexes.append(MetadataIndex(offset=self._f.tell(), length=len(rec),
                                                     name=name))
         self._f.write(rec)
@@ -229,6 +516,7 @@ class McapBlockWriter:
         Attachment(create_time=create_time, log_time=log_time, name=name,
                    media_type=media_type, data=data).write(b)
         rec = b.end()
+        self._drain()
         self._attachment_indexes.append(AttachmentIndex(
             offset=self._f.tell(), length=len(rec), create_time=create_time,
             log_time=log_time, data_size=len(data), name=name, media_type=media_type))
@@ -236,6 +524,7 @@ class McapBlockWriter:
 
     def finish(self) -> None:
         self._flush_chunk()
+        self.close()
         self._write(DataEnd(data_section_crc=0))
         summary_start = self._f.tell()
         offsets: list[SummaryOffset] = []
