@@ -430,15 +430,16 @@ def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> np.ndarray:
             continue
         raw = np.rint((np.asarray(v, dtype=float) - s.offset) / s.scale).astype(np.int64)
         word |= (raw.astype(np.uint64) & np.uint64(s.mask)) << np.uint64(s.start)
+    out = word.astype("<u8").view(np.uint8).reshape(n, 8)
     if codec.e2e is not None:  # the E2E CRC, as MessageCodec.encode sets it
         table = np.asarray(crc_table(), dtype=np.uint8)
         reg = np.full(n, crc_state(codec.can_id), dtype=np.uint8)
         for i in range(codec.length):
             if i != codec.e2e.crc_byte:
-                reg = table[reg ^ ((word >> np.uint64(8 * i)) & np.uint64(0xFF)).astype(np.uint8)]
+                reg = table[reg ^ out[:, i]]
         reg ^= np.uint8(load_e2e()["crc"]["xorout"])
-        word |= reg.astype(np.uint64) << np.uint64(8 * codec.e2e.crc_byte)
-    return word.astype("<u8").view(np.uint8).reshape(n, 8)
+        out[:, codec.e2e.crc_byte] |= reg
+    return out
 
 
 # a frame's place among those of its tick, in the order a lockstep run sees them
@@ -470,6 +471,7 @@ def synth_frame_blocks(scn: Scenario, res: SilResult, wall0_ns: int
     s_codec, a_codec = MessageCodec("SENSOR", node), MessageCodec("ACTUATION", node)
     tf_codec, tc_codec = MessageCodec("TELEMETRY_FORCE"), MessageCodec("TELEMETRY_CTRL")
     status_codec, counters_codec = MessageCodec("STATUS"), MessageCodec("STATUS_COUNTERS")
+    counters = counters_codec.encode({"late": 0, "missing": 0, "malformed": 0})  # SIL has none
     i_sat = float(scn.firmware["i_max_a"]) - 1e-7
     version = _fw_version()
     heartbeat = [0]
@@ -491,8 +493,7 @@ def synth_frame_blocks(scn: Scenario, res: SilResult, wall0_ns: int
                                      "tick_lo": tick & 0xFFFF})
             heartbeat[0] += 1
             rare.append((k, place, ids["STATUS"], d, RX))
-            rare.append((k, place, ids["STATUS_COUNTERS"],
-                         counters_codec.encode({"late": 0, "missing": 0, "malformed": 0}), RX))
+            rare.append((k, place, ids["STATUS_COUNTERS"], counters, RX))
 
         ticks = np.arange(a, b)
         pos_raw_m = np.rint(c[ENC, a:b] / 1e-11) * 1e-11
@@ -544,24 +545,26 @@ def synth_frame_blocks(scn: Scenario, res: SilResult, wall0_ns: int
 def _merge_frames(scn: Scenario, wall0_ns: int, rare: list[tuple[int, int, int, bytes, int]],
                   parts: list[tuple[np.ndarray, int, int, np.ndarray, int]]) -> FrameBlock:
     """The per-tick columns and the rare frames in one block, by (tick, place)."""
+    lens = [len(p[0]) for p in parts] + [len(rare)]
     k_all = np.concatenate([p[0] for p in parts] + [np.array([r[0] for r in rare],
                                                              dtype=np.int64)])
-    place = np.concatenate([np.full(len(p[0]), p[1]) for p in parts]
-                           + [np.array([r[1] for r in rare], dtype=np.int64)])
-    cid = np.concatenate([np.full(len(p[0]), p[2]) for p in parts]
-                         + [np.array([r[2] for r in rare], dtype=np.int64)])
-    data = np.concatenate([p[3] for p in parts] + [np.frombuffer(
-        b"".join(r[3].ljust(8, b"\0") for r in rare), np.uint8).reshape(-1, 8)])
-    dlc = np.concatenate([np.full(len(p[0]), 8) for p in parts]
-                         + [np.array([len(r[3]) for r in rare], dtype=np.int64)])
-    direction = np.concatenate([np.full(len(p[0]), p[4]) for p in parts]
-                               + [np.array([r[4] for r in rare], dtype=np.int64)]
-                               ).astype(np.uint8)
-    order = np.lexsort((place, k_all))  # stable: the rare ones of one place keep their order
+    place = np.repeat(np.array([p[1] for p in parts] + [0]), lens)
+    place[len(place) - len(rare):] = [r[1] for r in rare]
+    cid = np.repeat(np.array([p[2] for p in parts] + [0], np.int64), lens)
+    cid[len(cid) - len(rare):] = [r[2] for r in rare]
+    dlc = np.repeat(np.array([8] * len(parts) + [0], np.int64), lens)
+    dlc[len(dlc) - len(rare):] = [len(r[3]) for r in rare]
+    direction = np.repeat(np.array([p[4] for p in parts] + [0], np.uint8), lens)
+    direction[len(direction) - len(rare):] = [r[4] for r in rare]
+    # the data as one 8-byte word a frame: moved by one index each, not eight
+    data = np.concatenate([p[3].view("<u8").reshape(-1) for p in parts] + [np.frombuffer(
+        b"".join(r[3].ljust(8, b"\0") for r in rare), "<u8")])
+    # by tick, then place (< 8); stable: the rare ones of one place keep their order
+    order = np.argsort(k_all * 8 + place, kind="stable")
     k_all = k_all[order]
     wall = wall0_ns + np.rint(k_all * (scn.period_s * 1e9)).astype(np.int64)
-    return FrameBlock(k_all.astype(np.int64), wall, cid[order].astype(np.int64),
-                      dlc[order].astype(np.int64), data[order], direction[order])
+    return FrameBlock(k_all, wall, cid[order], dlc[order],
+                      data[order].view(np.uint8).reshape(-1, 8), direction[order])
 
 
 def _fw_version() -> tuple[int, int, int]:

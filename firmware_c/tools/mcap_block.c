@@ -114,3 +114,37 @@ int32_t mb_fill(struct mb_part *parts, uint32_t n_parts, struct mb_chunk *c)
         c->used += size;
     }
 }
+
+static void store_u64(uint8_t *p, uint64_t v) { memcpy(p, &v, sizeof v); }
+
+uint64_t mb_index(const struct mb_chunk *c, uint64_t *count, uint32_t n_count, uint8_t *out)
+{
+    uint64_t *cursor = count + n_count;
+    memset(count, 0, 2 * (uint64_t)n_count * sizeof *count);
+    for (uint64_t e = 0; e < c->n_entries; e++) {
+        if (c->entry_channel[e] >= n_count)
+            return UINT64_MAX;
+        count[c->entry_channel[e]]++;
+    }
+    uint64_t at = 0;
+    for (uint32_t ch = 0; ch < n_count; ch++) {
+        if (count[ch] == 0)
+            continue;
+        uint64_t bytes = MB_INDEX_ENTRY_SIZE * count[ch];
+        uint16_t id = (uint16_t)ch;
+        uint32_t array_len = (uint32_t)bytes;
+        out[at] = MB_OP_MESSAGE_INDEX;
+        store_u64(out + at + 1, 2 + 4 + bytes);
+        memcpy(out + at + 9, &id, sizeof id);
+        memcpy(out + at + 11, &array_len, sizeof array_len);
+        cursor[ch] = at + MB_INDEX_HEADER_SIZE;
+        at += MB_INDEX_HEADER_SIZE + bytes;
+    }
+    for (uint64_t e = 0; e < c->n_entries; e++) { /* file order within a channel */
+        uint64_t *cur = &cursor[c->entry_channel[e]];
+        store_u64(out + *cur, c->entry_time[e]);
+        store_u64(out + *cur + 8, c->entry_offset[e]);
+        *cur += MB_INDEX_ENTRY_SIZE;
+    }
+    return at;
+}

@@ -49,4 +49,13 @@ int32_t mb_sizes(int32_t which); /* sizeof mb_field, mb_part, mb_chunk for 0, 1,
  * parts are done (MB_DONE) or the next one does not fit (MB_NO_ROOM); resumable. */
 int32_t mb_fill(struct mb_part *parts, uint32_t n_parts, struct mb_chunk *c);
 
+#define MB_OP_MESSAGE_INDEX 0x07
+#define MB_INDEX_HEADER_SIZE 15 /* opcode, record length, channel id, array length */
+#define MB_INDEX_ENTRY_SIZE 16  /* log time, offset in the chunk */
+/* The message index records of chunk c into out (MB_INDEX_HEADER_SIZE per channel it has
+ * and MB_INDEX_ENTRY_SIZE per message), one per channel in channel order, the entries in
+ * file order; count (2 * n_count, scratch) ends with channel k's entries at k. Returns
+ * the bytes written, UINT64_MAX for a channel id not below n_count. */
+uint64_t mb_index(const struct mb_chunk *c, uint64_t *count, uint32_t n_count, uint8_t *out);
+
 #endif

@@ -346,13 +346,15 @@ class RunRecorder:
             if cid not in self._tel_ids:
                 self._decoded_block(cid, fb, t_f)
 
-        # pending events and log lines up to the block's last time
-        bulk_pos = np.concatenate([pos_f, pos_t])
-        bulk_t = np.concatenate([t_f, t_t])
-        o = np.argsort(bulk_pos, kind="stable")
-        bulk_pos, bulk_t = bulk_pos[o], bulk_t[o]
-        last = int(bulk_t[-1])
+        # pending events and log lines up to the block's last time (that of the message
+        # placed last: a frame and a truth never share a place)
+        last = int(t_f[-1] if nt == 0 or (nf and pos_f[-1] > pos_t[-1]) else t_t[-1])
         pending = self._pending
+        if pending and pending[0][0] <= last:  # the bulk messages in place order
+            bulk_pos = np.concatenate([pos_f, pos_t])
+            bulk_t = np.concatenate([t_f, t_t])
+            o = np.argsort(bulk_pos, kind="stable")
+            bulk_pos, bulk_t = bulk_pos[o], bulk_t[o]
         while pending and pending[0][0] <= last:
             log_ns, _, key, msg = heapq.heappop(pending)
             j = int(np.searchsorted(bulk_t, log_ns, side="left"))
@@ -378,7 +380,7 @@ class RunRecorder:
                                         np.array([len(b) for b in recs_s], np.int64)))
         self._merge(parts)
         self._block_singles = []
-        self._frontier = max(f0, int(bulk_t.max()))
+        self._frontier = max(f0, *(int(t.max()) for t in (t_f, t_t) if len(t)))
         if nt:
             self.last_s = int(ticks[-1]) * self.period_s
         self.counts[self._topics["frames"]] += nf
@@ -456,10 +458,15 @@ class RunRecorder:
                 ok = [codec.e2e_problem(fb.data[i, :codec.length].tobytes()) is None
                       for i in sel.tolist()]
                 sel = sel[np.asarray(ok, dtype=bool)]
-            vals = codec.decode_many(fb.data[sel])
+            # the rows picked as 8-byte words: one index a frame, not eight
+            vals = codec.decode_many(np.ascontiguousarray(fb.data).view("<u8")[sel].view(np.uint8))
             lo = vals.pop("tick_lo").astype(np.int64)
-            full = fb.tick[sel] - ((fb.tick[sel] - lo) & 0xFFFF)
+            ticks = fb.tick[sel]
+            full = ticks - ((ticks - lo) & 0xFFFF)
             groups.append((g, sel, full, vals))
+        paired = self._telemetry_paired(groups)
+        if paired is not None:
+            return paired
         idx = np.concatenate([s for _, s, _, _ in groups])
         full = np.concatenate([f for _, _, f, _ in groups])
         empty = (np.zeros(0), np.zeros(0, np.int64), np.zeros((0, len(TELEMETRY_FIELDS))))
@@ -501,6 +508,28 @@ class RunRecorder:
                 self._tel_blocks.append((done_ticks, vals[emit]))
             self._tel_done_until = max(self._tel_done_until, int(done_ticks.max()))
         return done_at[emit].astype(np.float64), done_ticks, vals[emit]
+
+    def _telemetry_paired(self, groups: list[tuple[int, np.ndarray, np.ndarray,
+                                                    dict[str, np.ndarray]]]
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The usual block: both frames of every tick once, in tick order, no tick waiting
+        from before, each field in one of them. Each row is then complete at the later of
+        its two frames, in frame order: no sort. None for any other block."""
+        if len(groups) != 2 or self._tel:
+            return None
+        (_, s0, f0, v0), (_, s1, f1, v1) = groups
+        if (len(f0) != len(f1) or len(f0) == 0 or not np.array_equal(f0, f1)
+                or int(f0[0]) <= self._tel_done_until
+                or not bool(np.all(f0[1:] > f0[:-1]))
+                or set(v0) & set(v1) or set(v0) | set(v1) != set(TELEMETRY_FIELDS)):
+            return None
+        vals = np.empty((len(f0), len(TELEMETRY_FIELDS)))
+        for k, f in enumerate(TELEMETRY_FIELDS):
+            vals[:, k] = v0[f] if f in v0 else v1[f]
+        if self.keep_telemetry:
+            self._tel_blocks.append((f0, vals))
+        self._tel_done_until = int(f0[-1])
+        return np.maximum(s0, s1).astype(np.float64), f0, vals
 
     def _telemetry_slow(self, idx: np.ndarray, full: np.ndarray, cols: dict[str, np.ndarray]
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -596,6 +625,10 @@ def _counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     unique is slower on a million ids)."""
     if len(a) == 0:
         return a, a
+    if int(a.min()) >= 0 and int(a.max()) < 1 << 11:  # standard ids, no flags: no sort
+        n = np.bincount(a)
+        ids = np.flatnonzero(n)
+        return ids, n[ids]
     s = np.sort(a)
     start = np.flatnonzero(np.concatenate([[True], s[1:] != s[:-1]]))
     return s[start], np.diff(np.append(start, len(s)))

@@ -55,6 +55,7 @@ assert MSG_HEADER_DTYPE.itemsize == MSG_HEADER_SIZE
 # chunks waiting for the writer's thread, at most (some 1 MiB each, held until written)
 MAX_PENDING_CHUNKS = 8
 CHUNK_SLACK = 64 * 1024  # room past chunk_size: the message that reaches it goes in whole
+_INDEX_HEADER_SIZE = 15  # a message index record: opcode, length, channel, array length
 _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 
 
@@ -210,6 +211,8 @@ def native_library() -> ctypes.CDLL | None:
                                               "hil/trace/mcapwrite.py (rebuild: `make firmware`)")
             lib.mb_fill.argtypes = [ctypes.POINTER(_Part), _u32, ctypes.POINTER(_Chunk)]
             lib.mb_fill.restype = ctypes.c_int32
+            lib.mb_index.argtypes = [ctypes.POINTER(_Chunk), _vp, _u32, _vp]
+            lib.mb_index.restype = _u64
     _LIB.append(lib)
     return lib
 
@@ -252,7 +255,8 @@ class McapBlockWriter:
         self._e_time = np.empty(0, np.uint64)
         self._e_off = np.empty(0, np.uint64)
         self._n_ent = 0
-        self._new_chunk(chunk_size + CHUNK_SLACK)
+        self._free: list[np.ndarray] = []  # chunk buffers the writer's thread is done with
+        self._new_chunk()
         f.write(MAGIC)
         self._write(Header(profile="", library=library))
 
@@ -296,28 +300,34 @@ class McapBlockWriter:
         self._t0 = t0 if self._t0 is None else min(self._t0, t0)
         self._t1 = max(self._t1, t1)
 
-    def _new_chunk(self, cap: int) -> None:
-        """An empty chunk buffer (the last one went to the writer's thread), or a larger
-        one holding what the chunk has so far."""
-        buf = np.empty(cap, np.uint8)
-        buf[:self._used] = self._buf[:self._used]
-        self._buf = buf
-        n_ent = cap // MSG_HEADER_SIZE + 1  # a record is at least a header
-        for name in ("_e_chan", "_e_time", "_e_off"):
-            old = getattr(self, name)
-            new = np.empty(n_ent, old.dtype)
-            new[:self._n_ent] = old[:self._n_ent]
-            setattr(self, name, new)
+    def _new_chunk(self) -> None:
+        """An empty chunk buffer: the last one belongs to the writer's thread until written."""
+        self._buf = self._free.pop() if self._free else np.empty(
+            self.chunk_size + CHUNK_SLACK, np.uint8)
+        self._entries_for(len(self._buf))
 
-    def _room(self, size: int) -> None:
+    def _entries_for(self, cap: int) -> None:
+        n = cap // MSG_HEADER_SIZE + 1  # a record is at least a header
+        if len(self._e_chan) < n:
+            for name in ("_e_chan", "_e_time", "_e_off"):
+                old = getattr(self, name)
+                new = np.empty(n, old.dtype)
+                new[:self._n_ent] = old[:self._n_ent]
+                setattr(self, name, new)
+
+    def _grow(self, size: int) -> None:
+        """Room for ``size`` more bytes in the chunk being filled."""
         if self._used + size > len(self._buf):
-            self._new_chunk(max(2 * len(self._buf), self._used + size))
+            buf = np.empty(max(2 * len(self._buf), self._used + size), np.uint8)
+            buf[:self._used] = self._buf[:self._used]
+            self._buf = buf
+            self._entries_for(len(buf))
 
     def _put(self, data: np.ndarray | bytes, chans: np.ndarray | int,
              times: np.ndarray | int, offs: np.ndarray | int) -> None:
         """Records (data) into the chunk; their channels, log times and offsets in data."""
         n = len(data)
-        self._room(n)
+        self._grow(n)
         self._buf[self._used:self._used + n] = np.frombuffer(data, np.uint8) \
             if isinstance(data, bytes) else data
         k = self._n_ent
@@ -415,7 +425,7 @@ class McapBlockWriter:
             if status == MB_FULL:
                 self._flush_chunk()
             elif status == MB_NO_ROOM:
-                self._new_chunk(2 * len(self._buf))
+                self._grow(len(self._buf))
             else:
                 raise ValueError(f"mb_fill: a serialized record is malformed ({status})")
         del keep
@@ -424,64 +434,86 @@ class McapBlockWriter:
         if not self._used:
             return
         n = self._n_ent
-        cids, times, offs = self._e_chan[:n], self._e_time[:n], self._e_off[:n]
-        data = self._buf[:self._used]
-        # the message indexes, one per channel in channel order: one stable (radix) sort
-        by_channel = np.argsort(cids, kind="stable")
+        times = self._e_time[:n]
+        t0, t1 = int(times.min()), int(times.max())
+        index, counts = self._message_indexes()
+        buf, used = self._buf, self._used
+        self._used = self._n_ent = 0
+        self._new_chunk()
+        self._submit(buf, used, t0, t1, index, counts)
+
+    def _message_indexes(self) -> tuple[bytes | np.ndarray, list[tuple[int, int]]]:
+        """The chunk's message index records (one per channel, in channel order) and the
+        channels with their numbers of entries."""
+        n, n_count = self._n_ent, len(self._channels) + 1
+        if self._lib is not None:
+            count = np.empty(2 * n_count, np.uint64)
+            out = np.empty(n_count * _INDEX_HEADER_SIZE + n * _INDEX_ENTRY.itemsize, np.uint8)
+            c = _Chunk(entry_channel=_addr(self._e_chan), entry_time=_addr(self._e_time),
+                       entry_offset=_addr(self._e_off), n_entries=n)
+            size = self._lib.mb_index(ctypes.byref(c), _addr(count), n_count, _addr(out))
+            if size > len(out):
+                raise ValueError("a message of an unregistered channel")
+            k = count[:n_count]
+            return out[:size], [(u, int(k[u])) for u in np.flatnonzero(k).tolist()]
+        cids = self._e_chan[:n]
+        by_channel = np.argsort(cids, kind="stable")  # radix sort: uint16
         entries = np.empty(n, dtype=_INDEX_ENTRY)
-        entries["log_time"], entries["offset"] = times[by_channel], offs[by_channel]
+        entries["log_time"], entries["offset"] = self._e_time[:n][by_channel], \
+            self._e_off[:n][by_channel]
         counts = np.bincount(cids)
-        index: list[tuple[int, bytes]] = []
+        parts: list[bytes] = []
         a = 0
         for u in np.flatnonzero(counts).tolist():
             b = a + int(counts[u])
-            index.append((u, entries[a:b].tobytes()))
+            body = entries[a:b].tobytes()
+            parts += [struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), u, len(body)),
+                      body]
             a = b
-        t0, t1 = int(times.min()), int(times.max())
-        self._used = self._n_ent = 0
-        self._new_chunk(self.chunk_size + CHUNK_SLACK)  # data is the writer thread's now
-        self._submit(data, t0, t1, index)
+        return b"".join(parts), [(u, int(counts[u])) for u in np.flatnonzero(counts).tolist()]
 
-    def _submit(self, data: bytes | np.ndarray, t0: int, t1: int,
-                index: list[tuple[int, bytes]]) -> None:
+    def _submit(self, buf: np.ndarray, used: int, t0: int, t1: int,
+                index: bytes | np.ndarray, counts: list[tuple[int, int]]) -> None:
         """The chunk's checksum, compression and writing go to the writer's thread (zstd
         and zlib release the GIL), so that they run beside the next block's records."""
         if self._pool is None:
-            self._write_chunk(data, t0, t1, index)
+            self._write_chunk(buf, used, t0, t1, index, counts)
             return
         while len(self._pending) >= MAX_PENDING_CHUNKS:  # bounds the memory held
             self._pending.popleft().result()
-        self._pending.append(self._pool.submit(self._write_chunk, data, t0, t1, index))
+        self._pending.append(self._pool.submit(self._write_chunk, buf, used, t0, t1, index,
+                                               counts))
 
     def _drain(self) -> None:
         """Every chunk submitted is in the file (before any other record is written)."""
         while self._pending:
             self._pending.popleft().result()
 
-    def _write_chunk(self, data: bytes | np.ndarray, t0: int, t1: int,
-                     index: list[tuple[int, bytes]]) -> None:
+    def _write_chunk(self, buf: np.ndarray, used: int, t0: int, t1: int,
+                     index: bytes | np.ndarray, counts: list[tuple[int, int]]) -> None:
+        data = buf[:used]
         packed = self._compress(data)
-        size = len(data) if isinstance(data, bytes) else data.nbytes
         f = self._f
         start = f.tell()
-        head = struct.pack("<QQQI", t0, t1, size, zlib.crc32(data)) + \
+        head = struct.pack("<QQQI", t0, t1, used, zlib.crc32(data)) + \
             struct.pack("<I", len(self._compression)) + self._compression.encode() + \
             struct.pack("<Q", len(packed))
         f.write(struct.pack("<BQ", Opcode.CHUNK, len(head) + len(packed)))
         f.write(head)
         f.write(packed)
-        chunk_len = f.tell() - start
         index_start = f.tell()
+        f.write(index)
         offsets: dict[int, int] = {}
-        for u, body in index:
-            offsets[u] = f.tell()
-            f.write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), u, len(body)))
-            f.write(body)
+        at = index_start
+        for u, k in counts:
+            offsets[u] = at
+            at += _INDEX_HEADER_SIZE + k * _INDEX_ENTRY.itemsize
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=start,
-            chunk_length=chunk_len, message_index_offsets=offsets,
-            message_index_length=f.tell() - index_start, compression=self._compression,
-            compressed_size=len(packed), uncompressed_size=size))
+            chunk_length=index_start - start, message_index_offsets=offsets,
+            message_index_length=at - index_start, compression=self._compression,
+            compressed_size=len(packed), uncompressed_size=used))
+        self._free.append(buf)  # list.append is atomic: the main thread takes it back
 
     def flush(self) -> None:
         self._flush_chunk()

@@ -104,6 +104,27 @@ int main(void)
     CHECK_EQ_INT(out[103 + 35], 0x22);
     CHECK_EQ_INT(u32_at(out + 139 + 31), 9);
 
+    /* its message indexes: channel 1 (three entries), then 2 (two), in file order */
+    uint8_t idx[256];
+    uint64_t count[6];
+    CHECK_EQ_INT(mb_index(&c, count, 3, idx), 2 * 15 + 5 * 16);
+    CHECK_EQ_INT(count[1], 3);
+    CHECK_EQ_INT(count[2], 2);
+    CHECK_EQ_INT(idx[0], 0x07);
+    CHECK_EQ_INT(u64_at(idx + 1), 6 + 48);
+    CHECK_EQ_INT(idx[9] | idx[10] << 8, 1);
+    CHECK_EQ_INT(u32_at(idx + 11), 48);
+    CHECK_EQ_INT(u64_at(idx + 15), 100);
+    CHECK_EQ_INT(u64_at(idx + 23), 0);
+    CHECK_EQ_INT(u64_at(idx + 15 + 32), 300);
+    CHECK_EQ_INT(u64_at(idx + 15 + 40), 139);
+    CHECK_EQ_INT(idx[63], 0x07);
+    CHECK_EQ_INT(idx[63 + 9], 2);
+    CHECK_EQ_INT(u64_at(idx + 63 + 15), 150);
+    CHECK_EQ_INT(u64_at(idx + 63 + 31), 250);
+    CHECK_EQ_INT(u64_at(idx + 63 + 39), 103);
+    CHECK(mb_index(&c, count, 2, idx) == UINT64_MAX); /* channel 2 is not below 2 */
+
     /* a chunk of target 60: full after two records, and the rest follows on resuming */
     parts[0].next = parts[1].next = parts[1].at = 0;
     c = chunk(sizeof out, 60, 64);
