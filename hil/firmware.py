@@ -15,6 +15,7 @@ FIRMWARE_SRC = paths.firmware_src()
 BUILD_DIR = paths.fw_build_dir()
 FIRMWARE_NAME = "forcehil-fw"
 LOCKSTEP_TARGET = "forcehil_lockstep"
+TRACE_WRITER_TARGET = "forcehil_mcapblock"  # hil/trace/mcapwrite.py's per-message work
 
 
 def firmware_path(build: bool = True) -> Path:
@@ -33,10 +34,11 @@ def firmware_path(build: bool = True) -> Path:
     return exe
 
 
-def cmake_build(build_dir: Path, target: str, options: dict[str, str] | None = None,
-                what: str = "firmware") -> None:
+def cmake_build(build_dir: Path, target: str | tuple[str, ...],
+                options: dict[str, str] | None = None, what: str = "firmware") -> None:
     """Configure ``build_dir`` (once, with ``options`` as -D settings) and build ``target``
-    of firmware_c; quiet when up to date. The one place the harness calls CMake."""
+    (or targets) of firmware_c; quiet when up to date. The one place the harness calls
+    CMake."""
     if shutil.which("cmake") is None or shutil.which("cc") is None:
         raise EnvironmentProblemError(f"building the {what} needs cmake and a C compiler "
                                       "(apt-get install cmake gcc)")
@@ -49,19 +51,22 @@ def cmake_build(build_dir: Path, target: str, options: dict[str, str] | None = N
         if r.returncode != 0:
             raise EnvironmentProblemError(f"cmake configure of the {what} failed:\n"
                                           f"{r.stdout}{r.stderr}")
-    r = subprocess.run(["cmake", "--build", str(build_dir), "--target", target, "-j2"],
+    targets = (target,) if isinstance(target, str) else target
+    r = subprocess.run(["cmake", "--build", str(build_dir), "--target", *targets, "-j2"],
                        capture_output=True, text=True)
     if r.returncode != 0:
         raise EnvironmentProblemError(f"{what} build failed:\n{r.stdout}{r.stderr}")
 
 
 def build_firmware(build_dir: Path = BUILD_DIR, sanitize: bool = False) -> None:
-    """Configure (once) and build the firmware and the bus listener a HIL run records
-    with (can_spool: an installed forcehil has no `make firmware`); quiet when up to date."""
+    """Configure (once) and build the firmware, the bus listener a HIL run records with
+    (can_spool: an installed forcehil has no `make firmware`) and the libraries of the
+    loop and the trace writer; quiet when up to date."""
     opts = {"FORCEHIL_SANITIZE": "ON" if sanitize else "OFF"}
     cmake_build(build_dir, FIRMWARE_NAME, opts)
     cmake_build(build_dir, "can_spool", opts, what="bus listener")
-    cmake_build(build_dir, LOCKSTEP_TARGET, opts, what="lockstep library")
+    cmake_build(build_dir, (LOCKSTEP_TARGET, TRACE_WRITER_TARGET), opts,
+                what="lockstep and trace writer libraries")
 
 
 def lockstep_library(build: bool = True) -> Path | None:

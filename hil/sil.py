@@ -24,7 +24,7 @@ import numpy as np
 
 from hil.columns import Columns, chunks, for_run
 from hil.errors import EnvironmentProblemError, RunError, ScenarioError
-from hil.firmware import BUILD_DIR, cmake_build
+from hil.firmware import BUILD_DIR, TRACE_WRITER_TARGET, cmake_build
 from hil.outcome import RunOutcome, RunRecord, plant_warnings, run_metadata
 from hil.recorder import RunRecorder
 from hil.recorder.writer import FrameBlock, rows_of
@@ -110,7 +110,9 @@ def library_path(build: bool = True) -> Path:
     lib = BUILD_DIR / LIB_NAME
     if build and os.environ.get("FORCEHIL_IN_VM") != "1":
         try:
-            cmake_build(BUILD_DIR, SIL_TARGET, what="SIL library")
+            # the trace writer's library too: a traced run loads it next
+            cmake_build(BUILD_DIR, (SIL_TARGET, TRACE_WRITER_TARGET),
+                        what="SIL and trace writer libraries")
         except EnvironmentProblemError:
             if not lib.exists():
                 raise
@@ -428,15 +430,20 @@ def _pack(codec: MessageCodec, values: dict[str, np.ndarray]) -> np.ndarray:
         v = values.get(s.name)
         if v is None:
             continue
-        raw = np.rint((np.asarray(v, dtype=float) - s.offset) / s.scale).astype(np.int64)
+        v = np.asarray(v)
+        if s.is_int and v.dtype.kind in "biu":  # (v - 0) / 1 is v: no float round trip
+            raw = v.astype(np.int64)
+        else:
+            raw = np.rint((v.astype(float) - s.offset) / s.scale).astype(np.int64)
         word |= (raw.astype(np.uint64) & np.uint64(s.mask)) << np.uint64(s.start)
     out = word.astype("<u8").view(np.uint8).reshape(n, 8)
     if codec.e2e is not None:  # the E2E CRC, as MessageCodec.encode sets it
         table = np.asarray(crc_table(), dtype=np.uint8)
         reg = np.full(n, crc_state(codec.can_id), dtype=np.uint8)
+        by_byte = np.ascontiguousarray(out.T)  # a byte of every frame at a time, in a row
         for i in range(codec.length):
             if i != codec.e2e.crc_byte:
-                reg = table[reg ^ out[:, i]]
+                reg = table.take(reg ^ by_byte[i])
         reg ^= np.uint8(load_e2e()["crc"]["xorout"])
         out[:, codec.e2e.crc_byte] |= reg
     return out

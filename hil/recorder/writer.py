@@ -649,8 +649,22 @@ def _fixed_part(rdt: np.dtype, ch: int, seq0: int, pos: np.ndarray, log: np.ndar
               (MSG_PUBLISH_TIME_AT, np.ascontiguousarray(pub, "<u8"))]
     for k, v in cols.items():
         fdt, off = payload.fields[k][:2]
-        fields.append((MSG_HEADER_SIZE + off, np.ascontiguousarray(v, fdt.base)))
+        c = np.ascontiguousarray(v, fdt.base)
+        b = c.view(np.uint8).reshape(len(c), fdt.itemsize)
+        if len(c) and _same_bytes(b):  # the same in every message (flags): in the template
+            tmpl.view(np.uint8)[MSG_HEADER_SIZE + off:MSG_HEADER_SIZE + off + b.shape[1]] = b[0]
+        else:
+            fields.append((MSG_HEADER_SIZE + off, c))
     return FixedPart(tmpl.tobytes(), fields, pos, ch, log, seq0)
+
+
+def _same_bytes(b: np.ndarray) -> bool:
+    """Every row of b (n, w) the same bytes (a varying column mostly differs at once)."""
+    if not (np.array_equal(b[-1], b[0]) and np.array_equal(b[len(b) // 2], b[0])):
+        return False
+    w = b.shape[1]
+    words = b.view(f"<u{w}")[:, 0] if w in (1, 2, 4, 8) else b
+    return bool((words == words[0]).all())
 
 
 def rows_of(r: TickRecord, a: int, b: int) -> TickRecord:

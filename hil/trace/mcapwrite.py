@@ -159,7 +159,6 @@ def _scatter(out: np.ndarray, dest: np.ndarray, rec: np.ndarray) -> None:
 # -- the library (firmware_c/tools/mcap_block.c) ------------------------------------------
 LIB_ENV = "FORCEHIL_MCAPBLOCK_LIB"
 LIB_NAME = "libforcehil_mcapblock.so"
-LIB_TARGET = "forcehil_mcapblock"
 ABI_VERSION = 1
 MB_DONE, MB_FULL, MB_NO_ROOM, MB_BAD_RECORD = range(4)
 _u32, _u64, _vp = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_void_p
@@ -196,12 +195,12 @@ def native_library() -> ctypes.CDLL | None:
     env = os.environ.get(LIB_ENV)
     if sys.byteorder == "little":  # the library writes its fields as the host stores them
         from hil.errors import EnvironmentProblemError
-        from hil.firmware import BUILD_DIR, cmake_build
+        from hil.firmware import BUILD_DIR, TRACE_WRITER_TARGET, cmake_build
 
         path = Path(env) if env else BUILD_DIR / LIB_NAME
         if not env and not path.is_file() and os.environ.get("FORCEHIL_IN_VM") != "1":
             with contextlib.suppress(EnvironmentProblemError):
-                cmake_build(BUILD_DIR, LIB_TARGET, what="trace writer library")
+                cmake_build(BUILD_DIR, TRACE_WRITER_TARGET, what="trace writer library")
         if path.is_file():
             lib = ctypes.CDLL(str(path))
             sizes = [ctypes.sizeof(t) for t in (_Field, _Part, _Chunk)]

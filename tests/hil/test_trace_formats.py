@@ -118,10 +118,13 @@ def _rows_one_by_one(frames: list[Frame]) -> tuple[dict[int, dict[str, float]],
     return rows, written
 
 
-# one block without repeats: the vectorized rows; repeats or short blocks: row by row
-@pytest.mark.parametrize(("block", "repeats"), [(5000, False), (5000, True), (37, False)])
+# one block without repeats: the vectorized rows; repeats or short blocks: row by row;
+# every frame there and on time: each tick's two frames paired in order
+@pytest.mark.parametrize(("block", "repeats", "faults"),
+                         [(5000, False, True), (5000, True, True), (37, False, True),
+                          (5000, False, False), (37, False, False)])
 def test_telemetry_rows_as_frame_by_frame_with_repeats_losses_and_lateness(
-        tmp_path: Path, block: int, repeats: bool) -> None:
+        tmp_path: Path, block: int, repeats: bool, faults: bool) -> None:
     rng = random.Random(block)
     tf, tc = MessageCodec("TELEMETRY_FORCE"), MessageCodec("TELEMETRY_CTRL")
     frames: list[Frame] = []
@@ -130,9 +133,9 @@ def test_telemetry_rows_as_frame_by_frame_with_repeats_losses_and_lateness(
         r.append_at_rest(k, k)
         for codec, sig in ((tf, "force_hat_n"), (tc, "acc_ref_m_per_s2")):
             u = rng.random()
-            if u < 0.02:
+            if u < 0.02 and faults:
                 continue  # lost
-            late = rng.choice((0, 0, 0, 1, 3))
+            late = rng.choice((0, 0, 0, 1, 3)) if faults else 0
             data = codec.encode({"tick_lo": k & 0xFFFF, sig: rng.uniform(-5, 5)})
             frames.append(Frame(k + late, k, codec.can_id, data, RX))
             if repeats and u > 0.98:  # repeated, with other values
