@@ -220,7 +220,7 @@ def _addr(a: np.ndarray | bytes) -> int:
     if isinstance(a, bytes):
         return ctypes.cast(ctypes.c_char_p(a), ctypes.c_void_p).value or 0
     assert a.flags.c_contiguous
-    return int(a.ctypes.data)
+    return int(a.__array_interface__["data"][0])  # cheaper than a.ctypes
 
 
 class McapBlockWriter:
@@ -254,6 +254,7 @@ class McapBlockWriter:
         self._e_time = np.empty(0, np.uint64)
         self._e_off = np.empty(0, np.uint64)
         self._n_ent = 0
+        self._c = _Chunk(target=chunk_size)  # the library's view of the chunk being filled
         self._free: list[np.ndarray] = []  # chunk buffers the writer's thread is done with
         self._new_chunk()
         f.write(MAGIC)
@@ -304,6 +305,14 @@ class McapBlockWriter:
         self._buf = self._free.pop() if self._free else np.empty(
             self.chunk_size + CHUNK_SLACK, np.uint8)
         self._entries_for(len(self._buf))
+        self._point()
+
+    def _point(self) -> None:
+        """The library's view of the buffers, set when they change (a.ctypes costs)."""
+        c = self._c
+        c.buf, c.cap = _addr(self._buf), len(self._buf)
+        c.entry_channel, c.entry_time = _addr(self._e_chan), _addr(self._e_time)
+        c.entry_offset, c.entries_cap = _addr(self._e_off), len(self._e_off)
 
     def _entries_for(self, cap: int) -> None:
         n = cap // MSG_HEADER_SIZE + 1  # a record is at least a header
@@ -321,6 +330,7 @@ class McapBlockWriter:
             buf[:self._used] = self._buf[:self._used]
             self._buf = buf
             self._entries_for(len(buf))
+            self._point()
 
     def _put(self, data: np.ndarray | bytes, chans: np.ndarray | int,
              times: np.ndarray | int, offs: np.ndarray | int) -> None:
@@ -411,12 +421,9 @@ class McapBlockWriter:
             else:
                 keep.append(p.records)
                 cp.records, cp.nbytes = _addr(p.records), len(p.records)
-        c = _Chunk(target=self.chunk_size)
+        c = self._c
         while True:
-            c.buf, c.cap, c.used = _addr(self._buf), len(self._buf), self._used
-            c.entry_channel, c.entry_time = _addr(self._e_chan), _addr(self._e_time)
-            c.entry_offset, c.entries_cap = _addr(self._e_off), len(self._e_off)
-            c.n_entries = self._n_ent
+            c.used, c.n_entries = self._used, self._n_ent
             status = lib.mb_fill(cparts, len(parts), ctypes.byref(c))
             self._used, self._n_ent = int(c.used), int(c.n_entries)
             if status == MB_DONE:
@@ -448,8 +455,8 @@ class McapBlockWriter:
         if self._lib is not None:
             count = np.empty(2 * n_count, np.uint64)
             out = np.empty(n_count * _INDEX_HEADER_SIZE + n * _INDEX_ENTRY.itemsize, np.uint8)
-            c = _Chunk(entry_channel=_addr(self._e_chan), entry_time=_addr(self._e_time),
-                       entry_offset=_addr(self._e_off), n_entries=n)
+            c = self._c
+            c.n_entries = n
             size = self._lib.mb_index(ctypes.byref(c), _addr(count), n_count, _addr(out))
             if size > len(out):
                 raise ValueError("a message of an unregistered channel")
