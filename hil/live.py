@@ -168,6 +168,11 @@ class LiveServer:
     def tap(self, name: str) -> LiveTap:
         return LiveTap(self._tx, self._viewers, next(self._ids), name)
 
+    @property
+    def watched(self) -> bool:
+        """A viewer is subscribed, as the taps see it (the server notes it on its loop)."""
+        return bool(self._viewers[0])
+
     def close(self) -> LiveStats:
         if self.stats is None:
             self._tx.setblocking(True)

@@ -66,6 +66,12 @@ def test_sil_trace_same_with_a_viewer(tmp_path: Path) -> None:
         run_sil(scn, tmp_path / "first", live=server)  # advertises the channels
         viewer.start()
         assert viewer.subscribed.wait(30), viewer.error
+        # the server takes the subscription on its own loop, and a SIL run can be over
+        # before: wait until the taps see it
+        deadline = time.monotonic() + 30
+        while not server.watched and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert server.watched
         run_sil(scn, tmp_path / "watched", live=server)  # the viewer subscribed throughout
         # the server forwards from its own process: the last batches may still be on the way
         deadline = time.monotonic() + 30
