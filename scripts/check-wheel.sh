@@ -48,8 +48,11 @@ assert fw.is_file() and spool_tool().is_file(), (fw, spool_tool())
 # the lockstep loop's C tick block: found in the cache, loaded, its ABI checked (no bus)
 lib = lockstep_library()
 assert lib is not None and library_path() == lib and load_library() is not None, lib
+# the trace writer's library (the SIL run above built it): loaded, its ABI checked
+from hil.trace.mcapwrite import native_library
+assert native_library() is not None
 PY
-step "the firmware, the bus listener and the lockstep library built from the shipped sources"
+step "the firmware, the bus listener, the lockstep and trace writer libraries built from the shipped sources"
 
 cp -r "$repo/examples/pytest-project" "$work/example"
 (cd "$work/example" && "$work/venv/bin/python" -m pytest -q -p no:cacheprovider -rs) \
