@@ -254,7 +254,7 @@ class McapBlockWriter:
         self._e_time = np.empty(0, np.uint64)
         self._e_off = np.empty(0, np.uint64)
         self._n_ent = 0
-        self._c = _Chunk(target=chunk_size)  # the library's view of the chunk being filled
+        self._c = _Chunk()  # the library's view of the chunk being filled
         self._free: list[np.ndarray] = []  # chunk buffers the writer's thread is done with
         self._new_chunk()
         f.write(MAGIC)
@@ -422,6 +422,7 @@ class McapBlockWriter:
                 keep.append(p.records)
                 cp.records, cp.nbytes = _addr(p.records), len(p.records)
         c = self._c
+        c.target = self.chunk_size
         while True:
             c.used, c.n_entries = self._used, self._n_ent
             status = lib.mb_fill(cparts, len(parts), ctypes.byref(c))
