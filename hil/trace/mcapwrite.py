@@ -1,10 +1,13 @@
 """A chunked MCAP writer that takes whole blocks of messages as numpy arrays.
 
 mcap's own Writer builds every message record in Python, which at a million messages a
-run is most of a SIL run's wall time. Here a block of fixed-layout records, already
-serialized and merged in log-time order by the caller (``records``), is cut into chunks,
-indexed and compressed without a Python step per message; single messages
-(``add_message``) go into the same chunks. The small records (header, schemas, channels,
+run is most of a SIL run's wall time. Here a block comes as parts (``add_parts``): per
+topic of a fixed layout a template record and the columns of the fields that vary, and the
+rare messages serialized; the library (firmware_c/tools/mcap_block.c) merges them by their
+places into the chunk being filled, each record built once where it goes, with its index
+entry, and numpy does the same where it is not built (``merge_parts``, ``add_records``);
+single messages (``add_message``) go into the same chunks. A chunk's checksum, compression
+and writing go to a thread of the writer's own. The small records (header, schemas, channels,
 metadata, attachments, summary) are mcap's own record classes. Schemas and channels are
 written before the chunks that use them (and again in the summary), so a file cut short
 keeps them, as `hil trace recover` needs.
