@@ -322,8 +322,8 @@ LOOP_CPU_ENV = "FORCEHIL_LOOP_CPU"
 
 @contextmanager
 def sends_on_one_cpu() -> Iterator[int | None]:
-    """The calling thread on the CPU it is on, until the block ends; the CPU, or None
-    where the kernel refuses (the loop runs as before).
+    """The calling thread on one CPU until the block ends ($FORCEHIL_LOOP_CPU's, else the
+    one it is on); the CPU, or None where the kernel refuses (the loop runs as before).
 
     vcan hands a frame to its receivers through the backlog queue of the CPU that sent it
     (netif_rx): two frames of one tick sent from two CPUs can reach the drive swapped when

@@ -120,7 +120,8 @@ def scenario_sets(args: argparse.Namespace) -> dict[str, Any]:
     return parse_sets(getattr(args, "set", []))
 
 
-def check_bus_bitrate(scenarios: list[Any], target: Any, *, realtime: bool) -> None:
+def check_bus_bitrate(scenarios: list[Scenario], target: RunTarget, *,
+                      realtime: bool) -> None:
     """The bitrate check against the bus ``target`` (a RunTarget) runs on, before anything
     is started: a SocketCAN controller's own bitrate from its kernel (vcan has none), or
     the bitrate another python-can interface is opened at (the rig's, or python-can's
@@ -128,6 +129,8 @@ def check_bus_bitrate(scenarios: list[Any], target: Any, *, realtime: bool) -> N
     from hil.rig import kernel_bitrate
     from hil.scenario import check_bus_bitrate as check
 
+    if not scenarios:
+        return
     if target.bus is None:
         channel, bitrate, source = target.channel, kernel_bitrate(target.channel), \
             "from its kernel"

@@ -69,8 +69,12 @@ def run(args: argparse.Namespace) -> int:
     own = {scn.name: run_target(args, scn) for suite in suites for scn in suite.scenarios
            if scn.rig}
     # where --channel is a controller here (in the VM: after the hand-over)
-    for s in (s for suite in suites for s in suite.scenarios):
-        check_bus_bitrate([s], own.get(s.name, target), realtime=False)
+    # one look at each bus (`ip link` for a SocketCAN one), not one per scenario
+    all_scns = [s for suite in suites for s in suite.scenarios]
+    check_bus_bitrate([s for s in all_scns if s.name not in own], target, realtime=False)
+    for s in all_scns:
+        if s.name in own:
+            check_bus_bitrate([s], own[s.name], realtime=False)
     if args.live is not None:
         from hil.live import parse_address
         parse_address(args.live)
