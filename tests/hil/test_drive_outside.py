@@ -194,8 +194,9 @@ POS_BIT0 = MessageCodec("SENSOR").signal("pos_m").start  # SENSOR's lowest posit
 @pytest.fixture
 def chatty(firmware_exe: Path) -> Iterator[Drive]:
     """A drive that sends STATUS and STATUS_COUNTERS after every SENSOR it takes; its wall
-    watchdog outlasts the test's pauses (a loaded emulated machine stalls for 100s of ms)."""
-    yield from _start(firmware_exe, "--watchdog-timeout-ms", "5000",
+    watchdog outlasts the test's pauses (a loaded emulated machine stalls for 100s of ms;
+    three VMs on two CPUs once stalled one for more than 5 s between enable and SENSOR)."""
+    yield from _start(firmware_exe, "--watchdog-timeout-ms", "60000",
                       "--set", "status_decimation=1")
 
 
