@@ -58,11 +58,14 @@ SID_TRANSFER = 0x36
 MAX_EXCESS = 0.002
 
 
+FF12_MAX = 4095          # above it a first frame carries a 32-bit length and 2 data bytes
+
+
 def isotp_frames(pdu_len: int) -> int:
     """Frames ISO-TP (classic, normal addressing) needs for one PDU, without flow control."""
     if pdu_len <= 7:
         return 1
-    return 1 + math.ceil((pdu_len - 6) / 7)
+    return 1 + math.ceil((pdu_len - (6 if pdu_len <= FF12_MAX else 2)) / 7)
 
 
 def minimum_frames(image_bytes: int, block_data: int, fc_per_pdu: int = 1) -> int:
@@ -82,7 +85,8 @@ def pdu_starts(frames: list[bytes]) -> list[tuple[int, int]]:
         if pci == 0:
             out.append((d[0] & 0xF, d[1]))
         elif pci == 1:
-            out.append((((d[0] & 0xF) << 8) | d[1], d[2]))
+            n = ((d[0] & 0xF) << 8) | d[1]
+            out.append((n, d[2]) if n else (int.from_bytes(d[2:6], "big"), d[6]))
     return out
 
 

@@ -10,7 +10,8 @@
 #define FC_WAIT 0x1u
 #define FC_OVFLW 0x2u
 #define SF_MAX 7u
-#define FF_DATA 6u
+#define FF_HEAD 2u       /* PCI and 12-bit length: 6 data bytes */
+#define FF_ESC_HEAD 6u   /* PCI 0x10 0x00 and a 32-bit length (escape): 2 data bytes */
 #define CF_DATA 7u
 
 uint64_t isotp_st_min_ns(uint8_t raw)
@@ -35,9 +36,9 @@ int isotp_init(struct isotp_link *l, const struct isotp_config *cfg, const struc
     l->cfg = *cfg;
     l->can = *can;
     l->rx_buf = rx_buf;
-    l->rx_cap = rx_cap > ISOTP_MAX_LEN ? (uint16_t)ISOTP_MAX_LEN : rx_cap;
+    l->rx_cap = rx_cap;   /* a uint16_t: at most ISOTP_MAX_LEN */
     l->tx_buf = tx_buf;
-    l->tx_cap = tx_cap > ISOTP_MAX_LEN ? (uint16_t)ISOTP_MAX_LEN : tx_cap;
+    l->tx_cap = tx_cap;
     return FH_OK;
 }
 
@@ -80,7 +81,17 @@ static int on_sf(struct isotp_link *l, const struct fh_can_frame *f)
 
 static int on_ff(struct isotp_link *l, const struct fh_can_frame *f, uint64_t now_ns)
 {
-    const uint16_t len = (uint16_t)(((f->data[0] & 0x0Fu) << 8) | f->data[1]);
+    uint32_t len = ((uint32_t)(f->data[0] & 0x0Fu) << 8) | f->data[1];
+    uint8_t head = FF_HEAD;
+    if (len == 0u) {
+        /* the escape sequence; one that a 12-bit FF could carry is ignored as well */
+        len = ((uint32_t)f->data[2] << 24) | ((uint32_t)f->data[3] << 16) |
+              ((uint32_t)f->data[4] << 8) | f->data[5];
+        head = FF_ESC_HEAD;
+        if (len <= ISOTP_FF12_MAX) {
+            len = 0u;
+        }
+    }
     if (f->dlc != FH_CAN_MAX_DLC || len <= SF_MAX) {
         l->counters.ignored++;   /* ISO 15765-2: an FF that a SF could carry is ignored */
         return FH_OK;
@@ -92,9 +103,10 @@ static int on_ff(struct isotp_link *l, const struct fh_can_frame *f, uint64_t no
     if (l->rx_state == ISOTP_RX_BUSY) {
         rx_abort(l);
     }
-    memcpy(l->rx_buf, &f->data[2], FF_DATA);
-    l->rx_len = len;
-    l->rx_got = FF_DATA;
+    const uint8_t n = (uint8_t)(FH_CAN_MAX_DLC - head);
+    memcpy(l->rx_buf, &f->data[head], n);
+    l->rx_len = (uint16_t)len;
+    l->rx_got = n;
     l->rx_sn = 1u;
     l->rx_bs_left = l->cfg.block_size;
     l->rx_state = ISOTP_RX_BUSY;
@@ -253,14 +265,26 @@ int isotp_send(struct isotp_link *l, const uint8_t *data, uint16_t len, uint64_t
     memcpy(l->tx_buf, data, len);
     l->tx_len = len;
     uint8_t ff[FH_CAN_MAX_DLC];
-    ff[0] = (uint8_t)((PCI_FF << 4) | (len >> 8));
-    ff[1] = (uint8_t)(len & 0xFFu);
-    memcpy(&ff[2], data, FF_DATA);
+    uint8_t head = FF_HEAD;
+    if (len <= ISOTP_FF12_MAX) {
+        ff[0] = (uint8_t)((PCI_FF << 4) | (len >> 8));
+        ff[1] = (uint8_t)(len & 0xFFu);
+    } else {
+        ff[0] = (uint8_t)(PCI_FF << 4);
+        ff[1] = 0u;
+        ff[2] = 0u;
+        ff[3] = 0u;
+        ff[4] = (uint8_t)(len >> 8);
+        ff[5] = (uint8_t)(len & 0xFFu);
+        head = FF_ESC_HEAD;
+    }
+    const uint8_t n = (uint8_t)(FH_CAN_MAX_DLC - head);
+    memcpy(&ff[head], data, n);
     const int err = send_raw(l, ff, FH_CAN_MAX_DLC);
     if (err != FH_OK) {
         return err;
     }
-    l->tx_sent = FF_DATA;
+    l->tx_sent = n;
     l->tx_sn = 1u;
     l->tx_wft = 0u;
     l->tx_state = ISOTP_TX_WAIT_FC;

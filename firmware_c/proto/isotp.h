@@ -14,7 +14,10 @@
 #include "fh_can_frame.h"
 #include "hal.h"
 
-#define ISOTP_MAX_LEN 4095u           /* classic 12-bit FF length */
+#define ISOTP_FF12_MAX 4095u          /* the classic 12-bit FF length */
+/* Above ISOTP_FF12_MAX a FF carries its length in 32 bits (ISO 15765-2:2016 9.6.3.1,
+ * the escape sequence); this stack takes up to what its 16-bit buffer lengths hold. */
+#define ISOTP_MAX_LEN 65535u
 #define ISOTP_N_BS_NS 1000000000ull   /* wait for a flow control */
 #define ISOTP_N_CR_NS 1000000000ull   /* wait for the next consecutive frame */
 #define ISOTP_MAX_WFT 16u             /* FC WAIT frames accepted in a row */

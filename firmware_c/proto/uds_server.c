@@ -389,7 +389,7 @@ static uint8_t do_request_download(struct uds_server *s, const uint8_t *req, uin
     s->dl_next_counter = 1u;
     s->dl_any_block = false;
     s->resp[1] = 0x20u;   /* maxNumberOfBlockLength in 2 bytes */
-    put_be16(&s->resp[2], UDS_MAX_BLOCK_LEN);
+    put_be16(&s->resp[2], FH_UDS_BLOCK_LEN);
     *len = 4u;
     return UDS_NRC_OK;
 }
@@ -399,7 +399,7 @@ static uint8_t do_transfer(struct uds_server *s, const uint8_t *req, uint16_t n,
     if (!s->dl_active) {
         return UDS_NRC_REQUEST_SEQUENCE_ERROR;
     }
-    if (n < 2u || n > UDS_MAX_BLOCK_LEN) {
+    if (n < 2u || n > FH_UDS_BLOCK_LEN) {
         return UDS_NRC_INCORRECT_MESSAGE_LENGTH_OR_INVALID_FORMAT;
     }
     const uint8_t counter = req[1];

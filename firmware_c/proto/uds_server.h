@@ -40,7 +40,13 @@ enum uds_sid {
 };
 
 #define UDS_NEGATIVE_RESPONSE 0x7Fu
-#define UDS_BUF_LEN UDS_MAX_BLOCK_LEN
+/* The maxNumberOfBlockLength this build announces and its request, response and ISO-TP
+ * buffers' size: protocols/uds.toml's UDS_MAX_BLOCK_LEN, or a port's own (the MCU's
+ * UDS_MAX_BLOCK_LEN_MCU, for its RAM), set for every file of the build. */
+#ifndef FH_UDS_BLOCK_LEN
+#define FH_UDS_BLOCK_LEN UDS_MAX_BLOCK_LEN
+#endif
+#define UDS_BUF_LEN FH_UDS_BLOCK_LEN
 
 struct uds_server_ops {
     /* All optional; a NULL op makes its service answer serviceNotSupported / out of range. */

@@ -168,7 +168,8 @@ def isotp_params() -> dict:
         "tx_data_length": 8,
         "rx_flowcontrol_timeout": 2000,
         "rx_consecutive_frame_timeout": 2000,
-        "max_frame_size": 4095,
+        # The drive's TransferData block (8194 bytes) goes in an escape first frame.
+        "max_frame_size": 65535,
         "blocking_send": False,
     }
 

@@ -32,13 +32,20 @@ def test_bad_stack_name_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
 def _transfer(block: int) -> list[bytes]:
     """The frames of one TransferData exchange at the floor: FF, FC, CFs, response."""
     n = block + 2
-    frames = [bytes([0x10 | n >> 8, n & 0xFF, 0x36, 1, 0, 0, 0, 0]), bytes([0x30, 0, 0])]
+    ff = (bytes([0x10 | n >> 8, n & 0xFF, 0x36, 1, 0, 0, 0, 0]) if n <= 4095
+          else bytes([0x10, 0]) + n.to_bytes(4, "big") + bytes([0x36, 1]))   # the escape
+    frames = [ff, bytes([0x30, 0, 0])]
     frames += [bytes([0x20 | (i & 0xF)]) + bytes(7) for i in range(1, isotp_frames(n))]
     return [*frames, bytes([0x02, 0x76, 1])]
 
 
-def test_session_floor_counts_other_pdus_and_flags_a_repeated_block() -> None:
-    block = 2048
+def test_first_frame_escape_carries_two_data_bytes() -> None:
+    assert isotp_frames(4095) == 1 + 585       # 12-bit FF: 6 data bytes, then 7 per CF
+    assert isotp_frames(8194) == 1 + 1171      # escape FF: 2 data bytes
+
+
+@pytest.mark.parametrize("block", [2048, 8192])
+def test_session_floor_counts_other_pdus_and_flags_a_repeated_block(block: int) -> None:
     frames = [bytes([0x03, 0x22, 0xF1, 0x89]), bytes([0x06, 0x62, 0xF1, 0x89, 0x31, 0x2E, 0x30]),
               *_transfer(block), *_transfer(block)]
     assert session_minimum(frames, 2 * block, block) == len(frames)

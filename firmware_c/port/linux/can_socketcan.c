@@ -58,9 +58,10 @@ static int sc_send(void *ctx, const struct fh_can_frame *frame)
     }
 }
 
-static int sc_recv(void *ctx, struct fh_can_frame *frame, uint32_t timeout_us)
+/* Wait up to timeout_us for one frame, then take every frame already queued behind it
+ * (MSG_WAITFORONE), up to CAN_SOCKETCAN_RX_BATCH, in one syscall. */
+static int fill(struct can_socketcan *sc, uint32_t timeout_us)
 {
-    struct can_socketcan *sc = ctx;
     if (timeout_us != sc->rx_timeout_us) {
         struct timeval tv = { .tv_sec = timeout_us / 1000000u,
                               .tv_usec = (suseconds_t)(timeout_us % 1000000u) };
@@ -73,8 +74,19 @@ static int sc_recv(void *ctx, struct fh_can_frame *frame, uint32_t timeout_us)
         }
         sc->rx_timeout_us = timeout_us;
     }
-    struct can_frame cf;
-    const ssize_t n = read(sc->fd, &cf, sizeof cf);
+    struct can_frame cf[CAN_SOCKETCAN_RX_BATCH];
+    struct iovec iov[CAN_SOCKETCAN_RX_BATCH];
+    struct mmsghdr msg[CAN_SOCKETCAN_RX_BATCH];
+    memset(msg, 0, sizeof msg);
+    for (unsigned i = 0; i < CAN_SOCKETCAN_RX_BATCH; i++) {
+        iov[i].iov_base = &cf[i];
+        iov[i].iov_len = sizeof cf[i];
+        msg[i].msg_hdr.msg_iov = &iov[i];
+        msg[i].msg_hdr.msg_iovlen = 1;
+    }
+    sc->rx_next = 0u;
+    sc->rx_count = 0u;
+    const int n = recvmmsg(sc->fd, msg, CAN_SOCKETCAN_RX_BATCH, MSG_WAITFORONE, NULL);
     if (n < 0) {
         if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) {
             return FH_ERR_TIMEOUT;   /* EINTR: let the caller look at its signal flag */
@@ -82,12 +94,35 @@ static int sc_recv(void *ctx, struct fh_can_frame *frame, uint32_t timeout_us)
         sc->last_errno = errno;
         return FH_ERR_IO;
     }
-    if (n != (ssize_t)sizeof cf || (cf.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
-        return FH_ERR_TIMEOUT;   /* not a classic data frame: the filters should prevent it */
+    if (n == 0) {
+        return FH_ERR_TIMEOUT;
     }
-    frame->id = cf.can_id & CAN_SFF_MASK;
-    frame->dlc = cf.can_dlc;   /* as received: the drive counts a bad length as malformed */
-    memcpy(frame->data, cf.data, cf.can_dlc > FH_CAN_MAX_DLC ? FH_CAN_MAX_DLC : cf.can_dlc);
+    for (int i = 0; i < n; i++) {
+        const struct can_frame *c = &cf[i];
+        if (msg[i].msg_len != sizeof *c || (c->can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
+            continue;   /* not a classic data frame: the filters should prevent it */
+        }
+        struct fh_can_frame *f = &sc->rx[sc->rx_count++];
+        f->id = c->can_id & CAN_SFF_MASK;
+        f->dlc = c->can_dlc;   /* as received: the drive counts a bad length as malformed */
+        memcpy(f->data, c->data, c->can_dlc > FH_CAN_MAX_DLC ? FH_CAN_MAX_DLC : c->can_dlc);
+    }
+    return FH_OK;
+}
+
+static int sc_recv(void *ctx, struct fh_can_frame *frame, uint32_t timeout_us)
+{
+    struct can_socketcan *sc = ctx;
+    if (sc->rx_next == sc->rx_count) {
+        const int err = fill(sc, timeout_us);
+        if (err != FH_OK) {
+            return err;
+        }
+        if (sc->rx_count == 0u) {
+            return FH_ERR_TIMEOUT;   /* only frames the filters should have kept out */
+        }
+    }
+    *frame = sc->rx[sc->rx_next++];
     return FH_OK;
 }
 
@@ -110,6 +145,8 @@ int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char
     sc->fd = -1;
     sc->rx_timeout_us = UINT32_MAX;
     sc->last_errno = 0;
+    sc->rx_next = 0u;
+    sc->rx_count = 0u;
 
     const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
     if (fd < 0) {

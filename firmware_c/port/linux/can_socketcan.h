@@ -8,12 +8,21 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "fh_can_frame.h"
 #include "hal.h"
+
+/* Frames taken from the socket in one recvmmsg. A tester sending a TransferData block
+ * with BS 0 / STmin 0 queues hundreds of frames faster than one syscall (and one HPET
+ * clock read) per frame drains them under emulation; 64 empties a typical backlog in
+ * one call and costs 64 * 16 bytes here. */
+#define CAN_SOCKETCAN_RX_BATCH 64u
 
 struct can_socketcan {
     int fd;
     uint32_t rx_timeout_us;   /* timeout currently set on the socket */
     int last_errno;           /* errno of the last failure, for messages */
+    struct fh_can_frame rx[CAN_SOCKETCAN_RX_BATCH];   /* received, not yet handed out */
+    unsigned rx_next, rx_count;
 };
 
 /**

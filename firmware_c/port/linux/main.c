@@ -300,7 +300,7 @@ int main(int argc, char **argv)
     const struct isotp_config link = {
         .rx_id = FORCEHIL_CAN_UDS_REQUEST_FRAME_ID - 1u + (uint32_t)node_id,
         .tx_id = FORCEHIL_CAN_UDS_RESPONSE_FRAME_ID - 1u + (uint32_t)node_id,
-        /* BS 0, STmin 0: a tester sends a whole TransferData block (293 CFs) at the bus's
+        /* BS 0, STmin 0: a tester sends a whole TransferData block (1171 CFs) at the bus's
          * speed without waiting for us. Nothing is lost: the socket's receive buffer
          * (SOCK_BUF_BYTES) holds several blocks, and a CF costs one copy per loop pass,
          * so the watchdog and the control tick are still served between frames. */
@@ -325,10 +325,12 @@ int main(int argc, char **argv)
     }
 
     int rc = 0;
+    (void)hal_clock_now_ns(&clk, &now);
     while (!g_stop) {
         struct fh_can_frame f;
-        /* wake at the watchdog's deadline: the fault (and its zero current) is due then */
-        (void)hal_clock_now_ns(&clk, &now);
+        /* Wake at the watchdog's deadline: the fault (and its zero current) is due then.
+         * now is the time of the last frame, older by one pass of drive_poll: one clock
+         * read per frame, not two (the clock is an emulated HPET read in the test VM). */
         const uint64_t due_us = drive_poll_due_ns(&drive, now) / 1000u;
         err = hal_can_recv(&can, &f, due_us < RX_TIMEOUT_US ? (uint32_t)due_us : RX_TIMEOUT_US);
         (void)hal_clock_now_ns(&clk, &now);

@@ -88,6 +88,8 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 set(CMAKE_C_FLAGS_RELEASE "-O2")
+# The UDS buffers' size (uds_server.h), the same in every file: the RAM budget's.
+add_compile_definitions(FH_UDS_BLOCK_LEN=UDS_MAX_BLOCK_LEN_MCU)
 # the call graph with stack sizes, per function, for budget.py
 add_compile_options(-fstack-usage -fcallgraph-info=su)
 

@@ -151,10 +151,60 @@ static void test_errors(void)
     CHECK_EQ_INT(isotp_st_min_ns(0x80), 127 * MS);
 }
 
+/* Above 4095 bytes: the FF escape sequence (ISO 15765-2:2016), both ways, and its limits. */
+static void test_escape_first_frame(void)
+{
+    static uint8_t big_rx[9000], big_tx[9000], m[8194];
+    setup(8, 0);   /* BS 8: the fake controller's ring holds what one poll sends */
+    const struct isotp_config ac = a.cfg, bc = b.cfg;
+    CHECK_EQ_INT(isotp_init(&b, &bc, &cb, big_rx, sizeof big_rx, btx, sizeof btx), 0);
+    CHECK_EQ_INT(isotp_init(&a, &ac, &ca, arx, sizeof arx, big_tx, sizeof big_tx), 0);
+    for (unsigned i = 0; i < sizeof m; i++) {
+        m[i] = (uint8_t)(i * 7u);
+    }
+    CHECK_EQ_INT(isotp_send(&a, m, sizeof m, now), 0);
+    struct fh_can_frame f;
+    CHECK_EQ_INT(can_fake_take(&fa, &f), 0);
+    const uint8_t ff[8] = { 0x10, 0x00, 0x00, 0x00, 0x20, 0x02, m[0], m[1] };
+    CHECK(memcmp(f.data, ff, sizeof ff) == 0);
+    (void)isotp_on_frame(&b, &f, now);
+    int frames = 1;
+    for (int t = 0; t < 400 && isotp_rx_message(&b, NULL) == NULL; t++) {
+        frames += step();
+    }
+    uint16_t n = 0;
+    const uint8_t *got = isotp_rx_message(&b, &n);
+    CHECK(got != NULL && n == sizeof m && memcmp(got, m, sizeof m) == 0);
+    /* FF (2 data bytes) + 1171 CFs + an FC per 8 CFs */
+    CHECK_EQ_INT(frames, 1 + 1171 + 147);
+    isotp_rx_release(&b);
+    /* 4095 bytes still go in a 12-bit FF */
+    CHECK_EQ_INT(isotp_send(&a, m, 4095, now), 0);
+    CHECK_EQ_INT(can_fake_take(&fa, &f), 0);
+    CHECK(f.data[0] == 0x1F && f.data[1] == 0xFF && f.data[2] == m[0]);
+    a.tx_state = ISOTP_TX_IDLE;
+    /* an escape FF that a 12-bit FF could carry: ignored, no FC */
+    while (can_fake_take(&fb, &f) == 0) {
+    }
+    const struct fh_can_frame esc_small = { .id = 0x701, .dlc = 8,
+                                            .data = { 0x10, 0, 0, 0, 0x0F, 0xFF, 1, 2 } };
+    (void)isotp_on_frame(&b, &esc_small, now);
+    CHECK_EQ_INT(b.rx_state, ISOTP_RX_IDLE);
+    CHECK(can_fake_take(&fb, &f) != 0);
+    /* longer than the buffer (and than 16 bits): FC overflow */
+    const struct fh_can_frame esc_huge = { .id = 0x701, .dlc = 8,
+                                           .data = { 0x10, 0, 0, 0x01, 0x00, 0x00, 1, 2 } };
+    (void)isotp_on_frame(&b, &esc_huge, now);
+    CHECK_EQ_INT(b.rx_state, ISOTP_RX_IDLE);
+    CHECK_EQ_INT(can_fake_take(&fb, &f), 0);
+    CHECK_EQ_INT(f.data[0], 0x32);
+}
+
 int main(void)
 {
     test_single_and_padding();
     test_segmented_with_block_size_and_st_min();
     test_errors();
+    test_escape_first_frame();
     return fh_test_done("test_isotp");
 }

@@ -17,7 +17,7 @@ static struct can_fake srv_fake, cli_fake;
 static struct hal_can srv_can, cli_can;
 static struct uds_server srv;
 static struct isotp_link cli;
-static uint8_t cli_rx[4095], cli_tx[4095];
+static uint8_t cli_rx[FH_UDS_BLOCK_LEN + 1], cli_tx[FH_UDS_BLOCK_LEN + 1];
 static uint64_t now_ns = 1000 * MS;
 
 /* mock application */
@@ -146,7 +146,7 @@ static uint16_t req(const uint8_t *r, uint16_t n, uint8_t *resp)
 #define NRC(nrc, ...)                                                                 \
     do {                                                                              \
         const uint8_t r_[] = { __VA_ARGS__ };                                         \
-        uint8_t o_[4095];                                                             \
+        uint8_t o_[UDS_BUF_LEN];                                                      \
         const uint16_t n_ = req(r_, sizeof r_, o_);                                   \
         CHECK_EQ_INT(n_, 3);                                                          \
         CHECK_EQ_INT(o_[0], 0x7F);                                                    \
@@ -157,7 +157,7 @@ static uint16_t req(const uint8_t *r, uint16_t n, uint8_t *resp)
 #define POS(...)                                                                      \
     do {                                                                              \
         const uint8_t r_[] = { __VA_ARGS__ };                                         \
-        uint8_t o_[4095];                                                             \
+        uint8_t o_[UDS_BUF_LEN];                                                      \
         const uint16_t n_ = req(r_, sizeof r_, o_);                                   \
         CHECK(n_ >= 1);                                                               \
         CHECK_EQ_INT(o_[0], r_[0] + 0x40);                                            \
@@ -316,7 +316,7 @@ static void test_download(void)
     const uint8_t rd[] = { 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0x01, 0x2D };   /* 301 bytes */
     CHECK_EQ_INT(req(rd, sizeof rd, o), 4);
     CHECK_EQ_INT(o[1], 0x20);
-    CHECK_EQ_INT((o[2] << 8) | o[3], UDS_MAX_BLOCK_LEN);
+    CHECK_EQ_INT((o[2] << 8) | o[3], FH_UDS_BLOCK_LEN);
     NRC(0x22, 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0, 16);   /* already active */
     NRC(0x73, 0x36, 0x02, 0xAA);            /* first block must be 1 */
     NRC(0x13, 0x36);
@@ -340,15 +340,16 @@ static void test_download(void)
     POS(0x37);
     NRC(0x24, 0x36, 0x2E, 0xAA);            /* download over */
     /* a block above maxNumberOfBlockLength */
-    static uint8_t big[UDS_MAX_BLOCK_LEN + 1];
+    static uint8_t big[FH_UDS_BLOCK_LEN + 1];
     big[0] = 0x36;
     big[1] = 0x01;
-    const uint8_t rd2[] = { 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, 0x10, 0x00 };
+    const uint8_t rd2[] = { 0x34, 0x00, 0x44, 0, 0, 0, 0, 0, 0, (uint8_t)(FH_UDS_BLOCK_LEN >> 8),
+                            (uint8_t)FH_UDS_BLOCK_LEN };
     CHECK_EQ_INT(req(rd2, sizeof rd2, o), 4);
     /* one byte above: ISO-TP refuses it with a FC overflow, so UDS never sees it */
     CHECK_EQ_INT(req(big, sizeof big, o), 0);
     CHECK_EQ_INT(srv.link.counters.rx_aborted, 1);
-    CHECK_EQ_INT(req(big, UDS_MAX_BLOCK_LEN, o), 2);   /* a full block, multi-frame */
+    CHECK_EQ_INT(req(big, FH_UDS_BLOCK_LEN, o), 2);   /* a full block, multi-frame */
     CHECK_EQ_INT(o[0], 0x76);
 }
 
