@@ -7,9 +7,13 @@ Kvaser or slcan: only the python-can interface, channel and bitrate change.
 
 from __future__ import annotations
 
+import binascii
 import contextlib
 import hashlib
+import inspect
+import logging
 import os
+import select
 import socket
 import struct
 from collections.abc import Iterator
@@ -20,8 +24,10 @@ import can
 import isotp
 import udsoncan
 import udsoncan.configs
+from udsoncan import Request, Response
 from udsoncan.client import Client
-from udsoncan.connections import BaseConnection, IsoTPSocketConnection, PythonIsoTpConnection
+from udsoncan.connections import BaseConnection, PythonIsoTpConnection
+from udsoncan.exceptions import TimeoutException
 
 import protocols
 from hil import rig
@@ -214,6 +220,75 @@ def _kernel_socket(node_id: int) -> isotp.socket:
     return s
 
 
+def _table_code_names() -> None:
+    """udsoncan names the response code of every response by inspect.getmembers of its
+    class: half the Python time of a TransferData round trip (~100 us natively, ms under
+    emulation). The same names, from a table built once in the order it searches."""
+    code = udsoncan.Response.Code
+    names: dict[int, str] = {}
+    for name, value in inspect.getmembers(code):
+        if isinstance(value, int):
+            names.setdefault(value, name)
+
+    def get_name(cls: type, given_id: int | None) -> str:
+        return "" if given_id is None else names.get(given_id, str(given_id))
+
+    code.get_name = classmethod(get_name)  # type: ignore[method-assign,assignment]
+
+
+_table_code_names()
+
+
+class KernelConnection(BaseConnection):
+    """udsoncan's IsoTPSocketConnection without its receive thread and eager logging.
+
+    The requesting thread reads the response itself: one wake-up per response, not two
+    (socket to thread to queue), and udsoncan hex-formats each payload for its debug log
+    even when that is off (16 KiB of text per 8 KiB TransferData block). Under emulation
+    both were a large part of a block's round trip.
+    """
+
+    RX_MAX = 65535   # the longest PDU this client reads (ISO-TP FF escape)
+
+    def __init__(self, channel: str, address: isotp.Address, tpsock: isotp.socket) -> None:
+        super().__init__(f"kernel CAN_ISOTP {channel}")
+        self.channel, self.address, self.tpsock = channel, address, tpsock
+
+    def open(self) -> KernelConnection:
+        self.tpsock.bind(self.channel, self.address)
+        return self
+
+    def close(self) -> None:
+        self.tpsock.close()
+
+    def is_open(self) -> bool:
+        return bool(self.tpsock.bound)
+
+    def send(self, data: bytes | Request | Response, timeout: float | None = None) -> None:
+        self.check_connection_opened()
+        payload = data.get_payload() if isinstance(data, (Request, Response)) else data
+        if self.logger.isEnabledFor(logging.DEBUG):
+            self.logger.debug("Sending %d bytes : [%s]", len(payload),
+                              binascii.hexlify(payload).decode("ascii"))
+        self.tpsock.send(payload)
+
+    def specific_send(self, payload: bytes, timeout: float | None = None) -> None:
+        self.tpsock.send(payload)
+
+    def specific_wait_frame(self, timeout: float | None = None) -> bytes | None:
+        self.tpsock.settimeout(timeout)
+        try:
+            return self.tpsock.recv(self.RX_MAX)
+        except TimeoutError as e:
+            raise TimeoutException(f"no ISO-TP PDU within {timeout} s") from e
+        except OSError as e:   # a reception the kernel broke off (ECOMM, EILSEQ): no answer
+            raise TimeoutException(f"no complete ISO-TP PDU: {rig.describe_error(e)}") from e
+
+    def empty_rxqueue(self) -> None:
+        while select.select([self.tpsock.fileno()], [], [], 0)[0]:
+            self.tpsock.recv(self.RX_MAX)
+
+
 def _address(node_id: int) -> isotp.Address:
     req, resp = uds_ids(node_id)
     return isotp.Address(isotp.AddressingMode.Normal_11bits, txid=req, rxid=resp)
@@ -267,7 +342,7 @@ def _connection(opts: BusOptions, transport: Transport) -> Iterator[BaseConnecti
         except OSError as e:
             raise rig.BusOpenError(f"cannot open CAN bus {opts.bus.describe()} (CAN_ISOTP): "
                                    f"{rig.describe_error(e)}") from e
-        conn = IsoTPSocketConnection(transport.channel, addr, tpsock=sock)
+        conn = KernelConnection(transport.channel, addr, sock)
         try:
             conn.open()   # binds here, where a failure gets its message; Client finds it open
         except OSError as e:

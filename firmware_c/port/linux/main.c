@@ -329,11 +329,15 @@ int main(int argc, char **argv)
     while (!g_stop) {
         struct fh_can_frame f;
         /* Wake at the watchdog's deadline: the fault (and its zero current) is due then.
-         * now is the time of the last frame, older by one pass of drive_poll: one clock
-         * read per frame, not two (the clock is an emulated HPET read in the test VM). */
+         * now is the time of the last read from the socket: one clock read per batch, not
+         * two per frame (the clock is an emulated HPET read in the test VM); the frames
+         * of one batch were queued together. */
         const uint64_t due_us = drive_poll_due_ns(&drive, now) / 1000u;
+        const bool from_socket = sc.rx_next == sc.rx_count;
         err = hal_can_recv(&can, &f, due_us < RX_TIMEOUT_US ? (uint32_t)due_us : RX_TIMEOUT_US);
-        (void)hal_clock_now_ns(&clk, &now);
+        if (from_socket) {
+            (void)hal_clock_now_ns(&clk, &now);
+        }
         if (err == FH_OK) {
             (void)drive_on_frame(&drive, f.id, f.data, f.dlc, now);
         } else if (err != FH_ERR_TIMEOUT) {
