@@ -282,7 +282,7 @@ def flash_image(opts: BusOptions, image: img_mod.Image, *, secret: bytes | None 
             r = c.request_download(MemoryLocation(0, len(data), 32, 32))
         except Exception as e:
             _fail("RequestDownload", e)
-        block_len = int(r.service_data.max_length) - 2
+        block_len = transport.block_len(int(r.service_data.max_length)) - 2
         blocks = (len(data) + block_len - 1) // block_len
         ts = time.monotonic()
         for i in range(blocks):

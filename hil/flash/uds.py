@@ -180,6 +180,12 @@ def isotp_params() -> dict:
     }
 
 
+# The largest TransferData request (SID + counter + data) sent over can-isotp's
+# user-space stack, whatever the drive announces: that stack handles every frame in Python,
+# and an 8 KiB block took it past P2 (5 s) on a loaded emulated machine.
+USER_MAX_BLOCK_LEN = 2050
+
+
 @dataclass(frozen=True)
 class Transport:
     """The ISO-TP stack a connection uses, and why (shown in the flash report)."""
@@ -190,6 +196,10 @@ class Transport:
 
     def describe(self) -> str:
         return f"{self.name} ({self.why})"
+
+    def block_len(self, announced: int) -> int:
+        """The TransferData request length to send, given the drive's maximum."""
+        return announced if self.name == KERNEL else min(announced, USER_MAX_BLOCK_LEN)
 
 
 def isotp_choice(opts: BusOptions) -> IsotpChoice:
