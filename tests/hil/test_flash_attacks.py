@@ -219,6 +219,8 @@ def _requests(frames: list[bytes]) -> list[bytes]:
         elif kind == 1:
             want = ((f[0] & 0xF) << 8) | f[1]
             cur = bytearray(f[2:8])
+            if want == 0:   # the escape: a 32-bit length (a block above 4095 bytes)
+                want, cur = int.from_bytes(f[2:6], "big"), bytearray(f[6:8])
         elif kind == 2 and want:
             cur += f[1:8]
             if len(cur) >= want:
