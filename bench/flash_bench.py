@@ -2,6 +2,8 @@
 beside two of the kernel's own CAN_ISOTP sockets moving the same bytes in the same
 blocks (the link's ceiling on this machine), with the frames counted on the bus against
 the ISO-TP minimum for what was moved, and the time those frames take on a real bus.
+Rates are timed with no other socket on the bus; the frames are counted in a session
+of their own.
 
     python -m hil.vcan exec -- .venv/bin/python -m bench.flash_bench [--channel vcan0]
 
@@ -179,32 +181,42 @@ def kernel_pair(channel: str, block_data: int, total: int, txtime_zero: bool) ->
 
 @dataclass
 class ClientRun:
-    rep: FlashReport
-    frames: int
+    rep: FlashReport          # the timed run: nothing else on the bus, as for the pair
+    frames: int               # the counted run's frames on the bus, and its minimum
     minimum: int
     dropped: int
 
 
-def client_run(channel: str, node_id: int, image: img_mod.Image, stack: IsotpChoice) -> ClientRun:
+def flash_fresh(channel: str, node_id: int, image: img_mod.Image,
+                stack: IsotpChoice) -> FlashReport:
     """Flash image into a fresh drive (v1.0.0, its own flash file) with the given stack."""
-    req, resp = uds_ids(node_id)
     with tempfile.TemporaryDirectory() as tmp:
         fw = subprocess.Popen([str(build_version("1.0.0")), "--channel", channel,
                                "--node-id", str(node_id), "--flash", f"{tmp}/flash.bin"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        listener = RawListener(channel, (req, resp))
         try:
             time.sleep(1.0)
             rep = flash_image(BusOptions(BusConfig("socketcan", channel), node_id, stack),
                               image, request_timeout_s=10.0, reset=False)
             time.sleep(0.3)
-            frames, dropped = listener.drain()
         finally:
-            listener.close()
             fw.terminate()
             fw.wait(10)
-    return ClientRun(rep, len(frames), session_minimum(frames, rep.image_bytes, rep.block_len),
-                     dropped)
+    return rep
+
+
+def client_run(channel: str, node_id: int, image: img_mod.Image, stack: IsotpChoice) -> ClientRun:
+    """Two sessions: one timed with no other socket on the bus (a listener's socket costs
+    every frame a delivery, which the pair's runs do not pay either), one counted."""
+    rep = flash_fresh(channel, node_id, image, stack)
+    listener = RawListener(channel, uds_ids(node_id))
+    try:
+        counted = flash_fresh(channel, node_id, image, stack)
+        frames, dropped = listener.drain()
+    finally:
+        listener.close()
+    return ClientRun(rep, len(frames), session_minimum(frames, counted.image_bytes,
+                                                       counted.block_len), dropped)
 
 
 def rate(nbytes: int, seconds: float) -> str:
