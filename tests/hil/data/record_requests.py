@@ -3,8 +3,9 @@
 takes nothing from the flashing client's ISO-TP thread (the GIL); a raw socket, so that it
 sees the frames as the drive does. The client sends a whole ISO-TP block at once (BS 0,
 STmin 0, frame_txtime 0), faster than this loop reads under TCG: the receive buffer holds
-the burst, and the kernel's drop count (SO_RXQ_OVFL) goes to stdout at the end, so that a
-lost frame fails the test by name instead of as a short recording."""
+the burst, read to its end after SIGTERM, and the kernel's drop count (SO_RXQ_OVFL) goes
+to stdout at the end, so that a lost frame fails the test by name instead of as a short
+recording."""
 
 import signal
 import socket
@@ -36,11 +37,15 @@ signal.signal(signal.SIGTERM, _stop)
 s.settimeout(0.2)
 with open(out, "w") as f:
     print("ready", flush=True)
-    while not stop:
+    while True:
+        if stop:   # what is still queued was sent before the stop: read it to the end
+            s.setblocking(False)
         try:
             raw, anc, _flags, _addr = s.recvmsg(16, socket.CMSG_SPACE(4))
         except TimeoutError:
             continue
+        except BlockingIOError:
+            break
         for level, kind, data in anc:
             if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(data) >= 4:
                 dropped = struct.unpack("=I", data[:4])[0]
