@@ -3,15 +3,16 @@ beside two of the kernel's own CAN_ISOTP sockets moving the same bytes in the sa
 blocks (the link's ceiling on this machine), with the frames counted on the bus against
 the ISO-TP minimum for what was moved, and the time those frames take on a real bus.
 Rates are timed with no other socket on the bus; the frames are counted in a session
-of their own.
+of their own. The pair and the kernel-socket client take turns for --rounds rounds, and
+the median round's ratio is the figure, since a shared machine's load moves both.
 
     python -m hil.vcan exec -- .venv/bin/python -m bench.flash_bench [--channel vcan0]
 
 Needs vcan (natively, or the VM: then the time is TCG's, 15-30x slower than native;
 the frame counts and the bus figures do not depend on it, and the ratios compare runs
 of the same boot). Exit 1 with --check if the kernel-socket client is below half the
-pair's rate (frame_txtime zero, the client's options) or its frames exceed the minimum
-by more than 0.2 %.
+pair's rate in the median round (frame_txtime zero, the client's options) or its frames
+exceed the minimum by more than 0.2 %.
 """
 
 from __future__ import annotations
@@ -205,10 +206,12 @@ def flash_fresh(channel: str, node_id: int, image: img_mod.Image,
     return rep
 
 
-def client_run(channel: str, node_id: int, image: img_mod.Image, stack: IsotpChoice) -> ClientRun:
-    """Two sessions: one timed with no other socket on the bus (a listener's socket costs
-    every frame a delivery, which the pair's runs do not pay either), one counted."""
-    rep = flash_fresh(channel, node_id, image, stack)
+def client_run(channel: str, node_id: int, image: img_mod.Image, stack: IsotpChoice,
+               timed: FlashReport | None = None) -> ClientRun:
+    """A session timed with no other socket on the bus (a listener's socket costs every
+    frame a delivery, which the pair's runs do not pay either), unless one is given, and
+    one counted."""
+    rep = timed or flash_fresh(channel, node_id, image, stack)
     listener = RawListener(channel, uds_ids(node_id))
     try:
         counted = flash_fresh(channel, node_id, image, stack)
@@ -227,10 +230,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--channel", default="vcan0")
     ap.add_argument("--node-id", type=int, default=1)
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="rounds of the pair and the kernel-socket client, taking turns")
     ap.add_argument("--check", action="store_true",
                     help="exit 1 if the kernel-socket client is below half the pair's rate "
                          "or its frames exceed the ISO-TP minimum by more than 0.2 %%")
     args = ap.parse_args(argv)
+    if args.rounds < 1:
+        ap.error(f"--rounds: must be at least 1, got {args.rounds}")
     if not hasattr(socket, "CAN_ISOTP"):
         print("flash_bench: error: this Python has no socket.CAN_ISOTP", file=sys.stderr)
         return 2
@@ -243,14 +250,25 @@ def main(argv: list[str] | None = None) -> int:
     try:
         pair_default = kernel_pair(args.channel, block_data, nbytes, txtime_zero=False)
         print(f"kernel pair, default options    {rate(nbytes, pair_default)}", flush=True)
-        pair_zero = kernel_pair(args.channel, block_data, nbytes, txtime_zero=True)
-        print(f"kernel pair, frame_txtime zero  {rate(nbytes, pair_zero)}", flush=True)
+        # the pair and the kernel-socket client take turns: the load of a shared machine
+        # moves both rates from one second to the next; the median round is the figure
+        rounds: list[tuple[float, FlashReport]] = []
+        for i in range(args.rounds):
+            p = kernel_pair(args.channel, block_data, nbytes, txtime_zero=True)
+            c = flash_fresh(args.channel, args.node_id, image, "kernel")
+            rounds.append((p, c))
+            print(f"round {i + 1}: pair (frame_txtime zero) {rate(nbytes, p)}, client "
+                  f"{rate(nbytes, c.transfer_s)}: {p / c.transfer_s:.2f} x", flush=True)
     except OSError as e:
         print(f"flash_bench: error: kernel CAN_ISOTP on {args.channel}: {e}", file=sys.stderr)
         return 2
+    pair_zero, timed = sorted(rounds, key=lambda r: r[0] / r[1].transfer_s)[len(rounds) // 2]
+    print(f"kernel pair, frame_txtime zero  {rate(nbytes, pair_zero)} (the median round)",
+          flush=True)
     ok = True
     for stack in ("kernel", "user"):
-        r = client_run(args.channel, args.node_id, image, stack)
+        r = client_run(args.channel, args.node_id, image, stack,
+                       timed if stack == "kernel" else None)
         share = pair_zero / r.rep.transfer_s
         excess = r.frames / r.minimum - 1
         print(f"client, {stack:<6} ({r.rep.transport})")

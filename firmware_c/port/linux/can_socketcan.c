@@ -58,8 +58,8 @@ static int sc_send(void *ctx, const struct fh_can_frame *frame)
     }
 }
 
-/* Wait up to timeout_us for one frame, then take every frame already queued behind it
- * (MSG_WAITFORONE), up to CAN_SOCKETCAN_RX_BATCH, in one syscall. */
+/* Wait up to timeout_us for one frame; batching, take every frame already queued behind
+ * it too (MSG_WAITFORONE), up to CAN_SOCKETCAN_RX_BATCH, in the same syscall. */
 static int fill(struct can_socketcan *sc, uint32_t timeout_us)
 {
     if (timeout_us != sc->rx_timeout_us) {
@@ -75,18 +75,29 @@ static int fill(struct can_socketcan *sc, uint32_t timeout_us)
         sc->rx_timeout_us = timeout_us;
     }
     struct can_frame cf[CAN_SOCKETCAN_RX_BATCH];
-    struct iovec iov[CAN_SOCKETCAN_RX_BATCH];
-    struct mmsghdr msg[CAN_SOCKETCAN_RX_BATCH];
-    memset(msg, 0, sizeof msg);
-    for (unsigned i = 0; i < CAN_SOCKETCAN_RX_BATCH; i++) {
-        iov[i].iov_base = &cf[i];
-        iov[i].iov_len = sizeof cf[i];
-        msg[i].msg_hdr.msg_iov = &iov[i];
-        msg[i].msg_hdr.msg_iovlen = 1;
-    }
     sc->rx_next = 0u;
     sc->rx_count = 0u;
-    const int n = recvmmsg(sc->fd, msg, CAN_SOCKETCAN_RX_BATCH, MSG_WAITFORONE, NULL);
+    int n;
+    unsigned lens[CAN_SOCKETCAN_RX_BATCH];
+    if (sc->batch) {
+        struct iovec iov[CAN_SOCKETCAN_RX_BATCH];
+        struct mmsghdr msg[CAN_SOCKETCAN_RX_BATCH];
+        memset(msg, 0, sizeof msg);
+        for (unsigned i = 0; i < CAN_SOCKETCAN_RX_BATCH; i++) {
+            iov[i].iov_base = &cf[i];
+            iov[i].iov_len = sizeof cf[i];
+            msg[i].msg_hdr.msg_iov = &iov[i];
+            msg[i].msg_hdr.msg_iovlen = 1;
+        }
+        n = recvmmsg(sc->fd, msg, CAN_SOCKETCAN_RX_BATCH, MSG_WAITFORONE, NULL);
+        for (int i = 0; i < n; i++) {
+            lens[i] = msg[i].msg_len;
+        }
+    } else {
+        const ssize_t got = read(sc->fd, &cf[0], sizeof cf[0]);
+        n = got < 0 ? -1 : 1;
+        lens[0] = got < 0 ? 0u : (unsigned)got;
+    }
     if (n < 0) {
         if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) {
             return FH_ERR_TIMEOUT;   /* EINTR: let the caller look at its signal flag */
@@ -99,7 +110,7 @@ static int fill(struct can_socketcan *sc, uint32_t timeout_us)
     }
     for (int i = 0; i < n; i++) {
         const struct can_frame *c = &cf[i];
-        if (msg[i].msg_len != sizeof *c || (c->can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
+        if (lens[i] != sizeof *c || (c->can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
             continue;   /* not a classic data frame: the filters should prevent it */
         }
         struct fh_can_frame *f = &sc->rx[sc->rx_count++];
@@ -126,6 +137,11 @@ static int sc_recv(void *ctx, struct fh_can_frame *frame, uint32_t timeout_us)
     return FH_OK;
 }
 
+void can_socketcan_batch(struct can_socketcan *sc, bool on)
+{
+    sc->batch = on;
+}
+
 static const struct hal_can_ops sc_ops = { .send = sc_send, .recv = sc_recv };
 
 int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char *channel,
@@ -147,6 +163,7 @@ int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char
     sc->last_errno = 0;
     sc->rx_next = 0u;
     sc->rx_count = 0u;
+    sc->batch = false;
 
     const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
     if (fd < 0) {

@@ -5,16 +5,17 @@
 #ifndef FH_CAN_SOCKETCAN_H
 #define FH_CAN_SOCKETCAN_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
 #include "fh_can_frame.h"
 #include "hal.h"
 
-/* Frames taken from the socket in one recvmmsg. A tester sending a TransferData block
- * with BS 0 / STmin 0 queues hundreds of frames faster than one syscall (and one HPET
- * clock read) per frame drains them under emulation; 64 empties a typical backlog in
- * one call and costs 64 * 16 bytes here. */
+/* Frames taken from the socket in one recvmmsg while batching. A tester sending a
+ * TransferData block with BS 0 / STmin 0 queues hundreds of frames faster than one
+ * syscall (and one HPET clock read) per frame drains them under emulation; 64 empties a
+ * typical backlog in one call. */
 #define CAN_SOCKETCAN_RX_BATCH 64u
 
 struct can_socketcan {
@@ -23,6 +24,7 @@ struct can_socketcan {
     int last_errno;           /* errno of the last failure, for messages */
     struct fh_can_frame rx[CAN_SOCKETCAN_RX_BATCH];   /* received, not yet handed out */
     unsigned rx_next, rx_count;
+    bool batch;               /* recvmmsg instead of read (can_socketcan_batch) */
 };
 
 /**
@@ -36,6 +38,13 @@ struct can_socketcan {
  */
 int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char *channel,
                        uint8_t node_id, char *detail, size_t detail_len);
+
+/**
+ * Take frames in batches (on) or one read per frame (off, the default). Batch while a
+ * burst is expected, e.g. a segmented request arriving: in lockstep a wake-up brings one
+ * frame, and recvmmsg's second, empty attempt made the loop 14 % slower in the test VM.
+ */
+void can_socketcan_batch(struct can_socketcan *sc, bool on);
 
 void can_socketcan_close(struct can_socketcan *sc);
 

@@ -334,6 +334,8 @@ int main(int argc, char **argv)
          * of one batch were queued together. */
         const uint64_t due_us = drive_poll_due_ns(&drive, now) / 1000u;
         const bool from_socket = sc.rx_next == sc.rx_count;
+        /* a segmented request's consecutive frames come in a burst: batch them then */
+        can_socketcan_batch(&sc, uds.link.rx_state == ISOTP_RX_BUSY);
         err = hal_can_recv(&can, &f, due_us < RX_TIMEOUT_US ? (uint32_t)due_us : RX_TIMEOUT_US);
         if (from_socket) {
             (void)hal_clock_now_ns(&clk, &now);
