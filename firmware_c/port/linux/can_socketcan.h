@@ -42,7 +42,8 @@ int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char
 /**
  * Take frames in batches (on) or one read per frame (off, the default). Batch while a
  * burst is expected, e.g. a segmented request arriving: in lockstep a wake-up brings one
- * frame, and recvmmsg's second, empty attempt made the loop 14 % slower in the test VM.
+ * frame, and recvmmsg makes a second, empty attempt for nothing (measured up to 14 %
+ * slower lockstep in the test VM).
  */
 void can_socketcan_batch(struct can_socketcan *sc, bool on);
 
