@@ -34,7 +34,10 @@ firmware: system-deps
 paper: setup
 	$(PY) -m hil.cli suite paper --out runs/paper
 
-test: setup lint docs static test-c test-mcu fuzz-smoke test-py test-wheel test-hil
+# every stage in turn, each one's time printed (scripts/timed-make.sh)
+TEST_STAGES := setup lint docs static test-c test-mcu fuzz-smoke test-py test-wheel test-hil
+test:
+	@scripts/timed-make.sh "$(MAKE)" $(TEST_STAGES)
 
 lint:
 	$(PY) -m ruff check .
