@@ -1,7 +1,8 @@
 /*
  * core_step against an ideal plant simulated here (Table 1 of the paper):
  *   M x'' = Kt i - (K_env x + D_env x'),  i held over each tick (zero-order hold),
- * integrated with RK4 at 50 sub-steps per tick in double. Parameters: Kt 15 N/A, M 1 kg,
+ * integrated with RK4 at 50 sub-steps per tick in double, applied as the one affine map
+ * those sub-steps make of a tick (below). Parameters: Kt 15 N/A, M 1 kg,
  * environment 400 N/m + 10.8 N s/m, Cf 1.5, g_dob 1500, g_rfob 1000 rad/s, Ts 100 us,
  * F_cmd 0.1 N. The steady state of eqs. (5)-(7) is F_res = (Kt / Ktn_rfob) F_cmd,
  * independent of the nominal masses; checked within 0.1 % after 2 s for
@@ -46,6 +47,43 @@ static void plant_step(struct plant *p, double i)
     }
 }
 
+/* The plant is linear and i is constant over a tick, so the 50 RK4 sub-steps of a tick
+ * are one affine map s' = P s + q i, whatever s and i. Found once by stepping the basis,
+ * it is the same integration at 6 multiply-adds a tick: on the Cortex-M4F under QEMU
+ * double is software, and stepping every tick took two minutes there. */
+struct tick_map { double p[2][2], q[2]; };
+
+static struct tick_map tick_map(void)
+{
+    struct tick_map m;
+    struct plant e0 = { 1.0, 0.0 }, e1 = { 0.0, 1.0 }, u = { 0.0, 0.0 };
+    plant_step(&e0, 0.0);
+    plant_step(&e1, 0.0);
+    plant_step(&u, 1.0);
+    m.p[0][0] = e0.x; m.p[1][0] = e0.v;
+    m.p[0][1] = e1.x; m.p[1][1] = e1.v;
+    m.q[0] = u.x; m.q[1] = u.v;
+    return m;
+}
+
+static void plant_tick(const struct tick_map *m, struct plant *p, double i)
+{
+    const double x = m->p[0][0] * p->x + m->p[0][1] * p->v + m->q[0] * i;
+    const double v = m->p[1][0] * p->x + m->p[1][1] * p->v + m->q[1] * i;
+    p->x = x;
+    p->v = v;
+}
+
+/* the map is the sub-steps: a tick from a state off the basis, both ways */
+static void check_tick_map(const struct tick_map *m)
+{
+    struct plant a = { 2.5e-4, -0.03 }, b = a;
+    plant_step(&a, 0.7);
+    plant_tick(m, &b, 0.7);
+    CHECK_NEAR(b.x, a.x, 1e-12 * fabs(a.x));
+    CHECK_NEAR(b.v, a.v, 1e-12 * fabs(a.v));
+}
+
 static struct core_config table1(double kt_ratio, double m_ratio, bool lead)
 {
     return (struct core_config){
@@ -64,7 +102,7 @@ static struct core_config table1(double kt_ratio, double m_ratio, bool lead)
     };
 }
 
-static void run(double kt_ratio, double m_ratio, bool lead)
+static void run(const struct tick_map *m, double kt_ratio, double m_ratio, bool lead)
 {
     const struct core_config cfg = table1(kt_ratio, m_ratio, lead);
     struct core_state st;
@@ -77,7 +115,7 @@ static void run(double kt_ratio, double m_ratio, bool lead)
         /* x_k sampled at t_k, then u_k held over [t_k, t_k+1) */
         const float i = core_step(&st, (float)p.x, (float)F_CMD);
         finite = finite && isfinite(i);
-        plant_step(&p, (double)i);
+        plant_tick(m, &p, (double)i);
         f_res = K_ENV * p.x + D_ENV * p.v;
         f_peak = fmax(f_peak, f_res);
     }
@@ -94,10 +132,12 @@ static void run(double kt_ratio, double m_ratio, bool lead)
 int main(void)
 {
     const double ratios[3] = { 0.8, 1.0, 1.2 };
+    const struct tick_map m = tick_map();
+    check_tick_map(&m);
     for (int lead = 0; lead <= 1; lead++) {
         for (int a = 0; a < 3; a++) {
             for (int b = 0; b < 3; b++) {
-                run(ratios[a], ratios[b], lead != 0);
+                run(&m, ratios[a], ratios[b], lead != 0);
             }
         }
     }
