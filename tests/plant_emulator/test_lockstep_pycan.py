@@ -50,8 +50,10 @@ class _Bridge:
         self.a = a
         self.on_sensor = on_sensor
         self.stop = False
-        threading.Thread(target=self._to_bus, daemon=True).start()
-        threading.Thread(target=self._to_drive, daemon=True).start()
+        self.threads = [threading.Thread(target=self._to_bus, daemon=True),
+                        threading.Thread(target=self._to_drive, daemon=True)]
+        for t in self.threads:
+            t.start()
 
     def _to_bus(self) -> None:
         self.a.settimeout(0.1)
@@ -74,7 +76,11 @@ class _Bridge:
             self.a.send(CAN_FRAME.pack(message_id(m), m.dlc, bytes(m.data).ljust(8, b"\0")))
 
     def close(self) -> None:
+        # the threads end first (each sees stop within its 0.1 s timeout), then the bus: a
+        # send in flight on a bus shut down under it raises "Cannot operate on a closed bus"
         self.stop = True
+        for t in self.threads:
+            t.join(5.0)
         self.bus.shutdown()
 
 
