@@ -46,13 +46,13 @@ lint:
 test-c: system-deps
 	cmake -S firmware_c -B $(FW_BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
 	cmake --build $(FW_BUILD) -j2 >/dev/null
-	ctest --test-dir $(FW_BUILD) --output-on-failure
+	ctest --test-dir $(FW_BUILD) --output-on-failure -j2
 	cmake -S firmware_c -B $(FW_SAN_BUILD) -DCMAKE_BUILD_TYPE=Debug -DFORCEHIL_SANITIZE=ON >/dev/null
 	cmake --build $(FW_SAN_BUILD) -j2 >/dev/null
-	ctest --test-dir $(FW_SAN_BUILD) --output-on-failure
+	ctest --test-dir $(FW_SAN_BUILD) --output-on-failure -j2
 	cmake -S firmware_c -B $(FW_CLANG_BUILD) -DCMAKE_C_COMPILER=clang -DCMAKE_BUILD_TYPE=Debug >/dev/null
 	cmake --build $(FW_CLANG_BUILD) -j2 >/dev/null
-	ctest --test-dir $(FW_CLANG_BUILD) --output-on-failure
+	ctest --test-dir $(FW_CLANG_BUILD) --output-on-failure -j2
 
 # The STM32G474 port (firmware_c/port/stm32g474): bootloader and application images with
 # their size and stack budgets (the build fails above them); its tests under QEMU.

@@ -129,6 +129,15 @@ class _Rig:
             BusOptions.socketcan(self.channel, node_id)
 
 
+def check_spawn_bus(drive: str, interface: str, channel: str) -> None:
+    """HilError for a drive to spawn (the Linux firmware) on a bus other than SocketCAN."""
+    if drive == "spawn" and interface != "socketcan":
+        from hil.errors import HilError
+        raise HilError(f"CAN bus {interface}:{channel}: the harness spawns its Linux "
+                       "firmware on SocketCAN only; run a drive on this bus with --drive "
+                       "external")
+
+
 def _resolved(cfg: BusConfig) -> dict[str, Any]:
     from hil.rig import BusOpenError, open_bus
     try:
@@ -249,11 +258,7 @@ def run_scenario(scn: Scenario, out_dir: Path, *, channel: str = "vcan0",
         ack_timeout_s = 5.0 if in_vm else 1.0
     rig = _Rig(channel, bus_cfg, pycan)
     channel = rig.channel
-    if drive == "spawn" and rig.interface != "socketcan":
-        from hil.errors import HilError
-        raise HilError(f"CAN bus {rig.interface}:{channel}: the harness spawns its Linux "
-                       "firmware on SocketCAN only; run a drive on this bus with --drive "
-                       "external")
+    check_spawn_bus(drive, rig.interface, channel)
     exe = firmware_path() if drive == "spawn" else None
     lockstep_library()  # an installed copy builds it into its cache, as the firmware
     params_file = out_dir / "firmware_params.txt"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil.cli.common import (
     add_bus_args,
@@ -15,6 +16,9 @@ from hil.cli.common import (
     run_where_vcan,
     scenario_sets,
 )
+
+if TYPE_CHECKING:
+    from hil.modes import RunTarget
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -30,6 +34,18 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     add_bus_args(p)
     add_live_arg(p)
     p.set_defaults(func=run)
+
+
+def refuse_spawn_off_socketcan(target: RunTarget) -> None:
+    """The refusal of hil.run.run_scenario, here: not in the VM it would boot to say it."""
+    if target.bus is None or target.drive != "spawn":
+        return
+    try:
+        r = target.bus.resolved()
+    except Exception:  # refused with its own message where the bus is opened
+        return
+    from hil.run import check_spawn_bus
+    check_spawn_bus(target.drive, str(r.get("interface")), str(r.get("channel")))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.runs_only:
         predictions.prepare(scn, args.out)  # on the host: python-control is slow in the VM
     if target.mode != "sil":  # SIL runs in process: no CAN, no VM
+        refuse_spawn_off_socketcan(target)  # after the checks above, as in the VM
         code = run_where_vcan(args, [args.out], target.channel)
         if code is not None:
             return code
