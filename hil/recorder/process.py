@@ -225,8 +225,11 @@ class RecorderProcess:
         """The finished trace; when the recorder died, it is written anew (rebuild())."""
         if self.result is not None:
             return self.result
+        end_sent = not self._bus_ended
         self._stop_listener()
         try:
+            if end_sent:  # its reply, read here: else it is taken for finish's, and the
+                self._reply(timeout_s)  # recorder blocks sending a large one nobody reads
             self._send(("finish",))
             self.result = self._reply(timeout_s)
             self._proc.join(30)
