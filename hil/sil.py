@@ -629,14 +629,19 @@ def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
             error = RunError("plant", res.error, res.n_ticks * scn.period_s)
     except PlantError as e:
         error = RunError("plant", str(e))
-    t1 = time.monotonic()
-    if error is None and res is not None:
-        pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)
-        measurements = measure(scn, res, pred, columns)
-    timings["specs_s"] = time.monotonic() - t1
+
+    def judge() -> None:
+        t1 = time.monotonic()
+        if error is None and res is not None:
+            pred = prediction if prediction is not None else predictions.prepare(scn, out_dir)
+            measurements.extend(measure(scn, res, pred, columns))
+        timings["specs_s"] = time.monotonic() - t1
+
     n_dir = {TX: 0, RX: 0}  # the frames written, by direction
     counts: dict[str, int] | None = None
-    if trace and res is not None:
+    if not trace or res is None:
+        judge()
+    else:
         t2 = time.monotonic()
         rec = RunRecorder(out_dir / "trace.mcap", bus="sil", node_id=scn.node_id,
                           period_s=scn.period_s, metadata=metadata, origin_ns=wall0_ns,
@@ -657,6 +662,10 @@ def _run_sil(scn: Scenario, out_dir: Path, columns: Columns, trace: bool,
         if res.ended:
             rec.log(res.n_ticks * scn.period_s, "info", f"an end event ended the run after "
                     f"{res.n_ticks} of {scn.n_ticks} ticks")
+        # the specs are judged while the writer's thread compresses the last chunks
+        t_specs = time.monotonic()
+        judge()
+        t2 += time.monotonic() - t_specs
         if error is None:
             rec.verdicts(scn.duration_s, [m.to_dict() for m in measurements])
         else:

@@ -39,7 +39,7 @@ DBC_ATTACHMENT = "forcehil.dbc"
 
 # -- the MCAP writer -------------------------------------------------------------------
 CHUNK_SIZE = 1024 * 1024
-ZSTD_LEVEL = 1  # the per-tick records compress 5x at level 1; higher levels cost the run
+ZSTD_LEVEL = -1  # the per-tick records compress 5.7x at -1 (5.9x at 1, 15 % more CPU)
 LIBRARY = "forcehil"
 # log_time of a run trace = the run's start on CLOCK_REALTIME (ns since the Unix epoch,
 # taken once, kept in META_NAME under this key) + the virtual time of the tick

@@ -55,8 +55,9 @@ MSG_HEADER_DTYPE = np.dtype([("op", "u1"), ("len", "<u8"), ("channel_id", "<u2")
                              ("sequence", "<u4"), ("log_time", "<u8"),
                              ("publish_time", "<u8")])
 assert MSG_HEADER_DTYPE.itemsize == MSG_HEADER_SIZE
-# chunks waiting for the writer's thread, at most (some 1 MiB each, held until written)
-MAX_PENDING_CHUNKS = 8
+# chunks waiting for the writer's thread, at most (some 1 MiB each, held until written):
+# more than a SIL block's 22 (64 Ki ticks), so that a block compresses beside the next
+MAX_PENDING_CHUNKS = 32
 CHUNK_SLACK = 64 * 1024  # room past chunk_size: the message that reaches it goes in whole
 _INDEX_HEADER_SIZE = 15  # a message index record: opcode, length, channel, array length
 _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
