@@ -46,6 +46,7 @@ from hil.flash.uds import (  # noqa: E402
     uds_ids,
 )
 from hil.rig import BusConfig  # noqa: E402
+from protocols.isotp import first_frame_pci, parse_first_frame  # noqa: E402
 
 IMAGE_BYTES = 256 * 1024
 # Classic CAN, 11-bit id, 8 data bytes: 108 bits + 3 bits interframe space; bit stuffing
@@ -61,14 +62,11 @@ SID_TRANSFER = 0x36
 MAX_EXCESS = 0.002
 
 
-FF12_MAX = 4095          # above it a first frame carries a 32-bit length and 2 data bytes
-
-
 def isotp_frames(pdu_len: int) -> int:
     """Frames ISO-TP (classic, normal addressing) needs for one PDU, without flow control."""
     if pdu_len <= 7:
         return 1
-    return 1 + math.ceil((pdu_len - (6 if pdu_len <= FF12_MAX else 2)) / 7)
+    return 1 + math.ceil((pdu_len - (8 - len(first_frame_pci(pdu_len)))) / 7)
 
 
 def minimum_frames(image_bytes: int, block_data: int, fc_per_pdu: int = 1) -> int:
@@ -88,8 +86,8 @@ def pdu_starts(frames: list[bytes]) -> list[tuple[int, int]]:
         if pci == 0:
             out.append((d[0] & 0xF, d[1]))
         elif pci == 1:
-            n = ((d[0] & 0xF) << 8) | d[1]
-            out.append((n, d[2]) if n else (int.from_bytes(d[2:6], "big"), d[6]))
+            n, at = parse_first_frame(d)
+            out.append((n, d[at]))
     return out
 
 

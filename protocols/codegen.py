@@ -138,6 +138,9 @@ def _uds_sources() -> dict[str, str]:
         for k, v in uds[table].items():
             h.append(f"#define UDS_{k.upper()} {v}u")
     h.append("")
+    for k, v in uds["isotp"].items():
+        h.append(f"#define ISOTP_{k.upper()} {v}u")
+    h.append("")
     for k, v in uds["dids"].items():
         h.append(f"#define UDS_DID_{k.upper()} 0x{v:04X}u")
     h.append("")

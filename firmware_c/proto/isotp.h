@@ -13,8 +13,8 @@
 
 #include "fh_can_frame.h"
 #include "hal.h"
+#include "uds_ids.h"   /* ISOTP_FF12_MAX, the classic 12-bit FF length (protocols/uds.toml) */
 
-#define ISOTP_FF12_MAX 4095u          /* the classic 12-bit FF length */
 /* Above ISOTP_FF12_MAX a FF carries its length in 32 bits (ISO 15765-2:2016 9.6.3.1,
  * the escape sequence); this stack takes up to what its 16-bit buffer lengths hold. */
 #define ISOTP_MAX_LEN 65535u

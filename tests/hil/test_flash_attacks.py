@@ -39,6 +39,7 @@ from hil.flash.client import VERDICTS, flash_image, push_key_update, read_keys
 from hil.flash.fwbuild import build_version
 from hil.flash.uds import TEST_SECURITY_SECRET, BusOptions, security_key, uds_client
 from hil.image import keyupdate, signers
+from protocols.isotp import parse_first_frame
 
 pytestmark = pytest.mark.hil
 
@@ -217,10 +218,8 @@ def _requests(frames: list[bytes]) -> list[bytes]:
         if kind == 0:
             out.append(bytes(f[1:1 + (f[0] & 0xF)]))
         elif kind == 1:
-            want = ((f[0] & 0xF) << 8) | f[1]
-            cur = bytearray(f[2:8])
-            if want == 0:   # the escape: a 32-bit length (a block above 4095 bytes)
-                want, cur = int.from_bytes(f[2:6], "big"), bytearray(f[6:8])
+            want, at = parse_first_frame(f)
+            cur = bytearray(f[at:8])
         elif kind == 2 and want:
             cur += f[1:8]
             if len(cur) >= want:

@@ -7,6 +7,7 @@ import pytest
 from bench.flash_bench import isotp_frames, session_minimum
 from hil.flash import uds
 from hil.rig import BusConfig, BusOpenError
+from protocols.isotp import first_frame
 
 
 def test_forced_user_space_stack_is_taken_and_said(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -32,9 +33,7 @@ def test_bad_stack_name_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
 def _transfer(block: int) -> list[bytes]:
     """The frames of one TransferData exchange at the floor: FF, FC, CFs, response."""
     n = block + 2
-    ff = (bytes([0x10 | n >> 8, n & 0xFF, 0x36, 1, 0, 0, 0, 0]) if n <= 4095
-          else bytes([0x10, 0]) + n.to_bytes(4, "big") + bytes([0x36, 1]))   # the escape
-    frames = [ff, bytes([0x30, 0, 0])]
+    frames = [first_frame(bytes([0x36, 1]) + bytes(block)), bytes([0x30, 0, 0])]
     frames += [bytes([0x20 | (i & 0xF)]) + bytes(7) for i in range(1, isotp_frames(n))]
     return [*frames, bytes([0x02, 0x76, 1])]
 
