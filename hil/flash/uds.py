@@ -16,7 +16,7 @@ import os
 import select
 import socket
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -230,11 +230,13 @@ def _kernel_socket(node_id: int) -> isotp.socket:
     return s
 
 
-def _table_code_names() -> None:
+def _table_code_names() -> Callable[[int | None], str]:
     """udsoncan names the response code of every response by inspect.getmembers of its
     class: half the Python time of a TransferData round trip (~100 us natively, ms under
-    emulation). The same names, from a table built once in the order it searches."""
+    emulation). The same names, from a table built once in the order it searches.
+    Returns udsoncan's own, replaced."""
     code = udsoncan.Response.Code
+    original = code.get_name
     names: dict[int, str] = {}
     for name, value in inspect.getmembers(code):
         if isinstance(value, int):
@@ -244,9 +246,11 @@ def _table_code_names() -> None:
         return "" if given_id is None else names.get(given_id, str(given_id))
 
     code.get_name = classmethod(get_name)  # type: ignore[method-assign,assignment]
+    return original
 
 
-_table_code_names()
+# the tests compare the table with it: a udsoncan that names codes otherwise fails them
+UDSONCAN_CODE_NAME = _table_code_names()
 
 
 class KernelConnection(BaseConnection):

@@ -1,8 +1,10 @@
-"""Which ISO-TP stack the UDS client takes, and the flash bench's frame floor (no bus)."""
+"""Which ISO-TP stack the UDS client takes, its response code names, and the flash bench's
+frame floor (no bus)."""
 
 from __future__ import annotations
 
 import pytest
+import udsoncan
 
 from bench.flash_bench import isotp_frames, session_minimum
 from hil.flash import uds
@@ -28,6 +30,15 @@ def test_bad_stack_name_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(uds.ISOTP_ENV, "fast")
     with pytest.raises(BusOpenError, match=r"FORCEHIL_ISOTP='fast': not one of auto, kernel, user"):
         uds.choose_transport(uds.BusOptions.socketcan("vcan0"))
+
+
+def test_response_code_names_are_udsoncans() -> None:
+    code = udsoncan.Response.Code
+    assert code.get_name.__module__ == uds.__name__ != uds.UDSONCAN_CODE_NAME.__module__
+    known = {v for k, v in vars(code).items() if not k.startswith("_") and isinstance(v, int)}
+    assert len(known) > 40
+    for c in [None, *known, *range(256)]:                     # unknown codes too: their number
+        assert code.get_name(c) == uds.UDSONCAN_CODE_NAME(c), c
 
 
 def _transfer(block: int) -> list[bytes]:
