@@ -23,6 +23,36 @@
 #define SOCK_BUF_BYTES (1 << 20)
 #define SEND_RETRY_US 2000
 
+/* The storage of struct can_socketcan's rx_msgs. recvmmsg writes each received entry's
+ * msg_len and msg_hdr.msg_flags and msg_controllen (msg_namelen too if msg_name were
+ * set); fill puts them back after reading, so that every call finds them as set up. */
+struct rx_msgs {
+    struct can_frame cf[CAN_SOCKETCAN_RX_BATCH];
+    struct iovec iov[CAN_SOCKETCAN_RX_BATCH];
+    struct mmsghdr msg[CAN_SOCKETCAN_RX_BATCH];
+};
+_Static_assert(sizeof(struct rx_msgs) <= sizeof(union can_socketcan_rx_msgs),
+               "rx_msgs: raise CAN_SOCKETCAN_RX_SLOT_BYTES");
+_Static_assert(_Alignof(struct rx_msgs) <= _Alignof(union can_socketcan_rx_msgs),
+               "rx_msgs alignment");
+
+static struct rx_msgs *rx_msgs(struct can_socketcan *sc)
+{
+    return (struct rx_msgs *)(void *)&sc->rx_msgs;
+}
+
+static void rx_msgs_init(struct can_socketcan *sc)
+{
+    struct rx_msgs *m = rx_msgs(sc);
+    memset(m, 0, sizeof *m);
+    for (unsigned i = 0; i < CAN_SOCKETCAN_RX_BATCH; i++) {
+        m->iov[i].iov_base = &m->cf[i];
+        m->iov[i].iov_len = sizeof m->cf[i];
+        m->msg[i].msg_hdr.msg_iov = &m->iov[i];
+        m->msg[i].msg_hdr.msg_iovlen = 1;
+    }
+}
+
 static void put(char *detail, size_t len, const char *what, const char *channel, int err)
 {
     if (detail != NULL && len > 0u) {
@@ -74,24 +104,22 @@ static int fill(struct can_socketcan *sc, uint32_t timeout_us)
         }
         sc->rx_timeout_us = timeout_us;
     }
-    struct can_frame cf[CAN_SOCKETCAN_RX_BATCH];
+    struct rx_msgs *m = rx_msgs(sc);
+    struct can_frame *cf = m->cf;
     sc->rx_next = 0u;
     sc->rx_count = 0u;
     int n;
     unsigned lens[CAN_SOCKETCAN_RX_BATCH];
     if (sc->batch) {
-        struct iovec iov[CAN_SOCKETCAN_RX_BATCH];
-        struct mmsghdr msg[CAN_SOCKETCAN_RX_BATCH];
-        memset(msg, 0, sizeof msg);
-        for (unsigned i = 0; i < CAN_SOCKETCAN_RX_BATCH; i++) {
-            iov[i].iov_base = &cf[i];
-            iov[i].iov_len = sizeof cf[i];
-            msg[i].msg_hdr.msg_iov = &iov[i];
-            msg[i].msg_hdr.msg_iovlen = 1;
-        }
-        n = recvmmsg(sc->fd, msg, CAN_SOCKETCAN_RX_BATCH, MSG_WAITFORONE, NULL);
+        /* it writes only the entries it returns (none on -1), put back below */
+        n = recvmmsg(sc->fd, m->msg, CAN_SOCKETCAN_RX_BATCH, MSG_WAITFORONE, NULL);
         for (int i = 0; i < n; i++) {
-            lens[i] = msg[i].msg_len;
+            struct mmsghdr *h = &m->msg[i];
+            lens[i] = h->msg_len;
+            h->msg_len = 0u;
+            h->msg_hdr.msg_flags = 0;
+            h->msg_hdr.msg_controllen = 0u;
+            h->msg_hdr.msg_namelen = 0u;
         }
     } else {
         const ssize_t got = read(sc->fd, &cf[0], sizeof cf[0]);
@@ -164,6 +192,7 @@ int can_socketcan_open(struct can_socketcan *sc, struct hal_can *can, const char
     sc->rx_next = 0u;
     sc->rx_count = 0u;
     sc->batch = false;
+    rx_msgs_init(sc);
 
     const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
     if (fd < 0) {

@@ -17,6 +17,9 @@
  * syscall (and one HPET clock read) per frame drains them under emulation; 64 empties a
  * typical backlog in one call. */
 #define CAN_SOCKETCAN_RX_BATCH 64u
+/* Room for recvmmsg's frames, iovecs and headers: 16 + 16 + 64 bytes a frame on LP64
+ * (can_socketcan.c checks that they fit). */
+#define CAN_SOCKETCAN_RX_SLOT_BYTES 96u
 
 struct can_socketcan {
     int fd;
@@ -25,6 +28,13 @@ struct can_socketcan {
     struct fh_can_frame rx[CAN_SOCKETCAN_RX_BATCH];   /* received, not yet handed out */
     unsigned rx_next, rx_count;
     bool batch;               /* recvmmsg instead of read (can_socketcan_batch) */
+    /* recvmmsg's arguments, set up once at open, not at every call; opaque here, as
+     * the socket types stay in can_socketcan.c */
+    union can_socketcan_rx_msgs {
+        unsigned char bytes[CAN_SOCKETCAN_RX_BATCH * CAN_SOCKETCAN_RX_SLOT_BYTES];
+        void *align_ptr;
+        uint64_t align_u64;
+    } rx_msgs;
 };
 
 /**
