@@ -56,6 +56,11 @@
  * its whole future anyway. */
 #define FLUSH_NS 20000000u
 #define OUT_RECS 4096
+/* After a read that emptied the queue, the listener naps before it polls again: the frames
+ * carry the kernel's receive times, so reading them later changes nothing, and a wake-up
+ * per frame (four a lockstep tick) doubled the tick loop's time in the VM (TCG). At 40,000
+ * frames/s a nap queues some 200 frames, far below the receive buffer. */
+#define NAP_NS 5000000L
 
 #ifndef SO_RXQ_OVFL
 #define SO_RXQ_OVFL 40
@@ -285,6 +290,10 @@ static int listen_cmd(const char *channel, const char *out)
             memcpy(r + 24, f->data, r[16]);
         }
         pending += n;
+        if (n > 0 && n < room && !g_stop) {
+            const struct timespec nap = {0, NAP_NS};
+            nanosleep(&nap, NULL); /* a stop request cuts it short (EINTR) */
+        }
     }
     if (pending > 0) {
         if (write_all(ofd, buf, (size_t)pending * REC_BYTES) != 0) {
