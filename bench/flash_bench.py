@@ -4,7 +4,10 @@ blocks (the link's ceiling on this machine), with the frames counted on the bus 
 the ISO-TP minimum for what was moved, and the time those frames take on a real bus.
 Rates are timed with no other socket on the bus; the frames are counted in a session
 of their own. The pair and the kernel-socket client take turns for --rounds rounds, and
-the median round's ratio is the figure, since a shared machine's load moves both.
+the median round's ratio is the figure, since a shared machine's load moves both. Per
+TransferData block, the counted session's frames (kernel receive times) give where the
+time goes: the drive's flow control, the consecutive frames, the drive's answer, the
+client's turn before its next request.
 
     python -m hil.vcan exec -- .venv/bin/python -m bench.flash_bench [--channel vcan0]
 
@@ -21,6 +24,7 @@ import argparse
 import math
 import os
 import socket
+import statistics
 import struct
 import subprocess
 import sys
@@ -57,6 +61,7 @@ PAIR_NODE = 15          # the kernel pair talks on the UDS ids of a node that is
 # asm-generic/socket.h values Python's socket module does not export
 SO_RCVBUFFORCE = 33     # a receive buffer above the sysctl's cap (root)
 SO_RXQ_OVFL = 40        # the count of drops, in each datagram's cmsg
+SO_TIMESTAMPNS = 35     # the kernel's receive time, a struct timespec in each cmsg
 FRAME = struct.Struct("=IB3x8s")
 SID_TRANSFER = 0x36
 MAX_EXCESS = 0.002
@@ -104,7 +109,8 @@ def session_minimum(frames: list[bytes], image_bytes: int, block_data: int) -> i
 
 class RawListener:
     """A CAN_RAW socket taking the drive's UDS ids into a large buffer, read after the run
-    so that counting costs the transfer nothing; SO_RXQ_OVFL tells if any were dropped."""
+    so that counting costs the transfer nothing; SO_RXQ_OVFL tells if any were dropped,
+    and the kernel's receive time of each frame (SO_TIMESTAMPNS) times a block's phases."""
 
     def __init__(self, channel: str, ids: tuple[int, ...]) -> None:
         self.s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
@@ -115,26 +121,71 @@ class RawListener:
         except OSError:   # not root: the largest the sysctl allows
             self.s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 256 << 20)
         self.s.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+        self.s.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self.s.bind((channel,))
 
-    def drain(self) -> tuple[list[bytes], int]:
-        """The frames' data so far (padded to their DLC) and the kernel's drop count."""
+    def drain(self) -> tuple[list[tuple[int, bytes, int]], int]:
+        """The frames so far as (id, data padded to its DLC, kernel receive time in ns)
+        and the kernel's drop count."""
         self.s.setblocking(False)
-        out: list[bytes] = []
+        out: list[tuple[int, bytes, int]] = []
         dropped = 0
         while True:
             try:
-                raw, anc, _, _ = self.s.recvmsg(FRAME.size, socket.CMSG_SPACE(4))
+                raw, anc, _, _ = self.s.recvmsg(FRAME.size, socket.CMSG_SPACE(4)
+                                                + socket.CMSG_SPACE(16))
             except BlockingIOError:
                 return out, dropped
-            _, dlc, data = FRAME.unpack(raw)
-            out.append(data[:dlc])
+            can_id, dlc, data = FRAME.unpack(raw)
+            t_ns = 0
             for level, kind, val in anc:
                 if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL:
                     dropped = struct.unpack("=I", val[:4])[0]
+                elif level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+                    sec, ns = struct.unpack("=qq", val[:16])
+                    t_ns = sec * 1_000_000_000 + ns
+            out.append((can_id, data[:dlc], t_ns))
 
     def close(self) -> None:
         self.s.close()
+
+
+PHASES = ("request FF -> drive's FC", "FC -> last CF", "last CF -> drive's answer",
+          "answer -> next request FF")
+
+
+def block_phases(frames: list[tuple[int, bytes, int]], req_id: int,
+                 resp_id: int) -> dict[str, list[float]]:
+    """Per TransferData block of a session (stamped frames, in bus order), the seconds of
+    each of PHASES: the drive's flow control, the client's consecutive frames, the drive's
+    answer after the last of them, and the client's turn before its next request."""
+    out: dict[str, list[float]] = {p: [] for p in PHASES}
+    left = 0           # the block's bytes still to come in consecutive frames
+    t: dict[str, int] = {}
+    for can_id, d, ns in frames:
+        pci = d[0] >> 4
+        if can_id == req_id and pci == 1:
+            n, at = parse_first_frame(d)
+            if d[at] != SID_TRANSFER:
+                t.clear()
+                continue
+            if "answer" in t:
+                out[PHASES[3]].append((ns - t["answer"]) / 1e9)
+            t = {"ff": ns}
+            left = n - (len(d) - at)
+        elif can_id == resp_id and pci == 3 and "ff" in t and "fc" not in t:
+            t["fc"] = ns
+            out[PHASES[0]].append((ns - t["ff"]) / 1e9)
+        elif can_id == req_id and pci == 2 and "fc" in t and left > 0:
+            left -= len(d) - 1
+            if left <= 0:
+                t["cf"] = ns
+                out[PHASES[1]].append((ns - t["fc"]) / 1e9)
+        elif (can_id == resp_id and pci == 0 and "cf" in t and "answer" not in t
+              and d[1] == SID_TRANSFER | 0x40):
+            t["answer"] = ns
+            out[PHASES[2]].append((ns - t["cf"]) / 1e9)
+    return out
 
 
 def kernel_pair(channel: str, block_data: int, total: int, txtime_zero: bool) -> float:
@@ -184,6 +235,7 @@ class ClientRun:
     frames: int               # the counted run's frames on the bus, and its minimum
     minimum: int
     dropped: int
+    phases: dict[str, list[float]]  # the counted run's (block_phases)
 
 
 def flash_fresh(channel: str, node_id: int, image: img_mod.Image,
@@ -213,11 +265,13 @@ def client_run(channel: str, node_id: int, image: img_mod.Image, stack: IsotpCho
     listener = RawListener(channel, uds_ids(node_id))
     try:
         counted = flash_fresh(channel, node_id, image, stack)
-        frames, dropped = listener.drain()
+        stamped, dropped = listener.drain()
     finally:
         listener.close()
+    frames = [d for _, d, _ in stamped]
     return ClientRun(rep, len(frames), session_minimum(frames, counted.image_bytes,
-                                                       counted.block_len), dropped)
+                                                       counted.block_len), dropped,
+                     block_phases(stamped, *uds_ids(node_id)))
 
 
 def rate(nbytes: int, seconds: float) -> str:
@@ -277,6 +331,14 @@ def main(argv: list[str] | None = None) -> int:
               + ", ".join(f"{k} {v:.2f}" for k, v in r.rep.steps_s.items()))
         print(f"  frames on the bus             {r.frames}, ISO-TP minimum {r.minimum} "
               f"({100 * excess:+.3f} %), dropped by the listener {r.dropped}")
+        ph = r.phases
+        if ph[PHASES[1]]:
+            print(f"  per block, medians of {len(ph[PHASES[1]])} (the counted run: a listener "
+                  "on the bus)")
+            for p in PHASES:
+                if ph[p]:
+                    print(f"    {p:<28s}{statistics.median(ph[p]) * 1e3:7.2f} ms "
+                          f"(min {min(ph[p]) * 1e3:.2f}, max {max(ph[p]) * 1e3:.2f})")
         for bps in (500_000, 1_000_000):
             t_nom = r.frames * BITS_NOMINAL / bps
             print(f"  on {bps // 1000:4d} kbit/s               {t_nom:.2f} s "

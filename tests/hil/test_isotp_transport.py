@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import udsoncan
 
-from bench.flash_bench import isotp_frames, session_minimum
+from bench.flash_bench import PHASES, block_phases, isotp_frames, session_minimum
 from hil.flash import uds
 from hil.rig import BusConfig, BusOpenError
 from protocols.isotp import first_frame
@@ -62,3 +62,27 @@ def test_session_floor_counts_other_pdus_and_flags_a_repeated_block(block: int) 
     # A block sent twice (a lost response) is excess over the floor for the same bytes.
     again = frames + _transfer(block)
     assert session_minimum(again, 2 * block, block) == len(frames)
+
+
+@pytest.mark.parametrize("block", [2048, 8192])
+def test_block_phases_time_each_part_of_a_transfer(block: int) -> None:
+    req, resp = uds.uds_ids(1)
+    frames = _transfer(block) + _transfer(block)
+    # each exchange: FF at 0, FC at +1 ms, CFs 0.01 ms apart, answer 0.5 ms after the last
+    # CF, the next FF 3 ms after the answer
+    stamped, t = [], 0
+    for i, d in enumerate(frames):
+        k = i % (len(frames) // 2)
+        last_cf = len(frames) // 2 - 2
+        t += (3_000_000 if k == 0 and i else 1_000_000 if k == 1 else
+              500_000 if k == last_cf + 1 else 10_000 if k else 0)
+        stamped.append((resp if k in (1, last_cf + 1) else req, d, t))
+    ph = block_phases(stamped, req, resp)
+    n_cf = isotp_frames(block + 2) - 1
+    assert ph[PHASES[0]] == pytest.approx([1e-3, 1e-3])
+    assert ph[PHASES[1]] == pytest.approx([n_cf * 1e-5] * 2)
+    assert ph[PHASES[2]] == pytest.approx([5e-4] * 2)
+    assert ph[PHASES[3]] == pytest.approx([3e-3])        # only between the two blocks
+    # a request other than TransferData starts no block
+    other = [(req, bytes([0x10, 20, 0x2E, 0xF1, 0x90, 0, 0, 0]), 0), (resp, bytes([0x30, 0, 0]), 1)]
+    assert block_phases(other, req, resp) == {p: [] for p in PHASES}
