@@ -24,11 +24,12 @@ from hil.scenario import Scenario
 TICK_REPORT_S = 1.0  # how often a worker passes its run's tick count on
 
 
-def _worker(target: RunTarget, out: str, jobs: Any, results: Any, index: int) -> None:
+def _worker(target: RunTarget, jobs: Any, results: Any, index: int) -> None:
     from plant_emulator.lockstep import LOOP_CPU_ENV
 
     os.environ[LOOP_CPU_ENV] = str(index)  # each worker's tick loop on a CPU of its own
-    while (scn := jobs.get()) is not None:
+    while (job := jobs.get()) is not None:
+        i, scn, out_dir = job
         last = [0.0]
 
         def tick(k: int, n: int, name: str = scn.name, last: list[float] = last) -> None:
@@ -37,48 +38,59 @@ def _worker(target: RunTarget, out: str, jobs: Any, results: Any, index: int) ->
                 last[0] = now
                 results.put(("tick", name, (k, n)))
 
-        o = run(scn, Path(out) / scn.name, replace(target, progress=tick))
-        results.put(("done", scn.name, o))
+        o = run(scn, Path(out_dir), replace(target, progress=tick))
+        results.put(("done", i, o))
 
 
 def run_parallel(scenarios: list[Scenario], out: Path, targets: list[RunTarget],
                  done: Callable[[str, str, RunOutcome], None],
                  ticks: Callable[[str, int, int], None] | None = None,
                  ) -> dict[str, RunOutcome]:
-    """Every scenario once, on whichever target (a bus) is free next; ``done(name,
-    channel, outcome)`` as each ends, ``ticks(name, k, n)`` now and then while they run.
-    The outcomes come back in the scenarios' order."""
+    """Every scenario once, on whichever target (a bus) is free next, into ``out`` / its
+    name; ``done(name, channel, outcome)`` as each ends, ``ticks(name, k, n)`` now and
+    then while they run. The outcomes come back in the scenarios' order."""
+    got = run_each([(s, out / s.name) for s in scenarios], targets, done, ticks)
+    return {s.name: o for s, o in zip(scenarios, got, strict=True)}
+
+
+def run_each(jobs: list[tuple[Scenario, Path]], targets: list[RunTarget],
+             done: Callable[[str, str, RunOutcome], None] | None = None,
+             ticks: Callable[[str, int, int], None] | None = None) -> list[RunOutcome]:
+    """run_parallel's runs, each scenario into its own folder (names may repeat: a
+    search's probes); the outcomes in the jobs' order."""
     ctx = mp.get_context("fork")
-    jobs, results = ctx.Queue(), ctx.Queue()
-    for scn in scenarios:
-        jobs.put(scn)
+    todo, results = ctx.Queue(), ctx.Queue()
+    for i, (scn, d) in enumerate(jobs):
+        todo.put((i, scn, str(d)))
     for _ in targets:
-        jobs.put(None)
-    procs = [ctx.Process(target=_worker, args=(t, str(out), jobs, results, i),
+        todo.put(None)
+    procs = [ctx.Process(target=_worker, args=(t, todo, results, i),
                          name=f"run-{t.channel}") for i, t in enumerate(targets)]
     for p in procs:
         p.start()
-    got: dict[str, RunOutcome] = {}
+    got: dict[int, RunOutcome] = {}
     try:
-        while len(got) < len(scenarios):
+        while len(got) < len(jobs):
             try:
-                kind, name, payload = results.get(timeout=1.0)
+                kind, key, payload = results.get(timeout=1.0)
             except queue.Empty:
                 if not any(p.is_alive() for p in procs):
                     dead = ", ".join(f"{p.name} (exit {p.exitcode})" for p in procs)
                     raise RunError("hil", f"the run workers ended with "
-                                   f"{len(scenarios) - len(got)} scenarios left: {dead}"
+                                   f"{len(jobs) - len(got)} scenarios left: {dead}"
                                    ) from None
                 continue
             if kind == "tick":
                 if ticks is not None:
-                    ticks(name, *payload)
+                    ticks(key, *payload)
                 continue
-            got[name] = payload
-            done(name, payload.summary.get("metadata", {}).get("channel", "?"), payload)
+            got[key] = payload
+            if done is not None:
+                done(jobs[key][0].name, payload.summary.get("metadata", {}).get("channel", "?"),
+                     payload)
     finally:
         for p in procs:
-            if p.is_alive() and len(got) < len(scenarios):
+            if p.is_alive() and len(got) < len(jobs):
                 p.terminate()  # SIGTERM: a run stops between two ticks, its trace finished
             p.join()
-    return {s.name: got[s.name] for s in scenarios}
+    return [got[i] for i in range(len(jobs))]

@@ -111,12 +111,17 @@ def predicted_boundary(sd: SearchDef) -> dict[str, Any]:
 def run_search(sd: SearchDef, out_dir: Path,
                run: Callable[[Scenario, Path], RunOutcome],
                predicted: dict[str, Any] | None = None,
-               progress: Callable[[str], None] | None = None) -> SearchResult:
+               progress: Callable[[str], None] | None = None,
+               run_two: Callable[[list[tuple[Scenario, Path]]], list[RunOutcome]] | None = None,
+               ) -> SearchResult:
+    """``run_two``: runs two probes at once (on two buses); the bracket's ends take it."""
     res = SearchResult(sd.name, sd.parameter, predicted=predicted or {},
                        tolerance_pct=sd.tolerance_pct)
 
-    def probe(v: float) -> Probe:
-        o = run(sd.probe_scenario(v), out_dir / f"probe_{len(res.probes):02d}_{v:.6g}")
+    def job(v: float, i: int) -> tuple[Scenario, Path]:
+        return sd.probe_scenario(v), out_dir / f"probe_{i:02d}_{v:.6g}"
+
+    def judged(v: float, o: RunOutcome) -> Probe:
         m = next((x for x in o.measurements if x.name == sd.spec), None)
         rate = None if m is None else m.value
         # no fittable rate but a run that went on: it ran away before the window
@@ -130,7 +135,14 @@ def run_search(sd: SearchDef, out_dir: Path,
                      f"({'unstable' if unstable else 'stable'})")
         return p
 
-    lo, hi = probe(sd.lo), probe(sd.hi)
+    def probe(v: float) -> Probe:
+        return judged(v, run(*job(v, len(res.probes))))
+
+    if run_two is not None:
+        o_lo, o_hi = run_two([job(sd.lo, 0), job(sd.hi, 1)])
+        lo, hi = judged(sd.lo, o_lo), judged(sd.hi, o_hi)
+    else:
+        lo, hi = probe(sd.lo), probe(sd.hi)
     if lo.unstable or not hi.unstable or (lo.growth_per_s is None):
         res.detail = (f"the bracket does not hold: {sd.lo:g} is "
                       f"{'unstable' if lo.unstable else 'stable'}, {sd.hi:g} is "

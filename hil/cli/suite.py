@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from hil.modes import RunTarget
     from hil.outcome import RunOutcome
     from hil.scale.places import PlaceLease
+    from hil.scenario import Scenario
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -197,9 +198,21 @@ def _run_suites_on(args: argparse.Namespace, suites: list,  # type: ignore[type-
                 done += 1
                 b.update(done, text)
 
+            # the bracket's two ends at once, where there are two buses
+            pair = _parallel_buses(args, target, 2) if lease is None else []
+            two: Callable[[list[tuple[Scenario, Path]]], list[RunOutcome]] | None = None
+            if len(pair) == 2:
+                from hil.parallel import run_each
+
+                def two_at_once(jobs: list[tuple[Scenario, Path]], buses: list[str] = pair
+                                ) -> list[RunOutcome]:
+                    return run_each(jobs, [dataclasses.replace(target, channel=c)
+                                           for c in buses])
+                two = two_at_once
+
             searches.append(run_search(
                 sd, out / sd.name, lambda s, d: run_in(s, d, target),
-                predicted, step))
+                predicted, step, two))
         bar.close()
         checks = evaluate_checks(suite, outcomes)
         codes = [o.exit_code for o in outcomes.values()]

@@ -66,3 +66,21 @@ def test_compare_model_and_sil_agree_on_table1(tmp_path):  # type: ignore[no-unt
     ref = data["reference_n"]
     assert abs(data["rows"]["sil"]["steady_state_n"] - ref) / ref < 0.01
     assert "compare: AGREE" in out
+
+
+def test_the_brackets_ends_run_two_at_once_to_the_same_result(search_def, tmp_path):  # type: ignore[no-untyped-def]
+    """A suite with two buses runs the bracket's ends side by side (run_two): the same
+    probes, in the same order and folders, as one after another."""
+    pred = predicted_boundary(search_def)
+    seen: list[list[str]] = []
+
+    def two(jobs):  # type: ignore[no-untyped-def]
+        seen.append([d.name for _, d in jobs])
+        return [_sil(s, d) for s, d in jobs]
+
+    one = run_search(search_def, tmp_path / "one", _sil, pred)
+    both = run_search(search_def, tmp_path / "two", _sil, pred, run_two=two)
+    assert seen == [[f"probe_00_{search_def.lo:.6g}", f"probe_01_{search_def.hi:.6g}"]]
+    assert [(p.value, p.growth_per_s) for p in both.probes] == \
+        [(p.value, p.growth_per_s) for p in one.probes]
+    assert both.estimate == one.estimate
