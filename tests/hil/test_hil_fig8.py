@@ -5,27 +5,19 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from hil.trace.verify import verify
+from tests.hil.paper_suite import assert_traces_whole_and_in_order, run_suite
 
-ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.hil
 MASSES = ("0.6", "0.8", "1.0", "1.2", "1.4")
 
 
 @pytest.fixture(scope="module")
 def fig8(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> tuple[int, Path, str]:
-    out = tmp_path_factory.mktemp("fig8")
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "suite", "paper/fig8", "--out",
-                        str(out), "--no-report"], capture_output=True, text=True, cwd=ROOT,
-                       timeout=2400)
-    print(r.stdout, r.stderr)
-    return r.returncode, out / "fig8", r.stdout
+    return run_suite(tmp_path_factory.mktemp("fig8"), "fig8", "--no-report", timeout_s=2400)
 
 
 def test_suite_passes_and_the_resonance_falls_as_the_mass_grows(fig8):
@@ -49,10 +41,5 @@ def test_each_resonance_is_the_models_within_its_spec(fig8):
         assert s["verdict"] == "PASS", m
 
 
-def test_every_trace_is_whole_and_in_order(fig8):
-    _, out, _ = fig8
-    traces = sorted(out.glob("*/trace.mcap"))
-    assert len(traces) == 5
-    for t in traces:
-        rep = verify(t)
-        assert rep.ok, (t, rep.problems)
+def test_the_traces_are_whole_and_in_order(fig8):
+    assert_traces_whole_and_in_order(fig8[1], 5, "fig8_m1.0")

@@ -12,6 +12,7 @@ import pytest
 
 from hil.scenario import load_scenario
 from hil.trace.format import frames_topic
+from tests.hil.paper_suite import assert_traces_whole_and_in_order, run_suite
 from tests.hil.trace_read import messages, topic_counts
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -21,11 +22,7 @@ pytestmark = pytest.mark.hil
 
 @pytest.fixture(scope="module")
 def table1(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> tuple[int, Path, str]:
-    out = tmp_path_factory.mktemp("table1")
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "suite", "paper/table1", "--out",
-                        str(out)], capture_output=True, text=True, cwd=ROOT, timeout=1800)
-    print(r.stdout, r.stderr)
-    return r.returncode, out / "table1", r.stdout
+    return run_suite(tmp_path_factory.mktemp("table1"), "table1")
 
 
 def test_suite_passes_and_prints_verdict_table(table1):
@@ -127,3 +124,7 @@ def test_suite_prints_where_its_time_went(table1):
     tail = stdout[stdout.index("\ntime: "):]
     for phase in ("predictions", "runs: 9", "loop", "params", "recorder_catch_up", "specs"):
         assert phase in tail, tail
+
+
+def test_the_traces_are_whole_and_in_order(table1):
+    assert_traces_whole_and_in_order(table1[1], 9, "table1_ktn0.8_mn1.2")

@@ -4,14 +4,12 @@ eq. (21) with Mn_rfob = 0.85 Mv against the plain one with Mn_rfob = Mv."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from hil.scenario import load_scenario
-from hil.trace.verify import verify
+from tests.hil.paper_suite import assert_traces_whole_and_in_order, run_suite
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE2 = ROOT / "scenarios" / "paper" / "table2"
@@ -21,12 +19,7 @@ MV = ("0.94", "0.80", "0.70")
 
 @pytest.fixture(scope="module")
 def table2(tmp_path_factory: pytest.TempPathFactory, firmware_exe: Path) -> tuple[int, Path, str]:
-    out = tmp_path_factory.mktemp("table2")
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "suite", "paper/table2", "--out",
-                        str(out), "--no-report"], capture_output=True, text=True, cwd=ROOT,
-                       timeout=1800)
-    print(r.stdout, r.stderr)
-    return r.returncode, out / "table2", r.stdout
+    return run_suite(tmp_path_factory.mktemp("table2"), "table2", "--no-report")
 
 
 def _values(out: Path, run: str) -> dict[str, float]:
@@ -65,10 +58,5 @@ def test_the_phase_lead_overshoots_less_in_every_case(table2):
     assert lead["settling"] < plain["settling"]
 
 
-def test_every_trace_is_whole_and_in_order(table2):
-    _, out, _ = table2
-    traces = sorted(out.glob("*/trace.mcap"))
-    assert len(traces) == 6
-    for t in traces:
-        rep = verify(t)
-        assert rep.ok, (t, rep.problems)
+def test_the_traces_are_whole_and_in_order(table2):
+    assert_traces_whole_and_in_order(table2[1], 6, "table2_mv0.70_lead")
